@@ -1,0 +1,65 @@
+cmake_minimum_required(VERSION 3.25)
+project(dismantle VERSION 0.1.0 LANGUAGES CXX)
+
+# Release by default: the stability checks are the product's hot path.
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+option(DISMANTLE_WERROR "Treat warnings as errors" OFF)
+option(DISMANTLE_BUILD_TESTS "Build the tests" ON)
+option(DISMANTLE_BUILD_BENCH "Build the benchmarks" ON)
+
+include(cmake/Dependencies.cmake)
+include(cmake/Warnings.cmake)
+
+# --- core: scene model, geometry (FCL), pure C++20 ------------------------------------------
+file(GLOB DISMANTLE_CORE_SOURCES CONFIGURE_DEPENDS
+  core/common/*.cc core/scene/*.cc core/geometry/*.cc core/graph/*.cc)
+add_library(dismantle_core STATIC ${DISMANTLE_CORE_SOURCES})
+add_library(dismantle::core ALIAS dismantle_core)
+target_include_directories(dismantle_core PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(dismantle_core
+  PUBLIC Eigen3::Eigen tl::expected
+  PRIVATE fcl dismantle_qhull dismantle_hacd dismantle_warnings)
+
+# --- physics: everything that includes Simbody, C++17 (Simbody 3.7 headers fail as C++20) ---
+file(GLOB DISMANTLE_PHYSICS_SOURCES CONFIGURE_DEPENDS core/physics/*.cc)
+add_library(dismantle_physics STATIC ${DISMANTLE_PHYSICS_SOURCES})
+add_library(dismantle::physics ALIAS dismantle_physics)
+set_target_properties(dismantle_physics PROPERTIES CXX_STANDARD 17)
+# Debian's libsimbody is built without NDEBUG; inline State code compiled with it segfaults in
+# realizeTopology(). -UNDEBUG comes after the configuration's -DNDEBUG on the command line.
+target_compile_options(dismantle_physics PRIVATE -UNDEBUG)
+target_link_libraries(dismantle_physics
+  PUBLIC dismantle_core
+  PRIVATE SimTKsimbody dismantle_warnings)
+
+# --- api: JSON codecs (nlohmann), no HTTP ---------------------------------------------------
+file(GLOB DISMANTLE_API_SOURCES CONFIGURE_DEPENDS api/*.cc)
+add_library(dismantle_api STATIC ${DISMANTLE_API_SOURCES})
+add_library(dismantle::api ALIAS dismantle_api)
+target_link_libraries(dismantle_api
+  PUBLIC dismantle_core
+  PRIVATE nlohmann_json::nlohmann_json dismantle_warnings)
+
+# --- server: CLI and process (CLI11); main() lives alone in server/exe ----------------------
+file(GLOB DISMANTLE_SERVER_SOURCES CONFIGURE_DEPENDS server/*.cc)
+add_library(dismantle_server STATIC ${DISMANTLE_SERVER_SOURCES})
+target_link_libraries(dismantle_server
+  PUBLIC dismantle_core dismantle_physics dismantle_api
+  PRIVATE CLI11::CLI11 nlohmann_json::nlohmann_json Threads::Threads dismantle_warnings)
+add_executable(dismantle server/exe/main.cc)
+target_link_libraries(dismantle PRIVATE dismantle_server dismantle_warnings)
+
+if(DISMANTLE_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(DISMANTLE_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

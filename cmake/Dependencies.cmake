@@ -1,0 +1,26 @@
+# Third-party packages, all from Debian 12 (scripts/install-deps.sh installs them).
+find_package(Threads REQUIRED)
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(tl-expected REQUIRED)
+find_package(fcl REQUIRED)
+find_package(Simbody REQUIRED)
+find_package(nlohmann_json 3.11 REQUIRED)
+find_package(CLI11 REQUIRED)
+
+# Qhull (convex hulls): the reentrant C library, wrapped in an imported target.
+find_path(QHULL_INCLUDE_DIR libqhull_r/libqhull_r.h REQUIRED)
+find_library(QHULL_R_LIB NAMES qhull_r REQUIRED)
+add_library(dismantle_qhull INTERFACE)
+target_include_directories(dismantle_qhull SYSTEM INTERFACE ${QHULL_INCLUDE_DIR})
+target_link_libraries(dismantle_qhull INTERFACE ${QHULL_R_LIB})
+
+# HACD (approximate convex decomposition) from Debian's Bullet extras.
+find_path(HACD_INCLUDE_DIR hacdHACD.h PATH_SUFFIXES bullet/HACD REQUIRED)
+find_library(HACD_LIB NAMES HACD REQUIRED)
+add_library(dismantle_hacd INTERFACE)
+target_include_directories(dismantle_hacd SYSTEM INTERFACE ${HACD_INCLUDE_DIR})
+target_link_libraries(dismantle_hacd INTERFACE ${HACD_LIB})
+
+if(DISMANTLE_BUILD_TESTS)
+  find_package(GTest REQUIRED)
+endif()

@@ -1,0 +1,30 @@
+#include "core/common/error.h"
+
+namespace dismantle {
+
+const char* ErrorCodeName(ErrorCode code) {
+  switch (code) {
+    case ErrorCode::kInvalidArgument: return "invalid_argument";
+    case ErrorCode::kNotFound: return "not_found";
+    case ErrorCode::kAlreadyExists: return "already_exists";
+    case ErrorCode::kFailedPrecondition: return "failed_precondition";
+    case ErrorCode::kResourceExhausted: return "resource_exhausted";
+    case ErrorCode::kCancelled: return "cancelled";
+    case ErrorCode::kDeadlineExceeded: return "deadline_exceeded";
+    case ErrorCode::kUnimplemented: return "unimplemented";
+    case ErrorCode::kInternal: return "internal";
+    case ErrorCode::kUnavailable: return "unavailable";
+  }
+  return "unknown";
+}
+
+std::string Error::ToString() const {
+  std::string out = message;
+  for (const FieldViolation& v : violations) {
+    if (!out.empty()) out += "\n";
+    out += "  " + (v.pointer.empty() ? std::string("/") : v.pointer) + ": " + v.detail;
+  }
+  return out;
+}
+
+}  // namespace dismantle

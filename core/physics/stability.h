@@ -1,0 +1,71 @@
+#pragma once
+// The stability check of Algorithm 2: simulate a configuration from rest under gravity and
+// contact, and decide whether it stays where it is. Implemented on Simbody in its own C++17
+// library; this header exposes only the project's types.
+
+#include <cstdint>
+#include <string>
+
+#include "core/common/cancel.h"
+#include "core/common/error.h"
+#include "core/geometry/body_geometry.h"
+#include "core/scene/scene.h"
+
+namespace dismantle {
+
+/// Parameters of the stability test. Lengths marked "scaled" are multiplied by
+/// max(1, body size / 0.1 m) for each body, so the same defaults hold from 10 cm parts to metre
+/// blocks.
+struct StabilityOptions {
+  // Protocol.
+  double simulated_time = 1.5;     ///< T: total simulated time, s (settle included)
+  double settle_time = 0.3;        ///< damped settle at the start, s (0 disables it)
+  double settle_damping = 1.0;     ///< global damper during the settle, N s/m per kg
+  double check_interval = 0.01;    ///< simulated time between checks, s
+  // Verdict thresholds (Algorithm 2 plus the pose criterion of SPEC.md).
+  double lin_vel_threshold = 0.05;      ///< m/s after the settle (scaled)
+  double ang_vel_threshold = 0.5;       ///< rad/s after the settle
+  double rest_lin_vel = 0.01;           ///< m/s: must be below at the end (scaled)
+  double rest_ang_vel = 0.05;           ///< rad/s: must be below at the end
+  double drift_tolerance = 0.005;       ///< horizontal drift from the given pose, m (scaled)
+  double vertical_tolerance = 0.005;    ///< vertical motion after the settle, m (scaled)
+  double settle_vertical_tolerance = 0.02;  ///< vertical motion during the settle, m (scaled)
+  double rotation_tolerance_deg = 3.0;  ///< rotation from the given pose
+  // Contact model.
+  double contact_sink = 1e-5;       ///< static sink of the whole load on one 4-corner face, m
+  double min_stiffness = 1e5;       ///< floor of the per-corner stiffness, N/m
+  double hunt_crossley = 100.0;     ///< dissipation c, s/m
+  double transition_velocity = 1e-4;  ///< friction regularisation, m/s
+  double penetration_tolerance = 0.0;  ///< initial overlap ignored by the contact force, m
+  int cylinder_sides = 16;
+  // Integrator and watchdog.
+  double accuracy = 1e-3;           ///< CPodes relative accuracy
+  double max_wall_time_s = 20.0;    ///< a check that runs longer is reported as unstable
+  int64_t max_steps = 2000000;      ///< same, in integrator steps
+
+  /// Checks every field; errors name the field as "/<prefix>/<field>" pointers.
+  Result<bool> Validate(const std::string& prefix = "") const;
+};
+
+/// The verdict of one check.
+struct StabilityReport {
+  bool stable = false;
+  int first_mover = -1;            ///< body id that violated a bound first, -1 if stable
+  std::string reason;              ///< which bound, in words; empty if stable
+  double max_linear_speed = 0.0;   ///< over the checked steps after the settle, m/s
+  double max_angular_speed = 0.0;  ///< rad/s
+  double simulated_time = 0.0;     ///< s, less than T on early exit
+  double wall_time = 0.0;          ///< s
+  int64_t steps = 0;               ///< integrator steps taken
+};
+
+/// Checks whether configuration `mask` (bit i = body index i present; fixed bodies are always
+/// present, and their bits are ignored) is stable. Owns its own Simbody system, so concurrent
+/// calls from several threads are safe. Deterministic for equal inputs.
+/// Errors: kInvalidArgument for bad options, kCancelled when `cancel` fires, kInternal when the
+/// simulator fails.
+Result<StabilityReport> CheckStability(const Scene& scene, const SceneGeometry& geometry,
+                                       uint64_t mask, const StabilityOptions& options,
+                                       const CancelToken& cancel = CancelToken());
+
+}  // namespace dismantle

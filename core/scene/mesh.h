@@ -1,0 +1,49 @@
+#pragma once
+// Triangle meshes: the vertex/index representation and its parsers (OBJ, STL ASCII and binary).
+// Parsers take bytes, not paths: core does no file I/O.
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "core/common/error.h"
+
+namespace dismantle {
+
+/// An indexed triangle mesh in its own frame. Triangles are counter-clockwise seen from outside.
+struct TriangleMesh {
+  std::vector<Eigen::Vector3d> vertices;
+  std::vector<std::array<int, 3>> triangles;
+};
+
+/// Facts about a mesh that decide whether mass properties can be computed from it.
+struct MeshReport {
+  int triangles = 0;
+  int degenerate_triangles = 0;   ///< zero-area triangles (area below 1e-12 of bbox diagonal^2)
+  int boundary_edges = 0;         ///< edges used by exactly one triangle
+  int non_manifold_edges = 0;     ///< edges used by more than two triangles
+  int inconsistent_edges = 0;     ///< edges traversed twice in the same direction
+  double signed_volume = 0.0;     ///< positive for a closed, outward-oriented mesh
+  bool watertight = false;        ///< closed, manifold and consistently oriented
+};
+
+/// Checks indices and degeneracy, and measures closedness and orientation.
+/// Errors: kInvalidArgument naming `pointer` + "/triangles/i/j" or "/vertices/i/j".
+Result<MeshReport> AnalyzeMesh(const TriangleMesh& mesh, const std::string& pointer = "");
+
+/// Parses Wavefront OBJ text (v and f records; polygons are fan-triangulated; negative indices
+/// allowed; other records ignored). Errors: kInvalidArgument with the line number.
+Result<TriangleMesh> ParseObj(std::string_view text);
+
+/// Parses STL, ASCII or binary (detected by the "solid" header and the binary size rule).
+/// Coincident vertices are merged so that the mesh is indexed.
+Result<TriangleMesh> ParseStl(std::string_view bytes);
+
+/// Parses OBJ or STL, chosen by `format` ("obj", "stl") or, when empty, by sniffing the bytes.
+Result<TriangleMesh> ParseMesh(std::string_view bytes, std::string_view format = "");
+
+}  // namespace dismantle

@@ -1,0 +1,40 @@
+#!/bin/sh
+# Installs every Debian package Dismantle needs to build, test and run.
+# Idempotent: packages already present are skipped by apt-get. Works on a minimal
+# Debian 12 (no compiler, cmake or git yet). Run as root or with sudo available.
+set -eu
+
+PACKAGES="
+  ca-certificates git build-essential cmake ninja-build pkg-config
+  clang-format
+  libsimbody-dev libeigen3-dev libfcl-dev libccd-dev libompl-dev
+  libboost-serialization-dev libboost-filesystem-dev libboost-system-dev
+  libcpp-httplib-dev nlohmann-json3-dev libsqlite3-dev sqlite3
+  libexpected-dev libspdlog-dev libfmt-dev libcli11-dev
+  libgtest-dev libgmock-dev libbenchmark-dev
+  libqhull-dev libbullet-extras-dev libbullet-dev
+"
+if [ "${DISMANTLE_WITH_BROWSER:-0}" = "1" ]; then
+  PACKAGES="$PACKAGES chromium nodejs npm"
+fi
+
+SUDO=""
+if [ "$(id -u)" != "0" ]; then SUDO="sudo"; fi
+
+missing=""
+for p in $PACKAGES; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing="$missing $p"
+  fi
+done
+
+if [ -z "$missing" ]; then
+  echo "install-deps: all packages present"
+  exit 0
+fi
+
+echo "install-deps: installing$missing"
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -qq
+# shellcheck disable=SC2086
+$SUDO apt-get install -y -qq --no-install-recommends $missing

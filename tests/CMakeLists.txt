@@ -1,0 +1,34 @@
+include(GoogleTest)
+
+# Test binaries per area; sources are globbed so adding a *_test.cc needs no edit here.
+function(dismantle_test name)
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  file(GLOB srcs CONFIGURE_DEPENDS ${T_SOURCES})
+  if(NOT srcs)
+    return()
+  endif()
+  add_executable(${name} ${srcs})
+  target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest GTest::gmock GTest::gtest_main
+    dismantle_warnings)
+  target_compile_definitions(${name} PRIVATE
+    DISMANTLE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    DISMANTLE_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
+    DISMANTLE_BINARY="$<TARGET_FILE:dismantle>")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endfunction()
+
+dismantle_test(core_tests
+  SOURCES core/scene/*_test.cc core/geometry/*_test.cc core/graph/*_test.cc
+  LIBS dismantle_core)
+dismantle_test(physics_tests
+  SOURCES core/physics/*_test.cc
+  LIBS dismantle_physics dismantle_api)
+dismantle_test(api_tests
+  SOURCES api/*_test.cc
+  LIBS dismantle_api nlohmann_json::nlohmann_json)
+dismantle_test(cli_tests
+  SOURCES cli/*_test.cc
+  LIBS dismantle_core nlohmann_json::nlohmann_json)
+if(TARGET cli_tests)
+  add_dependencies(cli_tests dismantle)
+endif()
