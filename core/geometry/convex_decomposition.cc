@@ -1,18 +1,605 @@
+// Convex hulls (qhull, reentrant C API) and the convex decomposition of non-convex meshes.
+//
+// The decomposition is a binary space partition of the solid by planes of its own faces: a piece
+// is the solid intersected with a convex cell (the half-spaces of the cuts that made it). Its
+// boundary is the mesh surface clipped to the cell plus flat caps on the cell planes, so its
+// hull is the hull of the clipped surface points and of the cell corners inside the solid. Cells
+// are disjoint, hence so are the hulls (each hull stays inside its cell): pieces never overlap,
+// and a hull exceeds its piece only by the concavity left inside that piece.
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <map>
+#include <string>
+#include <unordered_map>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Geometry>
+
 #include "core/geometry/convex_polytope.h"
 
-namespace dismantle {
-
-// Placeholder until the hull and decomposition land: the geometry helper replaces this file.
-Result<ConvexPolytope> ConvexHull(const std::vector<Eigen::Vector3d>& points) {
-  (void)points;
-  return Fail(ErrorCode::kUnimplemented, "convex hull not implemented yet");
+extern "C" {
+#include <libqhull_r/qhull_ra.h>
 }
+
+namespace dismantle {
+namespace {
+
+// One qhull run with its memory and a captured error stream. qhull reports errors through
+// longjmp inside qh_new_qhull, which turns them into an exit code; nothing throws.
+class QhullRun {
+ public:
+  QhullRun() {
+    err_ = open_memstream(&err_text_, &err_size_);
+    qh_zero(&qh_, err_);
+  }
+  ~QhullRun() {
+    qh_freeqhull(&qh_, !qh_ALL);
+    int curlong = 0;
+    int totlong = 0;
+    qh_memfreeshort(&qh_, &curlong, &totlong);
+    if (err_ != nullptr) std::fclose(err_);
+    std::free(err_text_);
+  }
+  QhullRun(const QhullRun&) = delete;
+  QhullRun& operator=(const QhullRun&) = delete;
+
+  // Runs qhull on `coords` (x, y, z triples, kept alive by the caller). Returns the exit code.
+  int Run(std::vector<double>* coords, const std::string& options) {
+    std::string command = "qhull " + options;
+    return qh_new_qhull(&qh_, 3, static_cast<int>(coords->size() / 3), coords->data(), False,
+                        command.data(), nullptr, err_);
+  }
+
+  std::string ErrorText() {
+    if (err_ != nullptr) std::fflush(err_);
+    std::string text = err_text_ != nullptr ? std::string(err_text_, err_size_) : std::string();
+    if (text.size() > 300) text.resize(300);
+    return text;
+  }
+
+  qhT* qh() { return &qh_; }
+
+ private:
+  qhT qh_;
+  FILE* err_ = nullptr;
+  char* err_text_ = nullptr;
+  size_t err_size_ = 0;
+};
+
+std::vector<double> Flatten(const std::vector<Eigen::Vector3d>& points) {
+  std::vector<double> coords;
+  coords.reserve(points.size() * 3);
+  for (const Eigen::Vector3d& p : points) {
+    coords.push_back(p.x());
+    coords.push_back(p.y());
+    coords.push_back(p.z());
+  }
+  return coords;
+}
+
+// Largest bounding-box extent of `points`, or -1 when a coordinate is not finite.
+double Extent(const std::vector<Eigen::Vector3d>& points) {
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300);
+  Eigen::Vector3d hi = -lo;
+  for (const Eigen::Vector3d& p : points) {
+    if (!p.allFinite()) return -1.0;
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  }
+  return points.empty() ? 0.0 : (hi - lo).maxCoeff();
+}
+
+// True if the points span three dimensions by more than `tolerance`.
+bool IsFullDimensional(const std::vector<Eigen::Vector3d>& points, double tolerance) {
+  const Eigen::Vector3d& a = points[0];
+  auto farthest = [&points](auto&& distance) {
+    size_t best = 0;
+    double best_d = -1.0;
+    for (size_t i = 0; i < points.size(); ++i) {
+      const double d = distance(points[i]);
+      if (d > best_d) {
+        best_d = d;
+        best = i;
+      }
+    }
+    return std::make_pair(best, best_d);
+  };
+  const auto [ib, db] = farthest([&a](const Eigen::Vector3d& p) { return (p - a).norm(); });
+  if (db <= tolerance) return false;
+  const Eigen::Vector3d u = (points[ib] - a).normalized();
+  const auto [ic, dc] = farthest([&a, &u](const Eigen::Vector3d& p) {
+    const Eigen::Vector3d w = p - a;
+    return (w - w.dot(u) * u).norm();
+  });
+  if (dc <= tolerance) return false;
+  const Eigen::Vector3d n = u.cross(points[ic] - a).normalized();
+  const auto [id, dd] =
+      farthest([&a, &n](const Eigen::Vector3d& p) { return std::abs((p - a).dot(n)); });
+  (void)id;
+  return dd > tolerance;
+}
+
+// Volume of the convex hull of `points` (full-dimensional input), or 0 if qhull fails.
+double HullVolume(const std::vector<Eigen::Vector3d>& points) {
+  if (points.size() < 4) return 0.0;
+  std::vector<double> coords = Flatten(points);
+  QhullRun run;
+  if (run.Run(&coords, "Qt") != 0) return 0.0;
+  qh_getarea(run.qh(), run.qh()->facet_list);
+  return run.qh()->totvol;
+}
+
+}  // namespace
+
+Result<ConvexPolytope> ConvexHull(const std::vector<Eigen::Vector3d>& points) {
+  if (points.size() < 4) {
+    return Fail(ErrorCode::kInvalidArgument, "a convex hull needs at least 4 points, got " +
+                                                 std::to_string(points.size()));
+  }
+  const double extent = Extent(points);
+  if (extent < 0.0) return Fail(ErrorCode::kInvalidArgument, "hull points must be finite");
+  const double tolerance = 1e-9 * extent;
+  if (extent == 0.0 || !IsFullDimensional(points, tolerance)) {
+    return Fail(ErrorCode::kInvalidArgument, "hull points are coplanar or coincident");
+  }
+  // Pre-merge facets whose centrums lie within a relative 1e-7 of each other's planes: CAD
+  // data in single precision has coplanar faces that differ by that much.
+  char merge[64];
+  std::snprintf(merge, sizeof(merge), "C-%.3g", std::max(1e-7 * extent, 1e-300));
+  std::vector<double> coords = Flatten(points);
+  QhullRun run;
+  if (const int code = run.Run(&coords, merge); code != 0) {
+    return Fail(ErrorCode::kInvalidArgument, "qhull failed (" + std::to_string(code) +
+                                                 "): " + run.ErrorText());
+  }
+  qhT* qh = run.qh();
+
+  // Collect each facet's vertex loop (qhull orders 3-d facet vertices along the ridges).
+  std::vector<std::vector<int>> loops;
+  std::vector<Eigen::Vector3d> normals;
+  facetT* facet = nullptr;
+  FORALLfacets {
+    if (facet->upperdelaunay) continue;
+    setT* vertices = qh_facet3vertex(qh, facet);
+    std::vector<int> loop;
+    vertexT* vertex = nullptr;
+    vertexT** vertexp = nullptr;
+    FOREACHvertex_(vertices) { loop.push_back(qh_pointid(qh, vertex->point)); }
+    qh_settempfree(qh, &vertices);
+    loops.push_back(std::move(loop));
+    normals.emplace_back(facet->normal[0], facet->normal[1], facet->normal[2]);
+  }
+
+  // A hull vertex is a corner of at least three faces; points qhull kept on an edge (two
+  // faces) are dropped from the loops.
+  std::vector<int> face_count(points.size(), 0);
+  for (const std::vector<int>& loop : loops) {
+    for (int id : loop) ++face_count[id];
+  }
+  std::vector<int> remap(points.size(), -1);
+  std::vector<Eigen::Vector3d> vertices;
+  std::vector<std::vector<int>> faces;
+  for (size_t f = 0; f < loops.size(); ++f) {
+    std::vector<int> loop;
+    for (int id : loops[f]) {
+      if (face_count[id] >= 3) loop.push_back(id);
+    }
+    if (loop.size() < 3) continue;
+    // Orient counter-clockwise seen from outside (along qhull's outward normal).
+    Eigen::Vector3d newell = Eigen::Vector3d::Zero();
+    for (size_t i = 0; i < loop.size(); ++i) {
+      newell += points[loop[i]].cross(points[loop[(i + 1) % loop.size()]]);
+    }
+    if (newell.dot(normals[f]) < 0.0) std::reverse(loop.begin(), loop.end());
+    for (int& id : loop) {
+      if (remap[id] < 0) {
+        remap[id] = static_cast<int>(vertices.size());
+        vertices.push_back(points[id]);
+      }
+      id = remap[id];
+    }
+    faces.push_back(std::move(loop));
+  }
+  if (faces.size() < 4) {
+    return Fail(ErrorCode::kInvalidArgument, "hull points are nearly coplanar");
+  }
+  return MakePolytope(std::move(vertices), std::move(faces));
+}
+
+namespace {
+
+// A half-space n . x <= d.
+struct Plane {
+  Eigen::Vector3d n;
+  double d = 0.0;
+};
+
+// A piece of the solid: the mesh surface clipped to a convex cell, as polygons in a flat array.
+struct Piece {
+  std::vector<Plane> cell;
+  std::vector<int> tri;                  // source triangle of each polygon
+  std::vector<int> start{0};             // polygon k is pts[start[k] .. start[k+1])
+  std::vector<Eigen::Vector3d> pts;
+  std::vector<Eigen::Vector3d> unique;   // distinct polygon vertices
+  double hull_volume = 0.0;
+  double concavity = 0.0;
+  bool done = false;
+};
+
+// What the decomposition knows about the source mesh.
+struct MeshInfo {
+  const TriangleMesh* mesh = nullptr;
+  std::vector<Eigen::Vector3d> normal;   // unit normal per triangle (zero if degenerate)
+  std::vector<double> area;
+  std::vector<int> group;                // candidate plane group per triangle, or -1
+  std::vector<Plane> groups;             // candidate cut planes (faces next to concave edges)
+  double eps = 0.0;                      // "on the plane" distance
+  double min_cut = 0.0;                  // a cut must leave material beyond this on both sides
+};
+
+// Clips the polygon `in` to n . x <= d (points within eps count as inside) and appends it.
+void ClipPolygon(const Eigen::Vector3d* in, int count, const Plane& plane, double eps,
+                 std::vector<Eigen::Vector3d>* out) {
+  for (int i = 0; i < count; ++i) {
+    const Eigen::Vector3d& a = in[i];
+    const Eigen::Vector3d& b = in[(i + 1) % count];
+    const double sa = plane.n.dot(a) - plane.d;
+    const double sb = plane.n.dot(b) - plane.d;
+    if (sa <= eps) out->push_back(a);
+    if ((sa < -eps && sb > eps) || (sa > eps && sb < -eps)) {
+      // Canonical endpoint order: both polygons sharing the edge get the same point.
+      const bool swap = std::lexicographical_compare(b.data(), b.data() + 3, a.data(),
+                                                     a.data() + 3);
+      const Eigen::Vector3d& p = swap ? b : a;
+      const Eigen::Vector3d& q = swap ? a : b;
+      const double sp = swap ? sb : sa;
+      const double sq = swap ? sa : sb;
+      out->push_back(p + (sp / (sp - sq)) * (q - p));
+    }
+  }
+}
+
+void FinishPoints(Piece* piece) {
+  piece->unique = piece->pts;
+  std::sort(piece->unique.begin(), piece->unique.end(),
+            [](const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+              return std::lexicographical_compare(a.data(), a.data() + 3, b.data(), b.data() + 3);
+            });
+  piece->unique.erase(std::unique(piece->unique.begin(), piece->unique.end()),
+                      piece->unique.end());
+}
+
+// Splits `piece` by `plane` into the part below (n . x <= d) and the part above.
+void Split(const Piece& piece, const Plane& plane, const MeshInfo& info, Piece* below,
+           Piece* above) {
+  const Plane flipped{-plane.n, -plane.d};
+  std::vector<Eigen::Vector3d> scratch;
+  for (size_t k = 0; k + 1 < piece.start.size(); ++k) {
+    const int begin = piece.start[k];
+    const int count = piece.start[k + 1] - begin;
+    bool neg = false;
+    bool pos = false;
+    for (int i = 0; i < count; ++i) {
+      const double s = plane.n.dot(piece.pts[begin + i]) - plane.d;
+      neg = neg || s < -info.eps;
+      pos = pos || s > info.eps;
+    }
+    if (!neg && !pos) {
+      // A face lying in the cut plane bounds the material behind its normal.
+      (info.normal[piece.tri[k]].dot(plane.n) >= 0.0 ? neg : pos) = true;
+    }
+    for (int side = 0; side < 2; ++side) {
+      if (side == 0 ? !neg : !pos) continue;
+      Piece* out = side == 0 ? below : above;
+      scratch.clear();
+      ClipPolygon(&piece.pts[begin], count, side == 0 ? plane : flipped, info.eps, &scratch);
+      if (scratch.size() < 3) continue;
+      out->tri.push_back(piece.tri[k]);
+      out->pts.insert(out->pts.end(), scratch.begin(), scratch.end());
+      out->start.push_back(static_cast<int>(out->pts.size()));
+    }
+  }
+  below->cell = piece.cell;
+  below->cell.push_back(plane);
+  above->cell = piece.cell;
+  above->cell.push_back(flipped);
+}
+
+// The points of the two sides of `plane` (unique points plus edge crossings), for scoring.
+double SplitCost(const Piece& piece, const Plane& plane, const MeshInfo& info) {
+  std::vector<Eigen::Vector3d> below;
+  std::vector<Eigen::Vector3d> above;
+  for (const Eigen::Vector3d& p : piece.unique) {
+    const double s = plane.n.dot(p) - plane.d;
+    if (s <= info.eps) below.push_back(p);
+    if (s >= -info.eps) above.push_back(p);
+  }
+  for (size_t k = 0; k + 1 < piece.start.size(); ++k) {
+    const int begin = piece.start[k];
+    const int count = piece.start[k + 1] - begin;
+    for (int i = 0; i < count; ++i) {
+      const Eigen::Vector3d& a = piece.pts[begin + i];
+      const Eigen::Vector3d& b = piece.pts[begin + (i + 1) % count];
+      const double sa = plane.n.dot(a) - plane.d;
+      const double sb = plane.n.dot(b) - plane.d;
+      if ((sa < -info.eps && sb > info.eps) || (sa > info.eps && sb < -info.eps)) {
+        const Eigen::Vector3d x = a + (sa / (sa - sb)) * (b - a);
+        below.push_back(x);
+        above.push_back(x);
+      }
+    }
+  }
+  return HullVolume(below) + HullVolume(above);
+}
+
+// Generalised winding number of the mesh at `p` (1 inside, 0 outside, 1/2 on the surface).
+double WindingNumber(const TriangleMesh& mesh, const Eigen::Vector3d& p) {
+  double total = 0.0;
+  for (const std::array<int, 3>& t : mesh.triangles) {
+    const Eigen::Vector3d a = mesh.vertices[t[0]] - p;
+    const Eigen::Vector3d b = mesh.vertices[t[1]] - p;
+    const Eigen::Vector3d c = mesh.vertices[t[2]] - p;
+    const double la = a.norm();
+    const double lb = b.norm();
+    const double lc = c.norm();
+    const double det = a.dot(b.cross(c));
+    const double den = la * lb * lc + a.dot(b) * lc + b.dot(c) * la + c.dot(a) * lb;
+    total += 2.0 * std::atan2(det, den);
+  }
+  return total / (4.0 * M_PI);
+}
+
+// Corners of the cell that lie inside the solid: piece vertices with no surface through them.
+std::vector<Eigen::Vector3d> InteriorCellCorners(const Piece& piece, const MeshInfo& info) {
+  std::vector<Eigen::Vector3d> corners;
+  const size_t m = piece.cell.size();
+  for (size_t i = 0; i < m; ++i) {
+    for (size_t j = i + 1; j < m; ++j) {
+      for (size_t k = j + 1; k < m; ++k) {
+        Eigen::Matrix3d a;
+        a.row(0) = piece.cell[i].n;
+        a.row(1) = piece.cell[j].n;
+        a.row(2) = piece.cell[k].n;
+        if (std::abs(a.determinant()) < 1e-9) continue;
+        const Eigen::Vector3d x =
+            a.partialPivLu().solve(Eigen::Vector3d(piece.cell[i].d, piece.cell[j].d,
+                                                   piece.cell[k].d));
+        bool in_cell = true;
+        for (const Plane& plane : piece.cell) {
+          in_cell = in_cell && plane.n.dot(x) - plane.d <= info.eps;
+        }
+        if (in_cell && WindingNumber(*info.mesh, x) > 0.5) corners.push_back(x);
+      }
+    }
+  }
+  return corners;
+}
+
+// Deepest point of the piece's surface below its hull: vertices and polygon centroids.
+double Concavity(const Piece& piece, const ConvexPolytope& hull) {
+  auto depth = [&hull](const Eigen::Vector3d& p) {
+    double d = 1e300;
+    for (const ConvexPolytope::Face& face : hull.faces) {
+      d = std::min(d, face.offset - face.normal.dot(p));
+    }
+    return d;
+  };
+  double worst = 0.0;
+  for (const Eigen::Vector3d& p : piece.unique) worst = std::max(worst, depth(p));
+  for (size_t k = 0; k + 1 < piece.start.size(); ++k) {
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    for (int i = piece.start[k]; i < piece.start[k + 1]; ++i) c += piece.pts[i];
+    c /= static_cast<double>(piece.start[k + 1] - piece.start[k]);
+    worst = std::max(worst, depth(c));
+  }
+  return worst;
+}
+
+// Computes the hull volume and concavity of a fresh piece. False if it is degenerate.
+bool Measure(Piece* piece) {
+  FinishPoints(piece);
+  Result<ConvexPolytope> hull = ConvexHull(piece->unique);
+  if (!hull) return false;
+  piece->hull_volume = PolytopeVolume(*hull);
+  piece->concavity = Concavity(*piece, *hull);
+  return true;
+}
+
+MeshInfo Analyze(const TriangleMesh& mesh, double diagonal) {
+  MeshInfo info;
+  info.mesh = &mesh;
+  info.eps = std::max(1e-6 * diagonal, 1e-12);
+  info.min_cut = 1e-4 * diagonal;
+  const size_t n = mesh.triangles.size();
+  info.normal.assign(n, Eigen::Vector3d::Zero());
+  info.area.assign(n, 0.0);
+  info.group.assign(n, -1);
+  for (size_t t = 0; t < n; ++t) {
+    const auto& tri = mesh.triangles[t];
+    const Eigen::Vector3d c = (mesh.vertices[tri[1]] - mesh.vertices[tri[0]])
+                                  .cross(mesh.vertices[tri[2]] - mesh.vertices[tri[0]]);
+    info.area[t] = 0.5 * c.norm();
+    if (c.norm() > 0.0) info.normal[t] = c.normalized();
+  }
+  // Concave edges: the far vertex of one triangle lies in front of the other's plane.
+  std::map<std::pair<int, int>, std::vector<int>> edges;
+  for (size_t t = 0; t < n; ++t) {
+    for (int e = 0; e < 3; ++e) {
+      const int a = mesh.triangles[t][e];
+      const int b = mesh.triangles[t][(e + 1) % 3];
+      edges[{std::min(a, b), std::max(a, b)}].push_back(static_cast<int>(t));
+    }
+  }
+  std::vector<char> concave(n, 0);
+  for (const auto& [key, tris] : edges) {
+    if (tris.size() != 2) continue;
+    const int t1 = tris[0];
+    const int t2 = tris[1];
+    if (info.area[t1] == 0.0 || info.area[t2] == 0.0) continue;
+    if (info.normal[t1].dot(info.normal[t2]) > 1.0 - 1e-9) continue;
+    int far2 = 0;
+    for (int v : mesh.triangles[t2]) {
+      if (v != key.first && v != key.second) far2 = v;
+    }
+    const double s =
+        info.normal[t1].dot(mesh.vertices[far2] - mesh.vertices[key.first]);
+    if (s > info.eps) concave[t1] = concave[t2] = 1;
+  }
+  // Group the triangles next to concave edges by plane, together with their coplanar peers.
+  auto key_of = [&info](const Eigen::Vector3d& nrm, double d) {
+    const double q = 1e-5;
+    return std::array<long long, 4>{std::llround(nrm.x() / q), std::llround(nrm.y() / q),
+                                    std::llround(nrm.z() / q), std::llround(d / (4 * info.eps))};
+  };
+  std::map<std::array<long long, 4>, int> group_of;
+  for (size_t t = 0; t < n; ++t) {
+    if (!concave[t]) continue;
+    const Eigen::Vector3d& nrm = info.normal[t];
+    const double d = nrm.dot(mesh.vertices[mesh.triangles[t][0]]);
+    if (group_of.emplace(key_of(nrm, d), static_cast<int>(info.groups.size())).second) {
+      info.groups.push_back(Plane{nrm, d});
+    }
+  }
+  for (size_t t = 0; t < n; ++t) {
+    if (info.area[t] == 0.0) continue;
+    const Eigen::Vector3d& nrm = info.normal[t];
+    const double d = nrm.dot(mesh.vertices[mesh.triangles[t][0]]);
+    auto it = group_of.find(key_of(nrm, d));
+    if (it != group_of.end()) info.group[t] = it->second;
+  }
+  return info;
+}
+
+// Splits `piece` by the best candidate plane. False if no candidate separates material.
+bool SplitBest(const Piece& piece, const MeshInfo& info, Piece* below, Piece* above) {
+  // Rank the candidate planes by the area of this piece's surface lying in them.
+  std::unordered_map<int, double> local_area;
+  for (size_t k = 0; k < piece.tri.size(); ++k) {
+    const int g = info.group[piece.tri[k]];
+    if (g >= 0) local_area[g] += info.area[piece.tri[k]];
+  }
+  std::vector<std::pair<double, int>> ranked;
+  for (const auto& [g, a] : local_area) {
+    const Plane& plane = info.groups[g];
+    bool neg = false;
+    bool pos = false;
+    for (const Eigen::Vector3d& p : piece.unique) {
+      const double s = plane.n.dot(p) - plane.d;
+      neg = neg || s < -info.min_cut;
+      pos = pos || s > info.min_cut;
+      if (neg && pos) break;
+    }
+    if (neg && pos) ranked.emplace_back(-a, g);
+  }
+  std::sort(ranked.begin(), ranked.end());
+  constexpr size_t kCandidates = 8;
+  if (ranked.size() > kCandidates) ranked.resize(kCandidates);
+  int best = -1;
+  double best_cost = 1e300;
+  for (const auto& [neg_area, g] : ranked) {
+    (void)neg_area;
+    const double cost = SplitCost(piece, info.groups[g], info);
+    if (cost > 0.0 && cost < best_cost * (1.0 - 1e-9)) {
+      best_cost = cost;
+      best = g;
+    }
+  }
+  if (best < 0) return false;
+  Split(piece, info.groups[best], info, below, above);
+  return below->tri.size() > 0 && above->tri.size() > 0;
+}
+
+}  // namespace
 
 Result<std::vector<ConvexPolytope>> DecomposeConvex(const TriangleMesh& mesh,
                                                     const DecompositionOptions& options) {
-  (void)mesh;
-  (void)options;
-  return Fail(ErrorCode::kUnimplemented, "convex decomposition not implemented yet");
+  if (mesh.triangles.size() < 4) {
+    return Fail(ErrorCode::kInvalidArgument, "a solid mesh needs at least 4 triangles");
+  }
+  for (const auto& t : mesh.triangles) {
+    for (int v : t) {
+      if (v < 0 || v >= static_cast<int>(mesh.vertices.size())) {
+        return Fail(ErrorCode::kInvalidArgument, "triangle index out of range");
+      }
+    }
+  }
+  Result<ConvexPolytope> hull = ConvexHull(mesh.vertices);
+  if (!hull) return tl::unexpected(hull.error());
+  // Signed volume of the solid from its triangles, about the hull centroid.
+  double volume = 0.0;
+  for (const auto& t : mesh.triangles) {
+    const Eigen::Vector3d a = mesh.vertices[t[0]] - hull->centroid;
+    const Eigen::Vector3d b = mesh.vertices[t[1]] - hull->centroid;
+    const Eigen::Vector3d c = mesh.vertices[t[2]] - hull->centroid;
+    volume += a.dot(b.cross(c)) / 6.0;
+  }
+  if (!(volume > 0.0)) {
+    return Fail(ErrorCode::kInvalidArgument,
+                "mesh encloses no positive volume (open or inward-facing)");
+  }
+  const double hull_volume = PolytopeVolume(*hull);
+  if (hull_volume - volume <= options.convexity_tolerance * volume) {
+    return std::vector<ConvexPolytope>{std::move(*hull)};
+  }
+
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300);
+  Eigen::Vector3d hi = -lo;
+  for (const Eigen::Vector3d& v : mesh.vertices) {
+    lo = lo.cwiseMin(v);
+    hi = hi.cwiseMax(v);
+  }
+  const double diagonal = (hi - lo).norm();
+  const MeshInfo info = Analyze(mesh, diagonal);
+  const double max_concavity = options.max_concavity * diagonal;
+  const size_t max_pieces = static_cast<size_t>(std::max(options.max_pieces, 1));
+
+  std::vector<Piece> pieces(1);
+  for (size_t t = 0; t < mesh.triangles.size(); ++t) {
+    if (info.area[t] == 0.0) continue;
+    pieces[0].tri.push_back(static_cast<int>(t));
+    for (int v : mesh.triangles[t]) pieces[0].pts.push_back(mesh.vertices[v]);
+    pieces[0].start.push_back(static_cast<int>(pieces[0].pts.size()));
+  }
+  if (!Measure(&pieces[0])) return Fail(ErrorCode::kInternal, "cannot measure the mesh hull");
+
+  // Split the most concave piece until all are convex within tolerance or the budget is spent.
+  while (pieces.size() < max_pieces) {
+    int worst = -1;
+    for (size_t i = 0; i < pieces.size(); ++i) {
+      if (pieces[i].done) continue;
+      if (pieces[i].concavity <= max_concavity) {
+        pieces[i].done = true;
+        continue;
+      }
+      if (worst < 0 || pieces[i].concavity > pieces[worst].concavity) worst = static_cast<int>(i);
+    }
+    if (worst < 0) break;
+    Piece below;
+    Piece above;
+    if (!SplitBest(pieces[worst], info, &below, &above) || !Measure(&below) ||
+        !Measure(&above)) {
+      pieces[worst].done = true;
+      continue;
+    }
+    pieces[worst] = std::move(below);
+    pieces.push_back(std::move(above));
+  }
+
+  std::vector<ConvexPolytope> out;
+  for (Piece& piece : pieces) {
+    std::vector<Eigen::Vector3d> points = piece.unique;
+    const std::vector<Eigen::Vector3d> corners = InteriorCellCorners(piece, info);
+    points.insert(points.end(), corners.begin(), corners.end());
+    Result<ConvexPolytope> piece_hull = ConvexHull(points);
+    if (piece_hull) out.push_back(std::move(*piece_hull));
+  }
+  if (out.empty()) return Fail(ErrorCode::kInternal, "convex decomposition produced no piece");
+  return out;
 }
 
 }  // namespace dismantle

@@ -5,6 +5,8 @@
 #include <map>
 #include <utility>
 
+#include <Eigen/Geometry>
+
 namespace dismantle {
 
 ConvexPolytope MakePolytope(std::vector<Eigen::Vector3d> vertices,
