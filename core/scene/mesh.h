@@ -9,6 +9,7 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 
 #include "core/common/error.h"
 
@@ -29,6 +30,7 @@ struct MeshReport {
   int inconsistent_edges = 0;     ///< edges traversed twice in the same direction
   double signed_volume = 0.0;     ///< positive for a closed, outward-oriented mesh
   bool watertight = false;        ///< closed, manifold and consistently oriented
+  int first_degenerate = -1;      ///< index of the first zero-area triangle, or -1
 };
 
 /// Checks indices and degeneracy, and measures closedness and orientation.
