@@ -4,4 +4,7 @@ foreach(src ${bench_sources})
   add_executable(${name} ${src})
   target_link_libraries(${name} PRIVATE dismantle_physics dismantle_api dismantle_warnings
     Threads::Threads)
+  if(TARGET dismantle_test_support)
+    target_link_libraries(${name} PRIVATE dismantle_test_support)
+  endif()
 endforeach()

@@ -32,3 +32,10 @@ dismantle_test(cli_tests
 if(TARGET cli_tests)
   add_dependencies(cli_tests dismantle)
 endif()
+
+# Scene families with analytic truth, shared by the physics tests and the benchmarks.
+add_library(dismantle_test_support STATIC support/scene_families.cc)
+target_link_libraries(dismantle_test_support PUBLIC dismantle_core PRIVATE dismantle_warnings)
+if(TARGET physics_tests)
+  target_link_libraries(physics_tests PRIVATE dismantle_test_support)
+endif()

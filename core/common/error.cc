@@ -21,8 +21,11 @@ const char* ErrorCodeName(ErrorCode code) {
 std::string Error::ToString() const {
   std::string out = message;
   for (const FieldViolation& v : violations) {
-    if (!out.empty()) out += "\n";
-    out += "  " + (v.pointer.empty() ? std::string("/") : v.pointer) + ": " + v.detail;
+    if (!out.empty()) out.push_back('\n');
+    out.append("  ");
+    out.append(v.pointer.empty() ? std::string("/") : v.pointer);
+    out.append(": ");
+    out.append(v.detail);
   }
   return out;
 }

@@ -20,7 +20,8 @@ struct StabilityOptions {
   // Protocol.
   double simulated_time = 1.5;     ///< T: total simulated time, s (settle included)
   double settle_time = 0.3;        ///< damped settle at the start, s (0 disables it)
-  double settle_damping = 1.0;     ///< global damper during the settle, N s/m per kg
+  double settle_damping = 2.0;     ///< linear damping rate during the settle, 1/s (x mass)
+  double settle_angular_damping = 1000.0;  ///< angular damping rate during the settle, 1/s (x inertia)
   double check_interval = 0.01;    ///< simulated time between checks, s
   // Verdict thresholds (Algorithm 2 plus the pose criterion of SPEC.md).
   double lin_vel_threshold = 0.05;      ///< m/s after the settle (scaled)

@@ -1,0 +1,391 @@
+#include "core/physics/polytope_contact.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace dismantle {
+namespace {
+
+using Eigen::Vector3d;
+
+constexpr double kParallel = 1e-6;
+// Floor on a clipped point's weight so that a corner or a short edge still carries load; points
+// enter and leave the manifold at the tolerance depth, where their force is zero whatever the
+// weight, so the floor keeps the force continuous.
+constexpr double kMinWeight = 0.25;
+
+double MinDot(const std::vector<Vector3d>& pts, const Vector3d& n) {
+  double m = std::numeric_limits<double>::infinity();
+  for (const Vector3d& p : pts) m = std::min(m, n.dot(p));
+  return m;
+}
+
+double MaxDot(const std::vector<Vector3d>& pts, const Vector3d& n) {
+  double m = -std::numeric_limits<double>::infinity();
+  for (const Vector3d& p : pts) m = std::max(m, n.dot(p));
+  return m;
+}
+
+// Keeps the part of `poly` with n.x <= d (Sutherland-Hodgman, one plane). Points on the plane
+// count as inside; the intersection points land exactly on the plane.
+void ClipPolygon(const std::vector<Vector3d>& poly, const Vector3d& n, double d,
+                 std::vector<Vector3d>* out) {
+  out->clear();
+  const size_t count = poly.size();
+  if (count == 0) return;
+  for (size_t i = 0; i < count; ++i) {
+    const Vector3d& a = poly[i];
+    const Vector3d& b = poly[(i + 1) % count];
+    const double da = n.dot(a) - d;
+    const double db = n.dot(b) - d;
+    const bool a_in = da <= 1e-12;
+    const bool b_in = db <= 1e-12;
+    if (a_in) out->push_back(a);
+    if (a_in != b_in) {
+      const double t = da / (da - db);
+      out->push_back(a + t * (b - a));
+    }
+  }
+}
+
+// Removes consecutive near-duplicates (including last vs first).
+void Dedupe(std::vector<Vector3d>* poly, double eps) {
+  std::vector<Vector3d> kept;
+  kept.reserve(poly->size());
+  for (const Vector3d& p : *poly) {
+    if (kept.empty() || (p - kept.back()).squaredNorm() > eps * eps) kept.push_back(p);
+  }
+  while (kept.size() > 1 && (kept.front() - kept.back()).squaredNorm() <= eps * eps) {
+    kept.pop_back();
+  }
+  poly->swap(kept);
+}
+
+// Closest points between segments p0-p1 and q0-q1.
+void ClosestSegmentPoints(const Vector3d& p0, const Vector3d& p1, const Vector3d& q0,
+                          const Vector3d& q1, Vector3d* cp, Vector3d* cq) {
+  const Vector3d d1 = p1 - p0, d2 = q1 - q0, r = p0 - q0;
+  const double a = d1.squaredNorm(), e = d2.squaredNorm(), f = d2.dot(r);
+  double s = 0.0, t = 0.0;
+  if (a <= 1e-24 && e <= 1e-24) {
+    *cp = p0;
+    *cq = q0;
+    return;
+  }
+  if (a <= 1e-24) {
+    t = std::clamp(f / e, 0.0, 1.0);
+  } else {
+    const double c = d1.dot(r);
+    if (e <= 1e-24) {
+      s = std::clamp(-c / a, 0.0, 1.0);
+    } else {
+      const double b = d1.dot(d2);
+      const double denom = a * e - b * b;
+      s = denom > 1e-24 ? std::clamp((b * f - c * e) / denom, 0.0, 1.0) : 0.0;
+      t = (b * s + f) / e;
+      if (t < 0.0) {
+        t = 0.0;
+        s = std::clamp(-c / a, 0.0, 1.0);
+      } else if (t > 1.0) {
+        t = 1.0;
+        s = std::clamp((b - c) / a, 0.0, 1.0);
+      }
+    }
+  }
+  *cp = p0 + s * d1;
+  *cq = q0 + t * d2;
+}
+
+// The edge of `poly` parallel to `dir` that is extreme along n (max if `want_max`).
+bool SupportEdge(const WorldPolytope& poly, const Vector3d& dir, const Vector3d& n,
+                 bool want_max, Vector3d* e0, Vector3d* e1) {
+  double best = want_max ? -std::numeric_limits<double>::infinity()
+                         : std::numeric_limits<double>::infinity();
+  bool found = false;
+  for (const std::array<int, 2>& e : poly.local->edges) {
+    const Vector3d& a = poly.vertices[e[0]];
+    const Vector3d& b = poly.vertices[e[1]];
+    const Vector3d d = b - a;
+    const double len = d.norm();
+    if (len <= 0.0 || d.cross(dir).norm() > 1e-4 * len) continue;
+    const double v = n.dot(0.5 * (a + b));
+    if (want_max ? v > best : v < best) {
+      best = v;
+      *e0 = a;
+      *e1 = b;
+      found = true;
+    }
+  }
+  return found;
+}
+
+// Face contact: clips B's incident face against A's reference face `ref`, normal n (A to B).
+// When `flip` is set the roles are swapped (reference on B) and normals are negated.
+void FaceContact(const WorldPolytope& ref_poly, int ref, const WorldPolytope& inc_poly,
+                 bool flip, double tolerance, double reference_length,
+                 std::vector<ContactPoint>* out) {
+  const Vector3d& n = ref_poly.normals[ref];
+  const double offset = ref_poly.offsets[ref];
+  // Incident face: most anti-parallel to the reference normal.
+  int inc = 0;
+  double best = std::numeric_limits<double>::infinity();
+  for (size_t j = 0; j < inc_poly.normals.size(); ++j) {
+    const double d = inc_poly.normals[j].dot(n);
+    if (d < best) {
+      best = d;
+      inc = static_cast<int>(j);
+    }
+  }
+  std::vector<Vector3d> poly, tmp;
+  for (int vi : inc_poly.local->faces[inc].loop) poly.push_back(inc_poly.vertices[vi]);
+  const std::vector<int>& loop = ref_poly.local->faces[ref].loop;
+  for (size_t k = 0; k < loop.size() && !poly.empty(); ++k) {
+    const Vector3d& a = ref_poly.vertices[loop[k]];
+    const Vector3d& b = ref_poly.vertices[loop[(k + 1) % loop.size()]];
+    const Vector3d side = (b - a).cross(n);
+    const double len = side.norm();
+    if (len <= 0.0) continue;
+    const Vector3d m = side / len;
+    ClipPolygon(poly, m, m.dot(a), &tmp);
+    poly.swap(tmp);
+  }
+  // Keep the part deeper than the tolerance below the reference plane.
+  ClipPolygon(poly, n, offset - tolerance, &tmp);
+  poly.swap(tmp);
+  Dedupe(&poly, 1e-9 * std::max(reference_length, 1e-6));
+  const size_t count = poly.size();
+  if (count == 0) return;
+  for (size_t k = 0; k < count; ++k) {
+    const Vector3d& p = poly[k];
+    const double depth = offset - n.dot(p);
+    double w = kMinWeight;
+    if (count > 1) {
+      const double lp = (p - poly[(k + count - 1) % count]).norm();
+      const double ln = (poly[(k + 1) % count] - p).norm();
+      w = std::max(kMinWeight, 0.5 * (lp + ln) / reference_length);
+    }
+    ContactPoint c;
+    c.point = p + 0.5 * depth * n;
+    c.normal = flip ? Vector3d(-n) : n;
+    c.depth = depth;
+    c.weight = w;
+    out->push_back(c);
+  }
+}
+
+}  // namespace
+
+std::vector<Vector3d> UniqueEdgeDirections(const ConvexPolytope& polytope) {
+  std::vector<Vector3d> dirs;
+  for (const std::array<int, 2>& e : polytope.edges) {
+    Vector3d d = polytope.vertices[e[1]] - polytope.vertices[e[0]];
+    const double len = d.norm();
+    if (len <= 0.0) continue;
+    d /= len;
+    bool dup = false;
+    for (const Vector3d& o : dirs) {
+      if (o.cross(d).norm() < 1e-6) {
+        dup = true;
+        break;
+      }
+    }
+    if (!dup) dirs.push_back(d);
+  }
+  return dirs;
+}
+
+void PoseWorldPolytope(const ConvexPolytope& local, const std::vector<Vector3d>& edge_dirs,
+                       const Eigen::Matrix3d& R, const Vector3d& p, WorldPolytope* out) {
+  out->local = &local;
+  out->vertices.resize(local.vertices.size());
+  for (size_t i = 0; i < local.vertices.size(); ++i) out->vertices[i] = R * local.vertices[i] + p;
+  out->normals.resize(local.faces.size());
+  out->offsets.resize(local.faces.size());
+  for (size_t i = 0; i < local.faces.size(); ++i) {
+    out->normals[i] = R * local.faces[i].normal;
+    out->offsets[i] = local.faces[i].offset + out->normals[i].dot(p);
+  }
+  out->edge_dirs.resize(edge_dirs.size());
+  for (size_t i = 0; i < edge_dirs.size(); ++i) out->edge_dirs[i] = R * edge_dirs[i];
+  out->center = R * local.centroid + p;
+  out->radius = local.radius;
+}
+
+void CollidePolytopes(const WorldPolytope& a, const WorldPolytope& b, double tolerance,
+                      double reference_length, double edge_slop,
+                      std::vector<ContactPoint>* out) {
+  // Separating-axis test; s > -tolerance on any axis means no point is deep enough.
+  double best_a = -std::numeric_limits<double>::infinity();
+  int face_a = -1;
+  for (size_t i = 0; i < a.normals.size(); ++i) {
+    const double s = MinDot(b.vertices, a.normals[i]) - a.offsets[i];
+    if (s > -tolerance) return;
+    if (s > best_a) {
+      best_a = s;
+      face_a = static_cast<int>(i);
+    }
+  }
+  double best_b = -std::numeric_limits<double>::infinity();
+  int face_b = -1;
+  for (size_t j = 0; j < b.normals.size(); ++j) {
+    const double s = MinDot(a.vertices, b.normals[j]) - b.offsets[j];
+    if (s > -tolerance) return;
+    if (s > best_b) {
+      best_b = s;
+      face_b = static_cast<int>(j);
+    }
+  }
+  double best_e = -std::numeric_limits<double>::infinity();
+  Vector3d edge_n = Vector3d::Zero();
+  int edge_ia = -1, edge_ib = -1;
+  for (size_t i = 0; i < a.edge_dirs.size(); ++i) {
+    for (size_t j = 0; j < b.edge_dirs.size(); ++j) {
+      Vector3d n = a.edge_dirs[i].cross(b.edge_dirs[j]);
+      const double len = n.norm();
+      if (len < kParallel) continue;
+      n /= len;
+      const double s_pos = MinDot(b.vertices, n) - MaxDot(a.vertices, n);
+      const double s_neg = MinDot(a.vertices, n) - MaxDot(b.vertices, n);
+      const double s = std::max(s_pos, s_neg);
+      if (s > -tolerance) return;
+      if (s > best_e) {
+        best_e = s;
+        edge_n = s_pos >= s_neg ? n : Vector3d(-n);
+        edge_ia = static_cast<int>(i);
+        edge_ib = static_cast<int>(j);
+      }
+    }
+  }
+  const double best_face = std::max(best_a, best_b);
+  if (edge_ia >= 0 && best_e > best_face + edge_slop + 0.05 * std::abs(best_face)) {
+    Vector3d a0, a1, b0, b1;
+    if (SupportEdge(a, a.edge_dirs[edge_ia], edge_n, true, &a0, &a1) &&
+        SupportEdge(b, b.edge_dirs[edge_ib], edge_n, false, &b0, &b1)) {
+      Vector3d pa, pb;
+      ClosestSegmentPoints(a0, a1, b0, b1, &pa, &pb);
+      ContactPoint c;
+      c.point = 0.5 * (pa + pb);
+      c.normal = edge_n;
+      c.depth = -best_e;
+      c.weight = 1.0;
+      out->push_back(c);
+      return;
+    }
+  }
+  if (best_a >= best_b) {
+    FaceContact(a, face_a, b, false, tolerance, reference_length, out);
+  } else {
+    FaceContact(b, face_b, a, true, tolerance, reference_length, out);
+  }
+}
+
+void CollidePolytopeSphere(const WorldPolytope& a, const Vector3d& center, double radius,
+                           double tolerance, std::vector<ContactPoint>* out) {
+  double s_max = -std::numeric_limits<double>::infinity();
+  int face = -1;
+  for (size_t i = 0; i < a.normals.size(); ++i) {
+    const double s = a.normals[i].dot(center) - a.offsets[i];
+    if (s > radius - tolerance) return;  // separated along a face normal
+    if (s > s_max) {
+      s_max = s;
+      face = static_cast<int>(i);
+    }
+  }
+  Vector3d q = center, n = Vector3d::UnitZ();
+  double dist = 0.0;
+  if (s_max <= 0.0) {
+    // Centre inside: push out through the nearest face.
+    n = a.normals[face];
+    q = center - s_max * n;
+    dist = s_max;
+  } else {
+    // Closest point of the surface: face interiors, then edges.
+    double best = std::numeric_limits<double>::infinity();
+    for (size_t i = 0; i < a.normals.size(); ++i) {
+      const double s = a.normals[i].dot(center) - a.offsets[i];
+      if (s <= 0.0) continue;
+      const Vector3d proj = center - s * a.normals[i];
+      const std::vector<int>& loop = a.local->faces[i].loop;
+      bool inside = true;
+      for (size_t k = 0; k < loop.size(); ++k) {
+        const Vector3d& v0 = a.vertices[loop[k]];
+        const Vector3d& v1 = a.vertices[loop[(k + 1) % loop.size()]];
+        if ((v1 - v0).cross(a.normals[i]).dot(proj - v0) > 0.0) {
+          inside = false;
+          break;
+        }
+      }
+      if (inside && s < best) {
+        best = s;
+        q = proj;
+      }
+    }
+    for (const std::array<int, 2>& e : a.local->edges) {
+      const Vector3d& v0 = a.vertices[e[0]];
+      const Vector3d& v1 = a.vertices[e[1]];
+      const Vector3d d = v1 - v0;
+      const double t = std::clamp((center - v0).dot(d) / std::max(d.squaredNorm(), 1e-30), 0.0, 1.0);
+      const Vector3d p = v0 + t * d;
+      const double dd = (center - p).norm();
+      if (dd < best) {
+        best = dd;
+        q = p;
+      }
+    }
+    dist = best;
+    if (dist <= 0.0) return;
+    n = (center - q) / dist;
+  }
+  const double depth = radius - dist;
+  if (depth < tolerance) return;
+  ContactPoint c;
+  c.point = 0.5 * (q + (center - radius * n));
+  c.normal = n;
+  c.depth = depth;
+  c.weight = 4.0;
+  out->push_back(c);
+}
+
+void CollideSpheres(const Vector3d& ca, double ra, const Vector3d& cb, double rb,
+                    double tolerance, std::vector<ContactPoint>* out) {
+  const Vector3d d = cb - ca;
+  const double dist = d.norm();
+  const double depth = ra + rb - dist;
+  if (depth < tolerance || dist <= 0.0) return;
+  const Vector3d n = d / dist;
+  ContactPoint c;
+  c.point = ca + (ra - 0.5 * depth) * n;
+  c.normal = n;
+  c.depth = depth;
+  c.weight = 4.0;
+  out->push_back(c);
+}
+
+void CollideGroundPolytope(double height, const WorldPolytope& b, double tolerance,
+                           std::vector<ContactPoint>* out) {
+  for (const Vector3d& v : b.vertices) {
+    const double depth = height - v.z();
+    if (depth < tolerance) continue;
+    ContactPoint c;
+    c.point = Vector3d(v.x(), v.y(), v.z() + 0.5 * depth);
+    c.normal = Vector3d::UnitZ();
+    c.depth = depth;
+    c.weight = 1.0;
+    out->push_back(c);
+  }
+}
+
+void CollideGroundSphere(double height, const Vector3d& center, double radius, double tolerance,
+                         std::vector<ContactPoint>* out) {
+  const double depth = height - (center.z() - radius);
+  if (depth < tolerance) return;
+  ContactPoint c;
+  c.point = Vector3d(center.x(), center.y(), height - 0.5 * depth);
+  c.normal = Vector3d::UnitZ();
+  c.depth = depth;
+  c.weight = 4.0;
+  out->push_back(c);
+}
+
+}  // namespace dismantle

@@ -1,0 +1,67 @@
+#pragma once
+// Contact manifolds between convex polytopes, spheres and the ground plane: separating-axis
+// test plus face clipping, so that a resting face gets its exact contact polygon. Pure Eigen,
+// no Simbody; the stability check turns the points into forces. C++17.
+
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "core/geometry/convex_polytope.h"
+
+namespace dismantle {
+
+/// A convex polytope posed in the world, with the data the manifold code needs.
+struct WorldPolytope {
+  std::vector<Eigen::Vector3d> vertices;
+  std::vector<Eigen::Vector3d> normals;    ///< per face, world
+  std::vector<double> offsets;             ///< per face, world plane offsets
+  std::vector<Eigen::Vector3d> edge_dirs;  ///< unique edge directions, world
+  const ConvexPolytope* local = nullptr;   ///< topology (loops, edges)
+  Eigen::Vector3d center = Eigen::Vector3d::Zero();
+  double radius = 0.0;
+};
+
+/// Unique edge directions of a polytope (parallel edges merged), in its own frame.
+std::vector<Eigen::Vector3d> UniqueEdgeDirections(const ConvexPolytope& polytope);
+
+/// Poses `local` at rotation R and translation p into `out` (reusing its storage).
+void PoseWorldPolytope(const ConvexPolytope& local, const std::vector<Eigen::Vector3d>& edge_dirs,
+                       const Eigen::Matrix3d& R, const Eigen::Vector3d& p, WorldPolytope* out);
+
+/// One contact point. The normal points from body A to body B; `depth` > 0 is penetration;
+/// `weight` is the boundary length next to the point divided by the reference length (so that
+/// force stays continuous when clip vertices appear or vanish).
+struct ContactPoint {
+  Eigen::Vector3d point;
+  Eigen::Vector3d normal;
+  double depth = 0.0;
+  double weight = 1.0;
+};
+
+/// Appends the contact points between polytopes A and B (if they overlap by more than
+/// `-margin`, i.e. are closer than margin; points with depth below `tolerance` are dropped).
+/// `reference_length` normalises the weights. `edge_slop` is the absolute separation an edge
+/// axis must beat the best face axis by to be preferred.
+void CollidePolytopes(const WorldPolytope& a, const WorldPolytope& b, double tolerance,
+                      double reference_length, double edge_slop,
+                      std::vector<ContactPoint>* out);
+
+/// Appends the contact point between polytope A and the sphere (center, radius) as body B.
+void CollidePolytopeSphere(const WorldPolytope& a, const Eigen::Vector3d& center, double radius,
+                           double tolerance, std::vector<ContactPoint>* out);
+
+/// Appends the contact point between two spheres, A then B.
+void CollideSpheres(const Eigen::Vector3d& ca, double ra, const Eigen::Vector3d& cb, double rb,
+                    double tolerance, std::vector<ContactPoint>* out);
+
+/// Appends the contact points of polytope B against the ground plane z = height (A = ground):
+/// every vertex below the plane, weight 1.
+void CollideGroundPolytope(double height, const WorldPolytope& b, double tolerance,
+                           std::vector<ContactPoint>* out);
+
+/// Appends the contact point of sphere B against the ground plane.
+void CollideGroundSphere(double height, const Eigen::Vector3d& center, double radius,
+                         double tolerance, std::vector<ContactPoint>* out);
+
+}  // namespace dismantle

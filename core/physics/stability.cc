@@ -1,0 +1,542 @@
+// The stability check on Simbody. This is the only translation unit that includes Simbody; it is
+// compiled as C++17 and without NDEBUG (see CMakeLists.txt).
+#include "core/physics/stability.h"
+
+#include <Simbody.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/physics/polytope_contact.h"
+
+namespace dismantle {
+namespace {
+
+using Eigen::Matrix3d;
+using Eigen::Vector3d;
+
+constexpr double kSizeScaleLength = 0.1;  // tolerances are given for 10 cm parts
+
+Vector3d ToEigen(const SimTK::Vec3& v) { return Vector3d(v[0], v[1], v[2]); }
+SimTK::Vec3 ToSimTK(const Vector3d& v) { return SimTK::Vec3(v.x(), v.y(), v.z()); }
+Matrix3d ToEigen(const SimTK::Rotation& R) {
+  Matrix3d m;
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) m(i, j) = R[i][j];
+  }
+  return m;
+}
+
+// One body taking part in a check: free (a Simbody mobilized body) or fixed (part of ground).
+struct SimBody {
+  int scene_index = 0;
+  bool fixed = false;
+  SimTK::MobilizedBodyIndex mobod;
+  const BodyGeometry* geometry = nullptr;
+  std::vector<std::vector<Vector3d>> edge_dirs;  // per piece, body frame
+  double friction = 0.6;
+  double stiffness = 1e5;  // per unit weight, N/m
+  double mass = 0.0;
+  Vector3d p_BoBcm = Vector3d::Zero();
+  double tolerance_scale = 1.0;
+  Pose X_WB0;  // given pose
+  // Scratch, refreshed each force evaluation.
+  Matrix3d R = Matrix3d::Identity();
+  Vector3d p = Vector3d::Zero();
+  Vector3d w = Vector3d::Zero();
+  Vector3d v = Vector3d::Zero();
+  std::vector<WorldPolytope> world;
+  std::vector<Vector3d> sphere_centers;
+  Vector3d center = Vector3d::Zero();
+};
+
+struct ContactParams {
+  double hunt_crossley = 100.0;
+  double transition_velocity = 1e-4;
+  double tolerance = 0.0;
+  double reference_length = 0.1;
+  double edge_slop = 1e-4;
+  bool ground = true;
+  double ground_height = 0.0;
+  double ground_friction = 0.6;
+};
+
+// Compliant contact between convex pieces, spheres and the ground: Hunt-Crossley normal force
+// at every manifold point, weighted by the contact polygon's boundary length, and regularised
+// Coulomb friction.
+class ContactForce : public SimTK::Force::Custom::Implementation {
+ public:
+  ContactForce(const SimTK::SimbodyMatterSubsystem& matter, std::vector<SimBody>* bodies,
+               ContactParams params)
+      : matter_(matter), bodies_(bodies), params_(params) {}
+
+  void calcForce(const SimTK::State& state, SimTK::Vector_<SimTK::SpatialVec>& body_forces,
+                 SimTK::Vector_<SimTK::Vec3>&, SimTK::Vector&) const override {
+    std::vector<SimBody>& bodies = *bodies_;
+    for (SimBody& b : bodies) {
+      if (!b.fixed) {
+        const SimTK::MobilizedBody& mb = matter_.getMobilizedBody(b.mobod);
+        const SimTK::Transform& X = mb.getBodyTransform(state);
+        const SimTK::SpatialVec& V = mb.getBodyVelocity(state);
+        b.R = ToEigen(X.R());
+        b.p = ToEigen(X.p());
+        b.w = ToEigen(V[0]);
+        b.v = ToEigen(V[1]);
+        PoseBody(&b);
+      }
+    }
+    const size_t n = bodies.size();
+    for (size_t i = 0; i < n; ++i) {
+      SimBody& a = bodies[i];
+      for (size_t j = i + 1; j < n; ++j) {
+        SimBody& b = bodies[j];
+        if (a.fixed && b.fixed) continue;
+        const double reach = a.geometry->radius + b.geometry->radius + params_.reference_length;
+        if ((a.center - b.center).squaredNorm() > reach * reach) continue;
+        points_.clear();
+        Collide(a, b);
+        if (points_.empty()) continue;
+        const double k = std::max(a.stiffness, b.stiffness);
+        const double mu = std::sqrt(a.friction * b.friction);
+        for (const ContactPoint& c : points_) ApplyPoint(c, k, mu, &a, &b, body_forces);
+      }
+      if (params_.ground && !a.fixed) {
+        points_.clear();
+        for (const WorldPolytope& piece : a.world) {
+          CollideGroundPolytope(params_.ground_height, piece, params_.tolerance, &points_);
+        }
+        for (size_t s = 0; s < a.sphere_centers.size(); ++s) {
+          CollideGroundSphere(params_.ground_height, a.sphere_centers[s],
+                              a.geometry->spheres[s].radius, params_.tolerance, &points_);
+        }
+        const double mu = std::sqrt(a.friction * params_.ground_friction);
+        for (const ContactPoint& c : points_) {
+          ApplyPoint(c, a.stiffness, mu, nullptr, &a, body_forces);
+        }
+      }
+    }
+  }
+
+  SimTK::Real calcPotentialEnergy(const SimTK::State&) const override { return 0; }
+
+  /// Poses a body's geometry at its scratch transform.
+  static void PoseBody(SimBody* b) {
+    const std::vector<ConvexPolytope>& pieces = b->geometry->pieces;
+    b->world.resize(pieces.size());
+    for (size_t k = 0; k < pieces.size(); ++k) {
+      PoseWorldPolytope(pieces[k], b->edge_dirs[k], b->R, b->p, &b->world[k]);
+    }
+    b->sphere_centers.resize(b->geometry->spheres.size());
+    for (size_t k = 0; k < b->geometry->spheres.size(); ++k) {
+      b->sphere_centers[k] = b->R * b->geometry->spheres[k].center + b->p;
+    }
+    b->center = b->R * b->geometry->center + b->p;
+  }
+
+ private:
+  void Collide(const SimBody& a, const SimBody& b) const {
+    const double tol = params_.tolerance;
+    for (const WorldPolytope& pa : a.world) {
+      for (const WorldPolytope& pb : b.world) {
+        const double reach = pa.radius + pb.radius;
+        if ((pa.center - pb.center).squaredNorm() > reach * reach) continue;
+        CollidePolytopes(pa, pb, tol, params_.reference_length, params_.edge_slop, &points_);
+      }
+      for (size_t s = 0; s < b.sphere_centers.size(); ++s) {
+        CollidePolytopeSphere(pa, b.sphere_centers[s], b.geometry->spheres[s].radius, tol,
+                              &points_);
+      }
+    }
+    for (size_t s = 0; s < a.sphere_centers.size(); ++s) {
+      const size_t first = points_.size();
+      for (const WorldPolytope& pb : b.world) {
+        CollidePolytopeSphere(pb, a.sphere_centers[s], a.geometry->spheres[s].radius, tol,
+                              &points_);
+      }
+      // Those points have the polytope (B) first: flip them to run from A to B.
+      for (size_t k = first; k < points_.size(); ++k) points_[k].normal = -points_[k].normal;
+      for (size_t t = 0; t < b.sphere_centers.size(); ++t) {
+        CollideSpheres(a.sphere_centers[s], a.geometry->spheres[s].radius, b.sphere_centers[t],
+                       b.geometry->spheres[t].radius, tol, &points_);
+      }
+    }
+  }
+
+  // Force of A on B at one point (A may be null: the ground); B gets +F, A gets -F.
+  void ApplyPoint(const ContactPoint& c, double k, double mu, SimBody* a, SimBody* b,
+                  SimTK::Vector_<SimTK::SpatialVec>& body_forces) const {
+    Vector3d v_b = Vector3d::Zero();
+    if (!b->fixed) v_b = b->v + b->w.cross(c.point - b->p);
+    Vector3d v_a = Vector3d::Zero();
+    if (a != nullptr && !a->fixed) v_a = a->v + a->w.cross(c.point - a->p);
+    const Vector3d v_rel = v_b - v_a;
+    const double vn = v_rel.dot(c.normal);
+    const double depth = c.depth - params_.tolerance;
+    if (depth <= 0.0) return;
+    // Hunt-Crossley: the penetration rate is -vn.
+    const double fn = k * c.weight * depth * std::max(0.0, 1.0 - params_.hunt_crossley * vn);
+    if (fn <= 0.0) return;
+    const Vector3d vt = v_rel - vn * c.normal;
+    const double vt2 = vt.squaredNorm();
+    const double vtr = params_.transition_velocity;
+    const Vector3d f = fn * c.normal - (mu * fn / std::sqrt(vt2 + vtr * vtr)) * vt;
+    if (!b->fixed) {
+      SimTK::SpatialVec& F = body_forces[b->mobod];
+      F[0] += ToSimTK((c.point - b->p).cross(f));
+      F[1] += ToSimTK(f);
+    }
+    if (a != nullptr && !a->fixed) {
+      SimTK::SpatialVec& F = body_forces[a->mobod];
+      F[0] -= ToSimTK((c.point - a->p).cross(f));
+      F[1] -= ToSimTK(f);
+    }
+  }
+
+  const SimTK::SimbodyMatterSubsystem& matter_;
+  std::vector<SimBody>* bodies_;
+  ContactParams params_;
+  mutable std::vector<ContactPoint> points_;
+};
+
+// Linear and angular damping at the centre of mass, proportional to mass and inertia, used only
+// during the settle (a mass-blind damper would not damp a tonne block at all).
+class SettleDamper : public SimTK::Force::Custom::Implementation {
+ public:
+  SettleDamper(const SimTK::SimbodyMatterSubsystem& matter, const std::vector<SimBody>* bodies,
+               double linear_rate, double angular_rate)
+      : matter_(matter), bodies_(bodies), linear_(linear_rate), angular_(angular_rate) {}
+
+  void calcForce(const SimTK::State& state, SimTK::Vector_<SimTK::SpatialVec>& body_forces,
+                 SimTK::Vector_<SimTK::Vec3>&, SimTK::Vector&) const override {
+    for (const SimBody& b : *bodies_) {
+      if (b.fixed) continue;
+      const SimTK::MobilizedBody& mb = matter_.getMobilizedBody(b.mobod);
+      const SimTK::Vec3 w = mb.getBodyAngularVelocity(state);
+      const SimTK::Vec3 p_com = mb.getBodyRotation(state) * ToSimTK(b.p_BoBcm);
+      const SimTK::Vec3 v_com = mb.getBodyOriginVelocity(state) + w % p_com;
+      const SimTK::Vec3 f = -linear_ * b.mass * v_com;
+      const SimTK::Inertia I_G =
+          mb.getBodyMassProperties(state).calcInertia().reexpress(~mb.getBodyRotation(state));
+      const SimTK::Vec3 torque = -angular_ * (I_G * w);
+      body_forces[b.mobod][0] += torque + p_com % f;
+      body_forces[b.mobod][1] += f;
+    }
+  }
+  SimTK::Real calcPotentialEnergy(const SimTK::State&) const override { return 0; }
+
+ private:
+  const SimTK::SimbodyMatterSubsystem& matter_;
+  const std::vector<SimBody>* bodies_;
+  double linear_;
+  double angular_;
+};
+
+double RotationAngle(const Eigen::Quaterniond& q0, const Matrix3d& R) {
+  const Matrix3d D = q0.toRotationMatrix().transpose() * R;
+  const double c = std::clamp((D.trace() - 1.0) / 2.0, -1.0, 1.0);
+  return std::acos(c);
+}
+
+// Median body size, the length that normalises contact weights and slops.
+double ReferenceLength(const SceneGeometry& geometry) {
+  std::vector<double> sizes;
+  for (const BodyGeometry& g : geometry.bodies) sizes.push_back(g.size);
+  if (sizes.empty()) return kSizeScaleLength;
+  std::sort(sizes.begin(), sizes.end());
+  return std::max(sizes[sizes.size() / 2], 1e-4);
+}
+
+// The load each body's contacts carry, estimated once per scene so that every configuration of
+// the scene (and every cluster checked alone) uses the same stiffness: the weight of all bodies
+// connected to it through overlapping bounding spheres.
+std::vector<double> EstimateLoads(const Scene& scene, const SceneGeometry& geometry) {
+  const size_t n = scene.bodies.size();
+  std::vector<int> component(n);
+  for (size_t i = 0; i < n; ++i) component[i] = static_cast<int>(i);
+  auto find = [&component](int x) {
+    while (component[x] != x) x = component[x] = component[component[x]];
+    return x;
+  };
+  for (size_t i = 0; i < n; ++i) {
+    for (size_t j = i + 1; j < n; ++j) {
+      if (scene.bodies[i].fixed || scene.bodies[j].fixed) continue;
+      const Vector3d ci = scene.bodies[i].X_WB * geometry.bodies[i].center;
+      const Vector3d cj = scene.bodies[j].X_WB * geometry.bodies[j].center;
+      const double reach = 1.05 * (geometry.bodies[i].radius + geometry.bodies[j].radius);
+      if ((ci - cj).squaredNorm() <= reach * reach) {
+        component[find(static_cast<int>(i))] = find(static_cast<int>(j));
+      }
+    }
+  }
+  const double g = scene.gravity.norm();
+  std::vector<double> weight(n, 0.0);
+  for (size_t i = 0; i < n; ++i) {
+    if (!scene.bodies[i].fixed) weight[find(static_cast<int>(i))] += scene.bodies[i].mass_properties.mass * g;
+  }
+  std::vector<double> load(n);
+  for (size_t i = 0; i < n; ++i) {
+    load[i] = scene.bodies[i].fixed ? 0.0 : weight[find(static_cast<int>(i))];
+  }
+  return load;
+}
+
+}  // namespace
+
+Result<bool> StabilityOptions::Validate(const std::string& prefix) const {
+  std::vector<FieldViolation> v;
+  auto check = [&](bool ok, const char* field, const char* detail) {
+    if (!ok) v.push_back({prefix + "/" + field, detail});
+  };
+  auto finite = [](double x) { return std::isfinite(x); };
+  check(finite(simulated_time) && simulated_time > 0 && simulated_time <= 60, "simulated_time",
+        "must be in (0, 60] s");
+  check(finite(settle_time) && settle_time >= 0 && settle_time < simulated_time, "settle_time",
+        "must be in [0, simulated_time)");
+  check(finite(settle_damping) && settle_damping >= 0 && settle_damping <= 1e3, "settle_damping",
+        "must be in [0, 1000] 1/s");
+  check(finite(settle_angular_damping) && settle_angular_damping >= 0 &&
+            settle_angular_damping <= 1e5,
+        "settle_angular_damping", "must be in [0, 1e5] 1/s");
+  check(finite(check_interval) && check_interval >= 1e-4 && check_interval <= 0.1,
+        "check_interval", "must be in [1e-4, 0.1] s");
+  check(finite(lin_vel_threshold) && lin_vel_threshold > 0, "lin_vel_threshold",
+        "must be positive");
+  check(finite(ang_vel_threshold) && ang_vel_threshold > 0, "ang_vel_threshold",
+        "must be positive");
+  check(finite(rest_lin_vel) && rest_lin_vel > 0, "rest_lin_vel", "must be positive");
+  check(finite(rest_ang_vel) && rest_ang_vel > 0, "rest_ang_vel", "must be positive");
+  check(finite(drift_tolerance) && drift_tolerance > 0, "drift_tolerance", "must be positive");
+  check(finite(vertical_tolerance) && vertical_tolerance > 0, "vertical_tolerance",
+        "must be positive");
+  check(finite(settle_vertical_tolerance) && settle_vertical_tolerance > 0,
+        "settle_vertical_tolerance", "must be positive");
+  check(finite(rotation_tolerance_deg) && rotation_tolerance_deg > 0 &&
+            rotation_tolerance_deg < 90,
+        "rotation_tolerance_deg", "must be in (0, 90)");
+  check(finite(contact_sink) && contact_sink >= 1e-7 && contact_sink <= 1e-2, "contact_sink",
+        "must be in [1e-7, 1e-2] m");
+  check(finite(min_stiffness) && min_stiffness >= 1e2 && min_stiffness <= 1e12, "min_stiffness",
+        "must be in [1e2, 1e12] N/m");
+  check(finite(hunt_crossley) && hunt_crossley >= 0 && hunt_crossley <= 1e4, "hunt_crossley",
+        "must be in [0, 1e4] s/m");
+  check(finite(transition_velocity) && transition_velocity >= 1e-7 && transition_velocity <= 1,
+        "transition_velocity", "must be in [1e-7, 1] m/s");
+  check(finite(penetration_tolerance) && penetration_tolerance >= 0 &&
+            penetration_tolerance <= 0.01,
+        "penetration_tolerance", "must be in [0, 0.01] m");
+  check(cylinder_sides >= 6 && cylinder_sides <= 128, "cylinder_sides", "must be in [6, 128]");
+  check(finite(accuracy) && accuracy >= 1e-8 && accuracy <= 1e-1, "accuracy",
+        "must be in [1e-8, 0.1]");
+  check(finite(max_wall_time_s) && max_wall_time_s > 0 && max_wall_time_s <= 3600,
+        "max_wall_time_s", "must be in (0, 3600] s");
+  check(max_steps > 0, "max_steps", "must be positive");
+  if (!v.empty()) return Fail(ErrorCode::kInvalidArgument, "invalid stability options", v);
+  return true;
+}
+
+Result<StabilityReport> CheckStability(const Scene& scene, const SceneGeometry& geometry,
+                                       uint64_t mask, const StabilityOptions& options,
+                                       const CancelToken& cancel) {
+  if (auto ok = options.Validate("/stability"); !ok) return tl::unexpected(ok.error());
+  if (geometry.bodies.size() != scene.bodies.size()) {
+    return Fail(ErrorCode::kInvalidArgument, "geometry does not belong to the scene");
+  }
+  const auto wall_start = std::chrono::steady_clock::now();
+  auto wall_seconds = [&wall_start] {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
+  };
+
+  StabilityReport report;
+  const std::vector<double> loads = EstimateLoads(scene, geometry);
+  const double reference_length = ReferenceLength(geometry);
+
+  // The bodies of this configuration; fixed bodies are always present.
+  std::vector<SimBody> bodies;
+  for (size_t i = 0; i < scene.bodies.size(); ++i) {
+    const Body& body = scene.bodies[i];
+    const bool present = body.fixed || (i < 64 && ((mask >> i) & 1u));
+    if (!present) continue;
+    SimBody b;
+    b.scene_index = static_cast<int>(i);
+    b.fixed = body.fixed;
+    b.geometry = &geometry.bodies[i];
+    for (const ConvexPolytope& piece : b.geometry->pieces) {
+      b.edge_dirs.push_back(UniqueEdgeDirections(piece));
+    }
+    b.friction = body.friction;
+    b.stiffness = std::max(options.min_stiffness, loads[i] / (4.0 * options.contact_sink));
+    b.mass = body.mass_properties.mass;
+    b.p_BoBcm = body.mass_properties.p_BoBcm;
+    b.tolerance_scale = std::max(1.0, b.geometry->size / kSizeScaleLength);
+    b.X_WB0 = body.X_WB;
+    b.R = body.X_WB.q.toRotationMatrix();
+    b.p = body.X_WB.p;
+    ContactForce::PoseBody(&b);
+    bodies.push_back(std::move(b));
+  }
+  bool any_free = false;
+  for (const SimBody& b : bodies) any_free = any_free || !b.fixed;
+  if (!any_free) {
+    report.stable = true;
+    report.wall_time = wall_seconds();
+    return report;
+  }
+
+  try {
+    SimTK::MultibodySystem system;
+    SimTK::SimbodyMatterSubsystem matter(system);
+    SimTK::GeneralForceSubsystem forces(system);
+    SimTK::Force::UniformGravity gravity(forces, matter, ToSimTK(scene.gravity));
+    for (SimBody& b : bodies) {
+      if (b.fixed) continue;
+      const MassProperties& mp = scene.bodies[b.scene_index].mass_properties;
+      const Matrix3d& I = mp.I_Bcm;
+      const SimTK::Inertia I_cm(I(0, 0), I(1, 1), I(2, 2), I(0, 1), I(0, 2), I(1, 2));
+      const SimTK::Vec3 com = ToSimTK(mp.p_BoBcm);
+      const SimTK::Inertia I_o = I_cm.shiftFromMassCenter(-com, mp.mass);
+      SimTK::Body::Rigid rigid(SimTK::MassProperties(mp.mass, com, I_o));
+      SimTK::MobilizedBody::Free mobod(matter.Ground(), SimTK::Transform(), rigid,
+                                       SimTK::Transform());
+      b.mobod = mobod.getMobilizedBodyIndex();
+    }
+    ContactParams params;
+    params.hunt_crossley = options.hunt_crossley;
+    params.transition_velocity = options.transition_velocity;
+    params.tolerance = options.penetration_tolerance;
+    params.reference_length = reference_length;
+    params.edge_slop = 1e-3 * reference_length;
+    params.ground = scene.ground.enabled;
+    params.ground_height = scene.ground.height;
+    params.ground_friction = scene.ground.friction;
+    SimTK::Force::Custom contact(forces, new ContactForce(matter, &bodies, params));
+    SimTK::Force::Custom damper(forces, new SettleDamper(matter, &bodies, options.settle_damping,
+                                                         options.settle_angular_damping));
+
+    SimTK::State state = system.realizeTopology();
+    if (options.settle_time <= 0.0) damper.disable(state);
+    for (const SimBody& b : bodies) {
+      if (b.fixed) continue;
+      const Eigen::Quaterniond& q = b.X_WB0.q;
+      const SimTK::Rotation R(SimTK::Quaternion(q.w(), q.x(), q.y(), q.z()));
+      matter.getMobilizedBody(b.mobod).setQToFitTransform(state,
+                                                          SimTK::Transform(R, ToSimTK(b.X_WB0.p)));
+    }
+    system.realize(state, SimTK::Stage::Velocity);
+
+    SimTK::CPodesIntegrator integ(system, SimTK::CPodes::BDF, SimTK::CPodes::Newton);
+    integ.setAccuracy(options.accuracy);
+    SimTK::TimeStepper stepper(system, integ);
+    stepper.initialize(state);
+
+    const double rot_tol = options.rotation_tolerance_deg * M_PI / 180.0;
+    std::vector<double> z_settle(bodies.size());
+    for (size_t k = 0; k < bodies.size(); ++k) {
+      z_settle[k] = (bodies[k].X_WB0 * bodies[k].p_BoBcm).z();
+    }
+    bool settled = options.settle_time <= 0.0;
+    const int checks = static_cast<int>(std::ceil(options.simulated_time / options.check_interval - 1e-9));
+    auto fail = [&report](const SimBody& b, std::string reason) {
+      report.stable = false;
+      report.first_mover = b.scene_index;
+      report.reason = std::move(reason);
+    };
+    report.stable = true;
+    for (int step = 1; step <= checks && report.stable; ++step) {
+      const double t = std::min(options.simulated_time, step * options.check_interval);
+      stepper.stepTo(t);
+      report.simulated_time = integ.getTime();
+      report.steps = integ.getNumStepsTaken();
+      if (cancel.cancelled()) return Fail(ErrorCode::kCancelled, "stability check cancelled");
+      if (wall_seconds() > options.max_wall_time_s || report.steps > options.max_steps) {
+        report.stable = false;
+        report.reason = "watchdog: simulation budget exceeded (treated as unstable)";
+        break;
+      }
+      const SimTK::State& s = integ.getState();
+      const bool at_end = step == checks;
+      // The settle ends at the first check at or after settle_time.
+      const bool in_settle = !settled;
+      double worst = 0.0;
+      const SimBody* worst_body = nullptr;
+      std::string worst_reason;
+      auto note = [&](const SimBody& b, double ratio, std::string why) {
+        if (ratio > 1.0 && ratio > worst) {
+          worst = ratio;
+          worst_body = &b;
+          worst_reason = std::move(why);
+        }
+      };
+      for (size_t k = 0; k < bodies.size(); ++k) {
+        const SimBody& b = bodies[k];
+        if (b.fixed) continue;
+        const SimTK::MobilizedBody& mb = matter.getMobilizedBody(b.mobod);
+        const Matrix3d R = ToEigen(mb.getBodyRotation(s));
+        const Vector3d p = ToEigen(mb.getBodyOriginLocation(s));
+        const Vector3d w = ToEigen(mb.getBodyAngularVelocity(s));
+        const Vector3d com = R * b.p_BoBcm + p;
+        const Vector3d v = ToEigen(mb.getBodyOriginVelocity(s)) + w.cross(com - p);
+        const Vector3d com0 = b.X_WB0 * b.p_BoBcm;
+        const double scale = b.tolerance_scale;
+        const double drift = (com - com0).head<2>().norm();
+        const double angle = RotationAngle(b.X_WB0.q, R);
+        note(b, drift / (options.drift_tolerance * scale),
+             "drifted " + std::to_string(drift * 1e3) + " mm horizontally");
+        note(b, angle / rot_tol, "rotated " + std::to_string(angle * 180.0 / M_PI) + " deg");
+        if (in_settle) {
+          const double dz = std::abs(com.z() - com0.z());
+          note(b, dz / (options.settle_vertical_tolerance * scale),
+               "moved " + std::to_string(dz * 1e3) + " mm vertically while settling");
+        } else {
+          const double dz = std::abs(com.z() - z_settle[k]);
+          note(b, dz / (options.vertical_tolerance * scale),
+               "moved " + std::to_string(dz * 1e3) + " mm vertically");
+          report.max_linear_speed = std::max(report.max_linear_speed, v.norm());
+          report.max_angular_speed = std::max(report.max_angular_speed, w.norm());
+          note(b, v.norm() / (options.lin_vel_threshold * scale),
+               "linear speed " + std::to_string(v.norm()) + " m/s");
+          note(b, w.norm() / options.ang_vel_threshold,
+               "angular speed " + std::to_string(w.norm()) + " rad/s");
+          if (at_end) {
+            note(b, v.norm() / (options.rest_lin_vel * scale),
+                 "not at rest: " + std::to_string(v.norm()) + " m/s");
+            note(b, w.norm() / options.rest_ang_vel,
+                 "not at rest: " + std::to_string(w.norm()) + " rad/s");
+          }
+        }
+      }
+      if (worst_body != nullptr) {
+        fail(*worst_body, worst_reason + " at t=" + std::to_string(report.simulated_time) + " s");
+        break;
+      }
+      if (in_settle && t >= options.settle_time - 1e-12) {
+        // End of the settle: start again from rest without the damper.
+        SimTK::State& us = integ.updAdvancedState();
+        us.updU() = 0;
+        damper.disable(us);
+        // Disabling a force invalidates the Instance stage.
+        integ.reinitialize(SimTK::Stage::Instance, false);
+        const SimTK::State& rs = integ.getState();
+        system.realize(rs, SimTK::Stage::Position);
+        for (size_t k = 0; k < bodies.size(); ++k) {
+          if (bodies[k].fixed) continue;
+          const SimTK::MobilizedBody& mb = matter.getMobilizedBody(bodies[k].mobod);
+          z_settle[k] = ToEigen(mb.findStationLocationInGround(rs, ToSimTK(bodies[k].p_BoBcm))).z();
+        }
+        settled = true;
+      }
+    }
+  } catch (const std::exception& e) {
+    // The integrator gives up when bodies blow apart; that is a collapse, not a server fault.
+    report.stable = false;
+    report.reason = std::string("simulation failed: ") + e.what();
+  }
+  if (report.first_mover >= 0) report.first_mover = scene.bodies[report.first_mover].id;
+  report.wall_time = wall_seconds();
+  return report;
+}
+
+}  // namespace dismantle

@@ -1,0 +1,278 @@
+#include "tests/support/scene_families.h"
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+#include <random>
+
+namespace dismantle::testing {
+namespace {
+
+using Eigen::Vector3d;
+
+// Portable uniform numbers (std distributions differ between standard libraries).
+class Rng {
+ public:
+  explicit Rng(uint32_t seed) : gen_(seed) {}
+  double Uniform(double lo, double hi) {
+    return lo + (hi - lo) * (static_cast<double>(gen_()) / 4294967296.0);
+  }
+  int Int(int lo, int hi) { return lo + static_cast<int>(gen_() % static_cast<uint32_t>(hi - lo + 1)); }
+
+ private:
+  std::mt19937 gen_;
+};
+
+MassProperties BoxProps(const Vector3d& size, double density) {
+  MassProperties mp;
+  mp.mass = density * size.prod();
+  const Vector3d s2 = size.cwiseProduct(size);
+  mp.I_Bcm = Eigen::Matrix3d::Zero();
+  mp.I_Bcm(0, 0) = mp.mass * (s2.y() + s2.z()) / 12.0;
+  mp.I_Bcm(1, 1) = mp.mass * (s2.x() + s2.z()) / 12.0;
+  mp.I_Bcm(2, 2) = mp.mass * (s2.x() + s2.y()) / 12.0;
+  return mp;
+}
+
+Pose PoseAt(const Vector3d& p, const Vector3d& rpy) {
+  Pose X;
+  X.p = p;
+  X.q = QuaternionFromRpy(rpy.x(), rpy.y(), rpy.z());
+  return X;
+}
+
+Case Make(std::string family, std::string name, Scene scene, bool stable, double margin) {
+  Case c;
+  c.family = std::move(family);
+  c.name = std::move(name);
+  c.mask = scene.MovableMask();
+  c.scene = std::move(scene);
+  c.expected_stable = stable;
+  c.margin = margin;
+  return c;
+}
+
+}  // namespace
+
+Body MakeBox(int id, const Vector3d& size, const Vector3d& p, double density, const Vector3d& rpy,
+             double friction) {
+  Body b;
+  b.id = id;
+  b.name = "box " + std::to_string(id);
+  b.shape = BoxShape{size};
+  b.X_WB = PoseAt(p, rpy);
+  b.density = density;
+  b.friction = friction;
+  b.mass_properties = BoxProps(size, density);
+  return b;
+}
+
+Body MakeCylinder(int id, double radius, double length, const Vector3d& p, double density,
+                  const Vector3d& rpy) {
+  Body b;
+  b.id = id;
+  b.name = "cylinder " + std::to_string(id);
+  b.shape = CylinderShape{radius, length};
+  b.X_WB = PoseAt(p, rpy);
+  b.density = density;
+  MassProperties mp;
+  mp.mass = density * M_PI * radius * radius * length;
+  mp.I_Bcm = Eigen::Matrix3d::Zero();
+  mp.I_Bcm(0, 0) = mp.I_Bcm(1, 1) = mp.mass * (3 * radius * radius + length * length) / 12.0;
+  mp.I_Bcm(2, 2) = mp.mass * radius * radius / 2.0;
+  b.mass_properties = mp;
+  return b;
+}
+
+Body MakeMeshBox(int id, const Vector3d& size, const Vector3d& p, double density) {
+  Body b = MakeBox(id, size, p, density);
+  auto mesh = std::make_shared<TriangleMesh>();
+  const Vector3d h = 0.5 * size;
+  for (int i = 0; i < 8; ++i) {
+    mesh->vertices.emplace_back((i & 1) ? h.x() : -h.x(), (i & 2) ? h.y() : -h.y(),
+                                (i & 4) ? h.z() : -h.z());
+  }
+  const int quads[6][4] = {{0, 4, 6, 2}, {1, 3, 7, 5}, {0, 1, 5, 4},
+                           {2, 6, 7, 3}, {0, 2, 3, 1}, {4, 5, 7, 6}};
+  for (const auto& q : quads) {
+    mesh->triangles.push_back({q[0], q[1], q[2]});
+    mesh->triangles.push_back({q[0], q[2], q[3]});
+  }
+  MeshShape shape;
+  shape.mesh = std::move(mesh);
+  b.shape = shape;
+  b.name = "mesh box " + std::to_string(id);
+  return b;
+}
+
+Case RandomTower(uint32_t seed, double min_margin) {
+  Rng rng(seed * 2654435761u + 12345u);
+  for (;;) {
+    const int n = rng.Int(2, 6);
+    std::vector<Vector3d> half(n), center(n);
+    double z = 0.0;
+    for (int i = 0; i < n; ++i) {
+      half[i] = Vector3d(rng.Uniform(0.02, 0.06), rng.Uniform(0.02, 0.06), rng.Uniform(0.01, 0.05));
+      if (i == 0) {
+        center[i] = Vector3d(0, 0, half[i].z());
+      } else {
+        // Offsets shrink with height so that roughly half the towers stand.
+        const double fx = rng.Uniform(-1.0, 1.0), fy = rng.Uniform(-1.0, 1.0);
+        const double sx = std::min(half[i].x(), half[i - 1].x());
+        const double sy = std::min(half[i].y(), half[i - 1].y());
+        const double reach = 0.9 / std::sqrt(static_cast<double>(n - 1));
+        center[i] = Vector3d(center[i - 1].x() + fx * reach * sx * 1.6,
+                             center[i - 1].y() + fy * reach * sy * 1.6, 0.0);
+      }
+      center[i].z() = z + half[i].z();
+      z += 2.0 * half[i].z();
+    }
+    // Margin at every interface: the COM of everything above inside the overlap rectangle.
+    double worst = 1e9;
+    bool overlap_ok = true;
+    for (int k = 1; k < n; ++k) {
+      double mass = 0.0;
+      Vector3d com = Vector3d::Zero();
+      for (int j = k; j < n; ++j) {
+        const double m = half[j].prod();
+        mass += m;
+        com += m * center[j];
+      }
+      com /= mass;
+      const double lox = std::max(center[k - 1].x() - half[k - 1].x(), center[k].x() - half[k].x());
+      const double hix = std::min(center[k - 1].x() + half[k - 1].x(), center[k].x() + half[k].x());
+      const double loy = std::max(center[k - 1].y() - half[k - 1].y(), center[k].y() - half[k].y());
+      const double hiy = std::min(center[k - 1].y() + half[k - 1].y(), center[k].y() + half[k].y());
+      if (hix - lox < 0.004 || hiy - loy < 0.004) overlap_ok = false;
+      const double m = std::min({com.x() - lox, hix - com.x(), com.y() - loy, hiy - com.y()});
+      worst = std::min(worst, m);
+      if (std::abs(m) < min_margin) overlap_ok = false;
+    }
+    if (!overlap_ok) continue;
+    Scene scene;
+    scene.name = "random tower " + std::to_string(seed);
+    for (int i = 0; i < n; ++i) {
+      scene.bodies.push_back(MakeBox(i + 1, 2.0 * half[i], center[i]));
+    }
+    return Make("random_tower", "seed " + std::to_string(seed), std::move(scene), worst > 0.0,
+                worst);
+  }
+}
+
+Case PlankOnSupports(int drop_support) {
+  Scene scene;
+  scene.name = "plank on two supports";
+  scene.bodies.push_back(MakeBox(1, Vector3d(0.1, 0.1, 0.1), Vector3d(-0.3, 0, 0.05)));
+  scene.bodies.push_back(MakeBox(2, Vector3d(0.1, 0.1, 0.1), Vector3d(0.3, 0, 0.05)));
+  scene.bodies.push_back(MakeBox(3, Vector3d(0.8, 0.1, 0.02), Vector3d(0, 0, 0.11)));
+  Case c = Make("plank", drop_support == 0 ? "both supports" : "one support", std::move(scene),
+                drop_support == 0, drop_support == 0 ? 0.25 : -0.25);
+  if (drop_support != 0) c.mask &= ~(uint64_t{1} << (drop_support - 1));
+  return c;
+}
+
+Case BoxOnIncline(double ratio, double mu) {
+  const double slope = std::atan(ratio * mu);
+  Scene scene;
+  scene.name = "box on incline";
+  Body incline = MakeBox(1, Vector3d(1.0, 0.4, 0.1), Vector3d(0, 0, 1.0), 2000,
+                         Vector3d(0, slope, 0), mu);
+  incline.fixed = true;
+  const Eigen::Matrix3d R = incline.X_WB.q.toRotationMatrix();
+  const Vector3d p = incline.X_WB.p + R * Vector3d(0, 0, 0.05 + 0.05);
+  scene.bodies.push_back(incline);
+  scene.bodies.push_back(MakeBox(2, Vector3d(0.1, 0.1, 0.1), p, 500, Vector3d(0, slope, 0), mu));
+  return Make("incline", "tan/mu " + std::to_string(ratio), std::move(scene), ratio < 1.0,
+              1.0 - ratio);
+}
+
+Case HeavyStack(double overhang) {
+  Scene scene;
+  scene.name = "heavy stack";
+  scene.bodies.push_back(MakeBox(1, Vector3d(1, 1, 1), Vector3d(0, 0, 0.5), 1000));
+  scene.bodies.push_back(MakeBox(2, Vector3d(1, 1, 1), Vector3d(0.2, 0, 1.5), 1000));
+  scene.bodies.push_back(MakeBox(3, Vector3d(1, 1, 1), Vector3d(0.7 + overhang, 0, 2.5), 1000));
+  // Interface 2-3: COM of block 3 vs block 2's edge at x = 0.7.
+  return Make("heavy_stack", "overhang " + std::to_string(overhang), std::move(scene),
+              overhang < 0.0, -overhang);
+}
+
+Case FrictionHeldBlock(double mu) {
+  const double interference = 1e-4;
+  Scene scene;
+  scene.name = "block held by friction";
+  Body left = MakeBox(1, Vector3d(0.1, 0.2, 0.3), Vector3d(-0.1 + interference, 0, 0.45), 2000,
+                      Vector3d::Zero(), mu);
+  Body right = MakeBox(2, Vector3d(0.1, 0.2, 0.3), Vector3d(0.1 - interference, 0, 0.45), 2000,
+                       Vector3d::Zero(), mu);
+  left.fixed = right.fixed = true;
+  scene.bodies.push_back(left);
+  scene.bodies.push_back(right);
+  scene.bodies.push_back(MakeBox(3, Vector3d(0.1, 0.1, 0.1), Vector3d(0, 0, 0.5), 500,
+                                 Vector3d::Zero(), mu));
+  return Make("friction_held", "mu " + std::to_string(mu), std::move(scene), mu > 0.0, mu);
+}
+
+Case CylinderOnBox(double offset) {
+  Scene scene;
+  scene.name = "cylinder on box";
+  scene.bodies.push_back(MakeBox(1, Vector3d(0.2, 0.2, 0.1), Vector3d(0, 0, 0.05)));
+  scene.bodies.push_back(MakeCylinder(2, 0.03, 0.12, Vector3d(0.1 + offset, 0, 0.16)));
+  return Make("cylinder_on_box", "offset " + std::to_string(offset), std::move(scene),
+              offset < 0.0, -offset);
+}
+
+Case BoxOnBox(double offset, bool as_mesh) {
+  Scene scene;
+  scene.name = as_mesh ? "mesh box on box" : "box on box";
+  scene.bodies.push_back(MakeBox(1, Vector3d(0.1, 0.1, 0.1), Vector3d(0, 0, 0.05)));
+  const Vector3d p(0.05 + offset, 0.0, 0.15);
+  scene.bodies.push_back(as_mesh ? MakeMeshBox(2, Vector3d(0.1, 0.1, 0.1), p)
+                                 : MakeBox(2, Vector3d(0.1, 0.1, 0.1), p));
+  return Make(as_mesh ? "mesh_box_on_box" : "box_on_box", "offset " + std::to_string(offset),
+              std::move(scene), offset < 0.0, -offset);
+}
+
+Case HarmonicStack(double factor) {
+  const double L = 0.1;
+  Scene scene;
+  scene.name = "harmonic stack";
+  // Base box on the ground, then three books; book k from the top overhangs the one below by
+  // factor * L / (2k).
+  std::vector<double> x(4, 0.0);
+  for (int level = 1; level <= 3; ++level) {
+    const int k_from_top = 4 - level;
+    x[level] = x[level - 1] + factor * L / (2.0 * k_from_top);
+  }
+  for (int level = 0; level < 4; ++level) {
+    scene.bodies.push_back(MakeBox(level + 1, Vector3d(L, 0.1, 0.05),
+                                   Vector3d(x[level], 0, 0.025 + 0.05 * level)));
+  }
+  // Margin: the worst interface, combined COM above vs the edge below.
+  double worst = 1e9;
+  for (int level = 1; level < 4; ++level) {
+    double com = 0.0;
+    for (int j = level; j < 4; ++j) com += x[j];
+    com /= (4 - level);
+    worst = std::min(worst, x[level - 1] + L / 2 - com);
+  }
+  return Make("harmonic", "factor " + std::to_string(factor), std::move(scene), factor < 1.0,
+              worst);
+}
+
+std::vector<Case> AllCases(int random_count, uint32_t seed0) {
+  std::vector<Case> cases;
+  for (int i = 0; i < random_count; ++i) cases.push_back(RandomTower(seed0 + i));
+  for (int drop : {0, 1, 2}) cases.push_back(PlankOnSupports(drop));
+  for (double r : {0.5, 0.7, 0.9, 1.1, 1.3}) cases.push_back(BoxOnIncline(r));
+  for (double o : {-0.05, 0.05}) cases.push_back(HeavyStack(o));
+  for (double mu : {0.6, 0.0}) cases.push_back(FrictionHeldBlock(mu));
+  for (double o : {-0.01, -0.005, 0.005, 0.01}) cases.push_back(CylinderOnBox(o));
+  for (bool mesh : {false, true}) {
+    for (double o : {-0.005, 0.005}) cases.push_back(BoxOnBox(o, mesh));
+  }
+  for (double f : {0.9, 1.1}) cases.push_back(HarmonicStack(f));
+  return cases;
+}
+
+}  // namespace dismantle::testing

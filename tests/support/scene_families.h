@@ -1,0 +1,65 @@
+#pragma once
+// Scene families with analytic stability truth, shared by the physics tests and bench/.
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "core/scene/scene.h"
+
+namespace dismantle::testing {
+
+/// A scene, a configuration of it, and the verdict physics must give.
+struct Case {
+  std::string family;
+  std::string name;
+  Scene scene;
+  uint64_t mask = 0;          ///< configuration to check (all movable bodies by default)
+  bool expected_stable = false;
+  double margin = 0.0;        ///< signed distance to the tipping/sliding limit, m (or ratio)
+};
+
+/// Adds a box body with full sizes `size` at `p` (rpy rotation), density kg/m^3. Mass properties
+/// are computed here so that the families do not depend on the JSON layer.
+Body MakeBox(int id, const Eigen::Vector3d& size, const Eigen::Vector3d& p, double density = 500,
+             const Eigen::Vector3d& rpy = Eigen::Vector3d::Zero(), double friction = 0.6);
+/// A cylinder body, axis along z after `rpy`.
+Body MakeCylinder(int id, double radius, double length, const Eigen::Vector3d& p,
+                  double density = 500, const Eigen::Vector3d& rpy = Eigen::Vector3d::Zero());
+/// A box given as a closed 12-triangle mesh.
+Body MakeMeshBox(int id, const Eigen::Vector3d& size, const Eigen::Vector3d& p,
+                 double density = 500);
+
+/// A random single column of 2-6 axis-aligned boxes (half sizes 2-6 x 2-6 x 1-5 cm) with exact
+/// contact. Truth: at every interface the combined centre of mass of the boxes above lies inside
+/// the overlap rectangle of the two faces. Every margin is at least `min_margin` in magnitude.
+Case RandomTower(uint32_t seed, double min_margin = 0.002);
+
+/// A plank on two supports; `drop_support` 0 keeps both (stable), 1 or 2 removes one (the plank
+/// then overhangs the other: unstable).
+Case PlankOnSupports(int drop_support);
+
+/// A box on a fixed incline with tan(slope) = ratio * mu.
+Case BoxOnIncline(double ratio, double mu = 0.6);
+
+/// A stack of three 1 m, 1 t blocks; the top block's centre of mass `overhang` beyond the edge of
+/// the block below (negative: inside).
+Case HeavyStack(double overhang);
+
+/// A block held between two fixed walls by a small interference fit; stable iff mu > 0.
+Case FrictionHeldBlock(double mu);
+
+/// A cylinder standing on a box, its axis `offset` from the box's edge (negative: inside).
+Case CylinderOnBox(double offset);
+
+/// A single box on the ground, as a mesh (`as_mesh`) or a primitive, its centre of mass `offset`
+/// beyond the edge of a lower box.
+Case BoxOnBox(double offset, bool as_mesh);
+
+/// A harmonic stack of four books with overhangs scaled by `factor` (< 1 stable, > 1 unstable).
+Case HarmonicStack(double factor);
+
+/// Every family in the suite: `random_count` random towers from `seed0`, plus the fixed cases.
+std::vector<Case> AllCases(int random_count, uint32_t seed0 = 1);
+
+}  // namespace dismantle::testing
