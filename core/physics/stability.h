@@ -38,6 +38,9 @@ struct StabilityOptions {
   double hunt_crossley = 100.0;     ///< dissipation c, s/m
   double transition_velocity = 1e-4;  ///< friction regularisation, m/s
   double penetration_tolerance = 0.0;  ///< initial overlap ignored by the contact force, m
+  /// Initial pre-load: each body starts this many contact sinks deeper per stack level, so the
+  /// contacts are engaged from the first step (0 disables it).
+  double initial_preload = 1.0;
   int cylinder_sides = 16;
   // Integrator and watchdog.
   double accuracy = 1e-3;           ///< CPodes relative accuracy
@@ -58,6 +61,7 @@ struct StabilityReport {
   double simulated_time = 0.0;     ///< s, less than T on early exit
   double wall_time = 0.0;          ///< s
   int64_t steps = 0;               ///< integrator steps taken
+  int64_t realizations = 0;        ///< force evaluations (the machine-independent cost)
 };
 
 /// Checks whether configuration `mask` (bit i = body index i present; fixed bodies are always
