@@ -35,7 +35,8 @@ Result<std::string> ImportAsapAssembly(std::string_view config_json,
     // because copying or comparing a deep DOM recurses.
     json::parser_callback_t limit_depth = [](int depth, json::parse_event_t event, json&) {
       if ((event == json::parse_event_t::object_start ||
-           event == json::parse_event_t::array_start) && depth >= kMaxDepth) {
+           event == json::parse_event_t::array_start) &&
+          depth >= kMaxDepth) {
         throw TooDeep{};
       }
       return true;
@@ -83,8 +84,8 @@ Result<std::string> ImportAsapAssembly(std::string_view config_json,
     parts[id] = values;
   }
   if (!violations.empty()) {
-    std::string message = "invalid ASAP config: " + violations.front().pointer + ": " +
-                          violations.front().detail;
+    std::string message =
+        "invalid ASAP config: " + violations.front().pointer + ": " + violations.front().detail;
     return Fail(ErrorCode::kInvalidArgument, std::move(message), std::move(violations));
   }
 
@@ -101,9 +102,9 @@ Result<std::string> ImportAsapAssembly(std::string_view config_json,
                      {"file", options.mesh_prefix + std::to_string(id) + ".obj"},
                      {"scale", options.scale}};
     // ASAP's Euler angles are extrinsic x-y-z, R = Rz(rz) Ry(ry) Rx(rx): exactly our rpy.
-    body["pose"] = {{"position", {s[0] * options.scale, s[1] * options.scale,
-                                  s[2] * options.scale}},
-                    {"rpy", {s[3], s[4], s[5]}}};
+    body["pose"] = {
+        {"position", {s[0] * options.scale, s[1] * options.scale, s[2] * options.scale}},
+        {"rpy", {s[3], s[4], s[5]}}};
     body["density"] = options.density;
     body["friction"] = options.friction;
     body["fixed"] = std::find(options.fixed_ids.begin(), options.fixed_ids.end(), id) !=

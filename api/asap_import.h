@@ -12,9 +12,9 @@ namespace dismantle {
 
 /// How ASAP parts become bodies. ASAP part coordinates are in centimetres.
 struct AsapImportOptions {
-  std::string mesh_prefix;     ///< prepended to "<part>.obj" to form each body's mesh file
-  double scale = 0.01;         ///< config and mesh units to metres (cm -> m)
-  double density = 700.0;      ///< kg/m^3 (wood)
+  std::string mesh_prefix;  ///< prepended to "<part>.obj" to form each body's mesh file
+  double scale = 0.01;      ///< config and mesh units to metres (cm -> m)
+  double density = 700.0;   ///< kg/m^3 (wood)
   double friction = 0.5;
   std::vector<int> fixed_ids;  ///< parts held fixed (e.g. the base)
   std::string name = "asap assembly";

@@ -37,7 +37,9 @@ std::string EscapePointerToken(const std::string& token) {
   return out;
 }
 
-std::string Idx(const std::string& base, size_t i) { return base + "/" + std::to_string(i); }
+std::string Idx(const std::string& base, size_t i) {
+  return base + "/" + std::to_string(i);
+}
 std::string Key(const std::string& base, const std::string& key) {
   return base + "/" + EscapePointerToken(key);
 }
@@ -74,9 +76,7 @@ class PathTracker {
         frames_.pop_back();
         CompleteElement();
         break;
-      case json::parse_event_t::value:
-        CompleteElement();
-        break;
+      case json::parse_event_t::value: CompleteElement(); break;
     }
     return true;
   }
@@ -113,8 +113,8 @@ Result<json> ParseJson(std::string_view text) {
   } catch (const JsonRejection& r) {
     return FailField(r.pointer, r.detail);
   } catch (const json::parse_error& e) {
-    const std::string detail = "JSON syntax error at byte " + std::to_string(e.byte) + ": " +
-                               e.what();
+    const std::string detail =
+        "JSON syntax error at byte " + std::to_string(e.byte) + ": " + e.what();
     return FailField("", detail);
   } catch (const json::exception& e) {
     // out_of_range.406: a number such as 1e400 that does not fit a double.
@@ -139,7 +139,8 @@ class Reader {
   void Fields(const json& obj, const std::string& ptr, std::initializer_list<const char*> allowed) {
     for (auto it = obj.begin(); it != obj.end(); ++it) {
       bool known = false;
-      for (const char* name : allowed) known = known || it.key() == name;
+      for (const char* name : allowed)
+        known = known || it.key() == name;
       if (!known) Add(Key(ptr, it.key()), "unknown field");
     }
   }
@@ -261,7 +262,8 @@ class SceneReader {
       }
     }
     if (rpy) {
-      if (auto v = r_.Vec3(*rpy, ptr + "/rpy")) pose.q = QuaternionFromRpy((*v)[0], (*v)[1], (*v)[2]);
+      if (auto v = r_.Vec3(*rpy, ptr + "/rpy"))
+        pose.q = QuaternionFromRpy((*v)[0], (*v)[1], (*v)[2]);
     }
     return pose;
   }
@@ -326,7 +328,8 @@ class SceneReader {
       if (found.error().violations.empty()) {
         r_.Add(ref.pointer, found.error().message);
       } else {
-        for (const FieldViolation& v : found.error().violations) r_.Add(v.pointer, v.detail);
+        for (const FieldViolation& v : found.error().violations)
+          r_.Add(v.pointer, v.detail);
       }
       return nullptr;
     }
@@ -336,7 +339,8 @@ class SceneReader {
     }
     if (scale == 1.0) return *found;
     auto scaled = std::make_shared<TriangleMesh>(**found);
-    for (Eigen::Vector3d& v : scaled->vertices) v *= scale;
+    for (Eigen::Vector3d& v : scaled->vertices)
+      v *= scale;
     return scaled;
   }
 
@@ -472,8 +476,9 @@ class SceneReader {
     // A placeholder id that collides with nothing; the violation below names the real problem.
     body.id = -1 - static_cast<int>(index);
     if (!r_.Object(j, ptr)) return body;
-    r_.Fields(j, ptr, {"id", "name", "shape", "pose", "density", "mass", "inertia",
-                       "center_of_mass", "friction", "fixed", "mass_properties"});
+    r_.Fields(j, ptr,
+              {"id", "name", "shape", "pose", "density", "mass", "inertia", "center_of_mass",
+               "friction", "fixed", "mass_properties"});
     if (const json* id = r_.Required(j, ptr, "id")) {
       if (auto v = r_.Integer(*id, ptr + "/id", 0, kMaxBodyId, "an integer in [0, 1000000000]")) {
         body.id = static_cast<int>(*v);
@@ -608,7 +613,8 @@ bool IsPrefix(const std::string& a, const std::string& b) {
 
 int Depth(const std::string& pointer) {
   int n = 0;
-  for (char c : pointer) n += c == '/' ? 1 : 0;
+  for (char c : pointer)
+    n += c == '/' ? 1 : 0;
   return n;
 }
 
@@ -622,7 +628,9 @@ tl::unexpected<Error> FailViolations(const char* what, std::vector<FieldViolatio
   return Fail(ErrorCode::kInvalidArgument, std::move(message), std::move(violations));
 }
 
-ojson Vec(const Eigen::Vector3d& v) { return ojson::array({v.x(), v.y(), v.z()}); }
+ojson Vec(const Eigen::Vector3d& v) {
+  return ojson::array({v.x(), v.y(), v.z()});
+}
 
 ojson PoseToJson(const Pose& X) {
   ojson out;
@@ -638,7 +646,11 @@ ojson InertiaToJson(const Eigen::Matrix3d& I) {
 ojson ShapeToJson(const Shape& shape);
 
 ojson PrimitiveToJson(const PrimitiveShape& shape) {
-  return std::visit([](const auto& s) { return ShapeToJson(Shape(s)); }, shape);
+  return std::visit(
+      [](const auto& s) {
+        return ShapeToJson(Shape(s));
+      },
+      shape);
 }
 
 ojson ShapeToJson(const Shape& shape) {
@@ -666,7 +678,8 @@ ojson ShapeToJson(const Shape& shape) {
       ojson vertices = ojson::array();
       ojson triangles = ojson::array();
       if (mesh->mesh) {
-        for (const auto& v : mesh->mesh->vertices) vertices.push_back(Vec(v));
+        for (const auto& v : mesh->mesh->vertices)
+          vertices.push_back(Vec(v));
         for (const auto& t : mesh->mesh->triangles) {
           triangles.push_back(ojson::array({t[0], t[1], t[2]}));
         }

@@ -31,6 +31,7 @@ using MeshResolver = std::function<Result<std::shared_ptr<const TriangleMesh>>(c
 /// Every violation found is reported, the JSON type errors and the semantic ones merged.
 /// `resolver` may be empty if the scene has no mesh references. Inline meshes get their `scale`
 /// applied to the vertices and recorded as 1; referenced meshes keep their reference and scale.
+/// Compound parts are combined without subtracting overlaps (an overlap counts twice).
 /// Errors: kInvalidArgument with the violations (a syntax error gives the byte position).
 Result<Scene> ParseScene(std::string_view json_text, const MeshResolver& resolver,
                          const SceneLimits& limits = {});

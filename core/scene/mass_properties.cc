@@ -48,7 +48,8 @@ Result<MassProperties> MeshVolumeProperties(const TriangleMesh& mesh) {
   // Integrals are taken relative to the vertex centroid: for a mesh far from its origin this
   // avoids subtracting large, nearly equal numbers when moving to the centre of mass.
   Eigen::Vector3d ref = Eigen::Vector3d::Zero();
-  for (const auto& v : mesh.vertices) ref += v;
+  for (const auto& v : mesh.vertices)
+    ref += v;
   ref /= static_cast<double>(nv);
 
   // Divergence theorem: the solid is the signed sum of the tetrahedra (ref, a, b, c) over the
@@ -71,8 +72,7 @@ Result<MassProperties> MeshVolumeProperties(const TriangleMesh& mesh) {
     const Eigen::Vector3d s = a + b + c;
     six_volume += det;
     first += det * s;
-    second += det * (a * a.transpose() + b * b.transpose() + c * c.transpose() +
-                     s * s.transpose());
+    second += det * (a * a.transpose() + b * b.transpose() + c * c.transpose() + s * s.transpose());
   }
   const double volume = six_volume / 6.0;
   if (!std::isfinite(volume) || !(volume > 0.0)) {

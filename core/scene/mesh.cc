@@ -67,7 +67,8 @@ class VertexWelder {
  public:
   int Add(Eigen::Vector3d p) {
     // +0.0 folds -0.0 into 0.0 so that the two compare (and hash) equal.
-    for (int k = 0; k < 3; ++k) p[k] += 0.0;
+    for (int k = 0; k < 3; ++k)
+      p[k] += 0.0;
     Key key{p.x(), p.y(), p.z()};
     auto [it, inserted] = index_.try_emplace(key, static_cast<int>(mesh_.vertices.size()));
     if (inserted) mesh_.vertices.push_back(p);
@@ -99,8 +100,8 @@ class VertexWelder {
 
 bool StartsWithSolid(std::string_view bytes) {
   size_t i = 0;
-  while (i < bytes.size() && (bytes[i] == ' ' || bytes[i] == '\t' || bytes[i] == '\r' ||
-                              bytes[i] == '\n')) {
+  while (i < bytes.size() &&
+         (bytes[i] == ' ' || bytes[i] == '\t' || bytes[i] == '\r' || bytes[i] == '\n')) {
     ++i;
   }
   return bytes.substr(i, 5) == "solid";
@@ -116,8 +117,8 @@ bool IsBinaryStlSize(std::string_view bytes) {
 float ReadFloatLe(const char* p) {
   // STL is little-endian; assemble the bits explicitly so big-endian hosts also work.
   const auto* u = reinterpret_cast<const unsigned char*>(p);
-  const uint32_t bits = uint32_t{u[0]} | uint32_t{u[1]} << 8 | uint32_t{u[2]} << 16 |
-                        uint32_t{u[3]} << 24;
+  const uint32_t bits =
+      uint32_t{u[0]} | uint32_t{u[1]} << 8 | uint32_t{u[2]} << 16 | uint32_t{u[3]} << 24;
   float f;
   std::memcpy(&f, &bits, sizeof f);
   return f;
@@ -125,8 +126,8 @@ float ReadFloatLe(const char* p) {
 
 Result<TriangleMesh> ParseBinaryStl(std::string_view bytes) {
   const auto* u = reinterpret_cast<const unsigned char*>(bytes.data() + 80);
-  const uint32_t count = uint32_t{u[0]} | uint32_t{u[1]} << 8 | uint32_t{u[2]} << 16 |
-                         uint32_t{u[3]} << 24;
+  const uint32_t count =
+      uint32_t{u[0]} | uint32_t{u[1]} << 8 | uint32_t{u[2]} << 16 | uint32_t{u[3]} << 24;
   if (84 + 50 * static_cast<uint64_t>(count) != bytes.size()) {
     return Fail(ErrorCode::kInvalidArgument,
                 "binary STL: header says " + std::to_string(count) + " triangles, which needs " +
@@ -144,8 +145,8 @@ Result<TriangleMesh> ParseBinaryStl(std::string_view bytes) {
       for (int k = 0; k < 3; ++k) {
         const float f = ReadFloatLe(rec + 12 + 12 * c + 4 * k);
         if (!std::isfinite(f)) {
-          return Fail(ErrorCode::kInvalidArgument, "binary STL: triangle " + std::to_string(t) +
-                                                       " has a non-finite coordinate");
+          return Fail(ErrorCode::kInvalidArgument,
+                      "binary STL: triangle " + std::to_string(t) + " has a non-finite coordinate");
         }
         p[k] = f;
       }
@@ -168,13 +169,15 @@ class StlTokens {
     }
     if (pos_ >= text_.size()) return false;
     const size_t start = pos_;
-    while (pos_ < text_.size() && !IsSpace(text_[pos_])) ++pos_;
+    while (pos_ < text_.size() && !IsSpace(text_[pos_]))
+      ++pos_;
     *token = text_.substr(start, pos_ - start);
     return true;
   }
   // Skips the remainder of the current line (the free-form solid name).
   void SkipLine() {
-    while (pos_ < text_.size() && text_[pos_] != '\n') ++pos_;
+    while (pos_ < text_.size() && text_[pos_] != '\n')
+      ++pos_;
   }
   size_t line() const { return line_; }
 
@@ -196,7 +199,9 @@ Result<TriangleMesh> ParseAsciiStl(std::string_view text) {
   tokens.SkipLine();
   VertexWelder welder;
   size_t facets = 0;
-  auto expect = [&](std::string_view word) -> bool { return tokens.Next(&tok) && tok == word; };
+  auto expect = [&](std::string_view word) -> bool {
+    return tokens.Next(&tok) && tok == word;
+  };
   auto read3 = [&](Eigen::Vector3d* p) -> bool {
     for (int k = 0; k < 3; ++k) {
       if (!tokens.Next(&tok) || !ParseFiniteDouble(tok, &(*p)[k])) return false;
@@ -228,7 +233,8 @@ Result<TriangleMesh> ParseAsciiStl(std::string_view text) {
     }
     if (!expect("endfacet")) return LineError(tokens.line(), "expected \"endfacet\"");
     if (loop.size() < 3) return LineError(tokens.line(), "a facet needs at least 3 vertices");
-    for (size_t k = 1; k + 1 < loop.size(); ++k) welder.AddTriangle(loop[0], loop[k], loop[k + 1]);
+    for (size_t k = 1; k + 1 < loop.size(); ++k)
+      welder.AddTriangle(loop[0], loop[k], loop[k + 1]);
     ++facets;
   }
   if (!ended) return LineError(tokens.line(), "missing \"endsolid\"");
@@ -252,15 +258,15 @@ Result<MeshReport> AnalyzeMesh(const TriangleMesh& mesh, const std::string& poin
     for (int j = 0; j < 3; ++j) {
       const int v = mesh.triangles[t][j];
       if (v < 0 || static_cast<size_t>(v) >= nv) {
-        violations.push_back({Ptr(pointer, "triangles", t, j),
-                              "vertex index " + std::to_string(v) + " out of range [0, " +
-                                  std::to_string(nv) + ")"});
+        violations.push_back({Ptr(pointer, "triangles", t, j), "vertex index " + std::to_string(v) +
+                                                                   " out of range [0, " +
+                                                                   std::to_string(nv) + ")"});
       }
     }
   }
   if (!violations.empty()) {
-    std::string message = "invalid mesh: " + violations.front().pointer + ": " +
-                          violations.front().detail;
+    std::string message =
+        "invalid mesh: " + violations.front().pointer + ": " + violations.front().detail;
     return Fail(ErrorCode::kInvalidArgument, std::move(message), std::move(violations));
   }
 
@@ -349,8 +355,8 @@ Result<TriangleMesh> ParseObj(std::string_view text) {
       Eigen::Vector3d p;
       for (int k = 0; k < 3; ++k) {
         if (!ParseFiniteDouble(tokens[1 + k], &p[k])) {
-          return LineError(line_no, "coordinate \"" + std::string(tokens[1 + k]) +
-                                        "\" is not a finite number");
+          return LineError(
+              line_no, "coordinate \"" + std::string(tokens[1 + k]) + "\" is not a finite number");
         }
       }
       for (size_t k = 4; k < tokens.size(); ++k) {
@@ -400,18 +406,19 @@ Result<TriangleMesh> ParseStl(std::string_view bytes) {
   if (IsBinaryStlSize(bytes)) return ParseBinaryStl(bytes);
   if (StartsWithSolid(bytes)) return ParseAsciiStl(bytes);
   if (bytes.size() >= 84) return ParseBinaryStl(bytes);  // reports the size mismatch
-  return Fail(ErrorCode::kInvalidArgument, "STL: too short (" + std::to_string(bytes.size()) +
-                                               " bytes) and not ASCII");
+  return Fail(ErrorCode::kInvalidArgument,
+              "STL: too short (" + std::to_string(bytes.size()) + " bytes) and not ASCII");
 }
 
 Result<TriangleMesh> ParseMesh(std::string_view bytes, std::string_view format) {
   std::string lower(format);
-  for (char& c : lower) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  for (char& c : lower)
+    c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   if (lower == "obj") return ParseObj(bytes);
   if (lower == "stl") return ParseStl(bytes);
   if (!lower.empty()) {
-    return Fail(ErrorCode::kInvalidArgument, "unknown mesh format \"" + std::string(format) +
-                                                 "\" (expected obj or stl)");
+    return Fail(ErrorCode::kInvalidArgument,
+                "unknown mesh format \"" + std::string(format) + "\" (expected obj or stl)");
   }
   if (IsBinaryStlSize(bytes) || StartsWithSolid(bytes)) return ParseStl(bytes);
   // OBJ is text: a NUL byte in the first kilobyte means a binary file, i.e. a broken STL.

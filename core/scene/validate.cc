@@ -2,7 +2,6 @@
 
 #include <cmath>
 #include <optional>
-#include <set>
 #include <sstream>
 #include <string>
 #include <unordered_map>
@@ -31,7 +30,9 @@ std::string Num(double x) {
   return out.str();
 }
 
-std::string Idx(const std::string& base, size_t i) { return base + "/" + std::to_string(i); }
+std::string Idx(const std::string& base, size_t i) {
+  return base + "/" + std::to_string(i);
+}
 
 // Collects violations while walking the scene.
 class Checker {
@@ -74,8 +75,8 @@ class Checker {
       return false;
     }
     if (x < limits_.min_size || x > limits_.max_size) {
-      Add(pointer, Num(x) + " is outside [" + Num(limits_.min_size) + ", " +
-                       Num(limits_.max_size) + "] m");
+      Add(pointer,
+          Num(x) + " is outside [" + Num(limits_.min_size) + ", " + Num(limits_.max_size) + "] m");
       return false;
     }
     return true;
@@ -110,9 +111,9 @@ class Checker {
                                           bool explicit_inertia) {
     // Inline meshes are addressed element by element; a referenced mesh only as its reference.
     const bool inline_mesh = shape.mesh_id.empty() && shape.file.empty();
-    const std::string ref = shape.mesh_id.empty() ? (shape.file.empty() ? pointer
-                                                                         : pointer + "/file")
-                                                  : pointer + "/mesh";
+    const std::string ref = shape.mesh_id.empty()
+                                ? (shape.file.empty() ? pointer : pointer + "/file")
+                                : pointer + "/mesh";
     auto at = [&](const std::string& sub, const std::string& detail) {
       if (inline_mesh) {
         Add(pointer + sub, detail);
@@ -131,12 +132,12 @@ class Checker {
     const TriangleMesh& mesh = *shape.mesh;
     const size_t violations_before = violations_.size();
     if (mesh.vertices.size() < static_cast<size_t>(kMinMeshElements)) {
-      at("/vertices", "a mesh needs at least 4 vertices, got " +
-                          std::to_string(mesh.vertices.size()));
+      at("/vertices",
+         "a mesh needs at least 4 vertices, got " + std::to_string(mesh.vertices.size()));
     }
     if (mesh.triangles.size() < static_cast<size_t>(kMinMeshElements)) {
-      at("/triangles", "a mesh needs at least 4 triangles, got " +
-                           std::to_string(mesh.triangles.size()));
+      at("/triangles",
+         "a mesh needs at least 4 triangles, got " + std::to_string(mesh.triangles.size()));
     }
     if (mesh.triangles.size() > static_cast<size_t>(limits_.max_triangles_per_mesh)) {
       at("/triangles", std::to_string(mesh.triangles.size()) + " triangles exceed the limit " +
@@ -178,9 +179,9 @@ class Checker {
     if (violations_.size() != violations_before) return std::nullopt;
     const Eigen::Vector3d extent = BoundingExtent(mesh);
     if (extent.maxCoeff() < limits_.min_size || extent.maxCoeff() > limits_.max_size) {
-      Add(inline_mesh ? pointer : ref, "mesh extent " + Num(extent.maxCoeff()) +
-                                           " m is outside [" + Num(limits_.min_size) + ", " +
-                                           Num(limits_.max_size) + "] m");
+      Add(inline_mesh ? pointer : ref, "mesh extent " + Num(extent.maxCoeff()) + " m is outside [" +
+                                           Num(limits_.min_size) + ", " + Num(limits_.max_size) +
+                                           "] m");
       return std::nullopt;
     }
     const bool closed = report->watertight && report->signed_volume > 0.0;
@@ -205,11 +206,11 @@ class Checker {
 
   // Checks a non-compound shape and returns its volume properties when they can be computed.
   std::optional<MassProperties> CheckPrimitive(const PrimitiveShape& shape,
-                                               const std::string& pointer,
-                                               bool explicit_inertia) {
+                                               const std::string& pointer, bool explicit_inertia) {
     if (const auto* box = std::get_if<BoxShape>(&shape)) {
       bool ok = true;
-      for (int k = 0; k < 3; ++k) ok = Size(box->size[k], Idx(pointer + "/size", k)) && ok;
+      for (int k = 0; k < 3; ++k)
+        ok = Size(box->size[k], Idx(pointer + "/size", k)) && ok;
       if (!ok) return std::nullopt;
       return BoxVolumeProperties(box->size);
     }
@@ -226,17 +227,18 @@ class Checker {
     return CheckMesh(std::get<MeshShape>(shape), pointer, explicit_inertia);
   }
 
-  // Checks any shape. `computable` is set to false when volume properties are unavailable
-  // (invalid shape or open mesh).
+  // Checks any shape; returns nullopt when volume properties are unavailable (an invalid shape,
+  // reported, or an open mesh on a body with explicit mass and inertia, accepted).
   std::optional<MassProperties> CheckShape(Shape& shape, const std::string& pointer,
                                            bool explicit_inertia) {
     if (auto* compound = std::get_if<CompoundShape>(&shape)) {
       if (compound->parts.empty() || compound->parts.size() > kMaxParts) {
-        Add(pointer + "/parts", "a compound needs 1 to 64 parts, got " +
-                                    std::to_string(compound->parts.size()));
+        Add(pointer + "/parts",
+            "a compound needs 1 to 64 parts, got " + std::to_string(compound->parts.size()));
         return std::nullopt;
       }
-      // Overlapping parts are not subtracted: their common volume counts once per part.
+      // Overlapping parts are not subtracted: a region covered by two parts counts twice, so a
+      // user's decomposition should tile the body rather than overlap.
       MassProperties total;
       bool all = true;
       for (size_t k = 0; k < compound->parts.size(); ++k) {
@@ -287,8 +289,8 @@ class Checker {
     Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver(I, Eigen::EigenvaluesOnly);
     const Eigen::Vector3d m = solver.eigenvalues();  // ascending
     if (!(m[0] > 0.0)) {
-      Add(pointer, "inertia is not positive definite (smallest principal moment " + Num(m[0]) +
-                       ")");
+      Add(pointer,
+          "inertia is not positive definite (smallest principal moment " + Num(m[0]) + ")");
       return false;
     }
     // With ascending moments only m0 + m1 >= m2 can fail.
@@ -324,6 +326,9 @@ void CheckFriction(Checker& c, double friction, const std::string& pointer) {
 }
 
 // Validates one body and computes its mass properties. Returns false if they are unusable.
+// Mass comes from the density (1000 kg/m^3, recorded in the body, when neither density nor mass
+// is given) or from the explicit mass; explicit mass without inertia scales the shape's volume
+// inertia; an explicit centre of mass replaces the centroid.
 bool CheckBody(Checker& c, Body& body, const std::string& ptr) {
   const SceneLimits& limits = c.limits();
   if (body.id < kMinBodyId || body.id > kMaxBodyId) {
@@ -364,8 +369,7 @@ bool CheckBody(Checker& c, Body& body, const std::string& ptr) {
 
   const bool explicit_inertia = body.mass.has_value() && body.inertia.has_value();
   const size_t before = c.violations().size();
-  std::optional<MassProperties> volume = c.CheckShape(body.shape, ptr + "/shape",
-                                                      explicit_inertia);
+  std::optional<MassProperties> volume = c.CheckShape(body.shape, ptr + "/shape", explicit_inertia);
   const bool shape_ok = c.violations().size() == before;
   if (!mass_ok || !shape_ok) return false;
 
@@ -402,7 +406,8 @@ bool CheckBody(Checker& c, Body& body, const std::string& ptr) {
 Result<Scene> ValidateScene(Scene scene, const SceneLimits& limits) {
   Checker c(limits);
   if (scene.name.size() > kMaxNameBytes) c.Add("/name", "longer than 256 bytes");
-  for (int k = 0; k < 3; ++k) c.Finite(scene.gravity[k], Idx("/gravity", k));
+  for (int k = 0; k < 3; ++k)
+    c.Finite(scene.gravity[k], Idx("/gravity", k));
   if (scene.gravity.allFinite() && scene.gravity.norm() > kMaxGravity) {
     c.Add("/gravity", "|g| = " + Num(scene.gravity.norm()) + " exceeds 1000 m/s^2");
   }
@@ -448,12 +453,12 @@ Result<Scene> ValidateScene(Scene scene, const SceneLimits& limits) {
     if (heaviest < 0 || m > scene.bodies[heaviest].mass_properties.mass) heaviest = int(i);
   }
   if (lightest >= 0) {
-    const double ratio = scene.bodies[heaviest].mass_properties.mass /
-                         scene.bodies[lightest].mass_properties.mass;
+    const double ratio =
+        scene.bodies[heaviest].mass_properties.mass / scene.bodies[lightest].mass_properties.mass;
     if (ratio > limits.max_mass_ratio) {
-      c.Add(Idx("/bodies", lightest),
-            "mass ratio " + Num(ratio) + " to /bodies/" + std::to_string(heaviest) +
-                " exceeds the limit " + Num(limits.max_mass_ratio));
+      c.Add(Idx("/bodies", lightest), "mass ratio " + Num(ratio) + " to /bodies/" +
+                                          std::to_string(heaviest) + " exceeds the limit " +
+                                          Num(limits.max_mass_ratio));
     }
   }
 
@@ -482,8 +487,8 @@ Result<Scene> ValidateScene(Scene scene, const SceneLimits& limits) {
   }
 
   if (!c.violations().empty()) {
-    std::string message = "invalid scene: " + c.violations().front().pointer + ": " +
-                          c.violations().front().detail;
+    std::string message =
+        "invalid scene: " + c.violations().front().pointer + ": " + c.violations().front().detail;
     if (c.violations().size() > 1) {
       message += " (and " + std::to_string(c.violations().size() - 1) + " more)";
     }

@@ -44,9 +44,9 @@ TEST(AsapBeamTest, MeshesAreWatertight) {
     ASSERT_TRUE(mesh) << mesh.error().ToString();
     Result<MeshReport> report = AnalyzeMesh(*mesh);
     ASSERT_TRUE(report) << report.error().ToString();
-    EXPECT_TRUE(report->watertight) << report->boundary_edges << " boundary, "
-                                    << report->non_manifold_edges << " non-manifold, "
-                                    << report->inconsistent_edges << " inconsistent";
+    EXPECT_TRUE(report->watertight)
+        << report->boundary_edges << " boundary, " << report->non_manifold_edges
+        << " non-manifold, " << report->inconsistent_edges << " inconsistent";
     EXPECT_EQ(report->degenerate_triangles, 0);
     EXPECT_GT(report->signed_volume, 0.0);
     Result<MassProperties> volume = MeshVolumeProperties(*mesh);

@@ -175,7 +175,8 @@ TEST(SceneJsonTest, RpyMatchesQuaternion) {
   const Eigen::Quaterniond q = Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()) *
                                Eigen::AngleAxisd(-0.2, Eigen::Vector3d::UnitY()) *
                                Eigen::AngleAxisd(1.1, Eigen::Vector3d::UnitX());
-  const std::string body = R"("shape": {"type": "sphere", "radius": 0.1}, "pose": {"position": [0,0,1], )";
+  const std::string body =
+      R"("shape": {"type": "sphere", "radius": 0.1}, "pose": {"position": [0,0,1], )";
   const std::string rpy = R"({"bodies": [{"id": 0, )" + body + R"("rpy": [1.1, -0.2, 0.3]}}]})";
   char quat[256];
   std::snprintf(quat, sizeof quat, R"("orientation": [%.17g, %.17g, %.17g, %.17g]}}]})", q.w(),
@@ -288,9 +289,8 @@ TEST(ParseDemonstrationsTest, ParsesAndRejects) {
   struct Case {
     const char* text;
     const char* pointer;
-  } cases[] = {{"{}", ""},           {"[[0, 1], 3]", "/1"},  {"[[0, 1.5]]", "/0/1"},
-               {"[[0, 0]]", "/0/1"}, {"[[]]", "/0"},         {"[[1e400]]", "/0/0"},
-               {"[[0, \"a\"]]", "/0/1"}};
+  } cases[] = {{"{}", ""},     {"[[0, 1], 3]", "/1"}, {"[[0, 1.5]]", "/0/1"},  {"[[0, 0]]", "/0/1"},
+               {"[[]]", "/0"}, {"[[1e400]]", "/0/0"}, {"[[0, \"a\"]]", "/0/1"}};
   for (const Case& c : cases) {
     Result<std::vector<std::vector<int>>> bad = ParseDemonstrations(c.text);
     ASSERT_FALSE(bad) << c.text;

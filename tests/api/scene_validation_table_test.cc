@@ -39,9 +39,13 @@ std::string One(const std::string& fields, const std::string& top = "") {
   return R"({)" + top + R"("bodies": [{"id": 1, )" + fields + "}]}";
 }
 // A scene with one box body (id 1) plus `fields` for that body.
-std::string Box(const std::string& fields) { return One(kBox + ", " + fields); }
+std::string Box(const std::string& fields) {
+  return One(kBox + ", " + fields);
+}
 // A scene with one box body and the top-level members `top`.
-std::string Top(const std::string& top) { return One(kBox, top + ", "); }
+std::string Top(const std::string& top) {
+  return One(kBox, top + ", ");
+}
 // A scene with one inline-mesh body.
 std::string Mesh(const std::string& vertices, const std::string& triangles,
                  const std::string& extra = "") {
@@ -72,7 +76,8 @@ std::string ManyParts(int n) {
 }
 std::string Repeat(const std::string& s, int n) {
   std::string out;
-  for (int i = 0; i < n; ++i) out += s;
+  for (int i = 0; i < n; ++i)
+    out += s;
   return out;
 }
 
@@ -94,8 +99,8 @@ std::vector<BadScene> Table() {
        "/bodies/0/pose/position/0"},
       {"number overflow in the ground height", Top(R"("ground": {"height": -1e400})"),
        "/ground/height"},
-      {"number overflow in a centre of mass",
-       Box(R"("mass": 1, "center_of_mass": [0, 1e999, 0])"), "/bodies/0/center_of_mass/1"},
+      {"number overflow in a centre of mass", Box(R"("mass": 1, "center_of_mass": [0, 1e999, 0])"),
+       "/bodies/0/center_of_mass/1"},
       {"unknown top-level field", Top(R"("colour": "red")"), "/colour"},
       {"unknown body field", Box(R"("colour": "red")"), "/bodies/0/colour"},
       {"unknown pose field", Box(R"("pose": {"position": [0, 0, 0], "scale": 2})"),
@@ -110,8 +115,8 @@ std::vector<BadScene> Table() {
       {"id negative", R"({"bodies": [{"id": -1, )" + kBox + "}]}", "/bodies/0/id"},
       {"id too large", R"({"bodies": [{"id": 10000000000, )" + kBox + "}]}", "/bodies/0/id"},
       {"id missing", R"({"bodies": [{)" + kBox + "}]}", "/bodies/0/id"},
-      {"duplicate id",
-       R"({"bodies": [{"id": 4, )" + kBox + R"(}, {"id": 4, )" + kBox + "}]}", "/bodies/1/id"},
+      {"duplicate id", R"({"bodies": [{"id": 4, )" + kBox + R"(}, {"id": 4, )" + kBox + "}]}",
+       "/bodies/1/id"},
       {"name too long", Box(R"("name": ")" + std::string(300, 'a') + R"(")"), "/bodies/0/name"},
       {"fixed not a boolean", Box(R"("fixed": 1)"), "/bodies/0/fixed"},
       // Shapes.
@@ -129,8 +134,7 @@ std::vector<BadScene> Table() {
        "/bodies/0/shape/size"},
       {"size element not a number", One(R"("shape": {"type": "box", "size": [0.1, null, 1]})"),
        "/bodies/0/shape/size/1"},
-      {"zero radius", One(R"("shape": {"type": "sphere", "radius": 0})"),
-       "/bodies/0/shape/radius"},
+      {"zero radius", One(R"("shape": {"type": "sphere", "radius": 0})"), "/bodies/0/shape/radius"},
       {"radius not a number", One(R"("shape": {"type": "sphere", "radius": "big"})"),
        "/bodies/0/shape/radius"},
       {"cylinder length zero", One(R"("shape": {"type": "cylinder", "radius": 1, "length": 0})"),
@@ -187,8 +191,8 @@ std::vector<BadScene> Table() {
        Mesh(R"([[0,0,0],[0.1,0,0],[0,0.1,0],[0,0,0.1],[0.05,0,0]])",
             "[[0,2,1],[0,1,3],[0,3,2],[1,2,3],[0,4,1]]"),
        "/bodies/0/shape/triangles/4"},
-      {"open inline mesh without explicit mass", Mesh(kTetraVertices, "[[0,2,1],[0,1,3],[0,3,2],[0,2,1]]"),
-       "/bodies/0/shape"},
+      {"open inline mesh without explicit mass",
+       Mesh(kTetraVertices, "[[0,2,1],[0,1,3],[0,3,2],[0,2,1]]"), "/bodies/0/shape"},
       {"inward mesh", Mesh(kTetraVertices, "[[0,1,2],[0,3,1],[0,2,3],[1,3,2]]"), "/bodies/0/shape"},
       {"open referenced mesh with mass only",
        One(R"("shape": {"type": "mesh", "mesh": "open"}, "mass": 1)"), "/bodies/0/shape"},
@@ -199,8 +203,8 @@ std::vector<BadScene> Table() {
        "/bodies/0/pose/orientation"},
       {"quaternion of 3 numbers", Box(R"("pose": {"orientation": [1, 0, 0]})"),
        "/bodies/0/pose/orientation"},
-      {"both rpy and orientation", Box(R"("pose": {"orientation": [1, 0, 0, 0], "rpy": [0, 0, 0]})"),
-       "/bodies/0/pose/rpy"},
+      {"both rpy and orientation",
+       Box(R"("pose": {"orientation": [1, 0, 0, 0], "rpy": [0, 0, 0]})"), "/bodies/0/pose/rpy"},
       {"position beyond the limit", Box(R"("pose": {"position": [0, 0, 1e4]})"),
        "/bodies/0/pose/position/2"},
       // Mass and inertia.
@@ -214,8 +218,8 @@ std::vector<BadScene> Table() {
       {"inertia of 3 numbers", Box(R"("mass": 1, "inertia": [1, 1, 1])"), "/bodies/0/inertia"},
       {"inertia violating the triangle inequality",
        Box(R"("mass": 1, "inertia": [0.1, 0.1, 0.3, 0, 0, 0])"), "/bodies/0/inertia"},
-      {"inertia not positive definite",
-       Box(R"("mass": 1, "inertia": [1, 1, 1, 1.5, 0, 0])"), "/bodies/0/inertia"},
+      {"inertia not positive definite", Box(R"("mass": 1, "inertia": [1, 1, 1, 1.5, 0, 0])"),
+       "/bodies/0/inertia"},
       {"negative principal moment", Box(R"("mass": 1, "inertia": [1, -1, 1, 0, 0, 0])"),
        "/bodies/0/inertia/1"},
       {"mass ratio 1e12",
@@ -259,7 +263,8 @@ TEST(SceneValidationTableTest, EveryBadInputNamesItsPointer) {
 TEST(SceneValidationTableTest, CasesAreDistinct) {
   const std::vector<BadScene> table = Table();
   std::set<std::string> texts;
-  for (const BadScene& c : table) texts.insert(c.json);
+  for (const BadScene& c : table)
+    texts.insert(c.json);
   EXPECT_EQ(texts.size(), table.size());
 }
 

@@ -56,7 +56,8 @@ TEST(MassPropertiesTest, MovedMeshMatchesTransform) {
       Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
   const Eigen::Vector3d p(12.0, -30.0, 7.5);
   TriangleMesh mesh = BoxMesh(size);
-  for (auto& v : mesh.vertices) v = R * v + p;
+  for (auto& v : mesh.vertices)
+    v = R * v + p;
   Result<MassProperties> dut = MeshVolumeProperties(mesh);
   ASSERT_TRUE(dut);
   const MassProperties expected = Transform(BoxVolumeProperties(size), R, p);
@@ -121,7 +122,8 @@ TEST(MassPropertiesTest, Tetrahedron) {
   ASSERT_TRUE(dut) << dut.error().ToString();
   EXPECT_NEAR(dut->mass, 1.0 / 6, 1e-15);
   EXPECT_LE((dut->p_BoBcm - Eigen::Vector3d::Constant(0.25)).norm(), 1e-15);
-  for (int k = 0; k < 3; ++k) EXPECT_NEAR(dut->I_Bcm(k, k), 1.0 / 80, 1e-15);
+  for (int k = 0; k < 3; ++k)
+    EXPECT_NEAR(dut->I_Bcm(k, k), 1.0 / 80, 1e-15);
   EXPECT_NEAR(dut->I_Bcm(0, 1), 1.0 / 480, 1e-15);
   EXPECT_NEAR(dut->I_Bcm(1, 2), 1.0 / 480, 1e-15);
   EXPECT_NEAR(dut->I_Bcm(1, 0), dut->I_Bcm(0, 1), 1e-18);
@@ -130,7 +132,8 @@ TEST(MassPropertiesTest, Tetrahedron) {
 // An inside-out or empty mesh has no volume properties.
 TEST(MassPropertiesTest, RejectsInwardAndEmptyMeshes) {
   TriangleMesh mesh = BoxMesh({1, 1, 1});
-  for (auto& t : mesh.triangles) std::swap(t[1], t[2]);
+  for (auto& t : mesh.triangles)
+    std::swap(t[1], t[2]);
   EXPECT_FALSE(MeshVolumeProperties(mesh));
   EXPECT_FALSE(MeshVolumeProperties(TriangleMesh{}));
 }
@@ -149,7 +152,8 @@ TEST(MassPropertiesTest, CombineTwoCubesIsOneBox) {
 // Transform rotates the inertia and moves the centre of mass.
 TEST(MassPropertiesTest, TransformRotatesInertia) {
   const MassProperties box = BoxVolumeProperties({1, 2, 3});
-  const Eigen::Matrix3d Rz = Eigen::AngleAxisd(kPi / 2, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  const Eigen::Matrix3d Rz =
+      Eigen::AngleAxisd(kPi / 2, Eigen::Vector3d::UnitZ()).toRotationMatrix();
   const MassProperties dut = Transform(box, Rz, {1, 2, 3});
   EXPECT_NEAR(dut.I_Bcm(0, 0), box.I_Bcm(1, 1), 1e-14);
   EXPECT_NEAR(dut.I_Bcm(1, 1), box.I_Bcm(0, 0), 1e-14);

@@ -13,7 +13,8 @@ namespace {
 // (i & 1, i >> 1 & 1, i >> 2 & 1).
 TriangleMesh UnitCube() {
   TriangleMesh mesh;
-  for (int i = 0; i < 8; ++i) mesh.vertices.emplace_back(i & 1, (i >> 1) & 1, (i >> 2) & 1);
+  for (int i = 0; i < 8; ++i)
+    mesh.vertices.emplace_back(i & 1, (i >> 1) & 1, (i >> 2) & 1);
   mesh.triangles = {{0, 2, 3}, {0, 3, 1}, {4, 5, 7}, {4, 7, 6}, {0, 1, 5}, {0, 5, 4},
                     {2, 6, 7}, {2, 7, 3}, {0, 4, 6}, {0, 6, 2}, {1, 3, 7}, {1, 7, 5}};
   return mesh;
@@ -42,7 +43,8 @@ std::string BinaryStl(const TriangleMesh& mesh, const std::string& header) {
   for (const auto& t : mesh.triangles) {
     float rec[12] = {0, 0, 0};
     for (int c = 0; c < 3; ++c) {
-      for (int k = 0; k < 3; ++k) rec[3 + 3 * c + k] = static_cast<float>(mesh.vertices[t[c]][k]);
+      for (int k = 0; k < 3; ++k)
+        rec[3 + 3 * c + k] = static_cast<float>(mesh.vertices[t[c]][k]);
     }
     out.append(reinterpret_cast<const char*>(rec), sizeof rec);
     out.append(2, '\0');
@@ -87,7 +89,8 @@ TEST(AnalyzeMeshTest, FlippedTriangleIsInconsistent) {
 // An inside-out cube is closed and consistent but has negative volume.
 TEST(AnalyzeMeshTest, InwardCubeHasNegativeVolume) {
   TriangleMesh mesh = UnitCube();
-  for (auto& t : mesh.triangles) std::swap(t[1], t[2]);
+  for (auto& t : mesh.triangles)
+    std::swap(t[1], t[2]);
   Result<MeshReport> dut = AnalyzeMesh(mesh);
   ASSERT_TRUE(dut);
   EXPECT_TRUE(dut->watertight);
@@ -158,14 +161,14 @@ TEST(ParseObjTest, ReportsLineNumbers) {
     std::string text;
     std::string line;
   } cases[] = {
-      {head + "f 1 2 4\n", "line 4"},         // forward reference
-      {head + "f 0 1 2\n", "line 4"},         // 0 is not an OBJ index
-      {head + "f -4 1 2\n", "line 4"},        // before the first vertex
-      {head + "f 1 2\n", "line 4"},           // too few corners
-      {head + "v 1 nan 0\n", "line 4"},       // NaN literal
+      {head + "f 1 2 4\n", "line 4"},               // forward reference
+      {head + "f 0 1 2\n", "line 4"},               // 0 is not an OBJ index
+      {head + "f -4 1 2\n", "line 4"},              // before the first vertex
+      {head + "f 1 2\n", "line 4"},                 // too few corners
+      {head + "v 1 nan 0\n", "line 4"},             // NaN literal
       {head + "v 1e400 0 0\nf 1 2 3\n", "line 4"},  // overflow
-      {"v 1 2\n", "line 1"},                  // too few coordinates
-      {head + "\nf 1 2 x\n", "line 5"},       // garbage
+      {"v 1 2\n", "line 1"},                        // too few coordinates
+      {head + "\nf 1 2 x\n", "line 5"},             // garbage
       {head, "no faces"},
   };
   for (const Case& c : cases) {

@@ -40,7 +40,8 @@ Scene TwoBoxes() {
 std::vector<std::string> Pointers(const Result<Scene>& r) {
   std::vector<std::string> out;
   if (!r) {
-    for (const auto& v : r.error().violations) out.push_back(v.pointer);
+    for (const auto& v : r.error().violations)
+      out.push_back(v.pointer);
   }
   return out;
 }
@@ -140,9 +141,8 @@ TEST(ValidateSceneTest, CollectsEveryViolation) {
   scene.demonstrations = {{1, 7}, {}};
   Result<Scene> dut = ValidateScene(scene);
   const std::vector<std::string> expected = {
-      "/gravity",          "/ground/height",      "/bodies/0/shape/size/1",
-      "/bodies/0/shape/size/2", "/bodies/1/id", "/bodies/1/friction",
-      "/demonstrations/0/1", "/demonstrations/1"};
+      "/gravity",     "/ground/height",     "/bodies/0/shape/size/1", "/bodies/0/shape/size/2",
+      "/bodies/1/id", "/bodies/1/friction", "/demonstrations/0/1",    "/demonstrations/1"};
   EXPECT_EQ(Pointers(dut), expected);
 }
 
