@@ -14,7 +14,6 @@
 #include <cstdlib>
 #include <map>
 #include <string>
-#include <unordered_map>
 #include <utility>
 #include <vector>
 
@@ -109,7 +108,9 @@ bool IsFullDimensional(const std::vector<Eigen::Vector3d>& points, double tolera
     }
     return std::make_pair(best, best_d);
   };
-  const auto [ib, db] = farthest([&a](const Eigen::Vector3d& p) { return (p - a).norm(); });
+  const auto [ib, db] = farthest([&a](const Eigen::Vector3d& p) {
+    return (p - a).norm();
+  });
   if (db <= tolerance) return false;
   const Eigen::Vector3d u = (points[ib] - a).normalized();
   const auto [ic, dc] = farthest([&a, &u](const Eigen::Vector3d& p) {
@@ -118,8 +119,9 @@ bool IsFullDimensional(const std::vector<Eigen::Vector3d>& points, double tolera
   });
   if (dc <= tolerance) return false;
   const Eigen::Vector3d n = u.cross(points[ic] - a).normalized();
-  const auto [id, dd] =
-      farthest([&a, &n](const Eigen::Vector3d& p) { return std::abs((p - a).dot(n)); });
+  const auto [id, dd] = farthest([&a, &n](const Eigen::Vector3d& p) {
+    return std::abs((p - a).dot(n));
+  });
   (void)id;
   return dd > tolerance;
 }
@@ -138,8 +140,8 @@ double HullVolume(const std::vector<Eigen::Vector3d>& points) {
 
 Result<ConvexPolytope> ConvexHull(const std::vector<Eigen::Vector3d>& points) {
   if (points.size() < 4) {
-    return Fail(ErrorCode::kInvalidArgument, "a convex hull needs at least 4 points, got " +
-                                                 std::to_string(points.size()));
+    return Fail(ErrorCode::kInvalidArgument,
+                "a convex hull needs at least 4 points, got " + std::to_string(points.size()));
   }
   const double extent = Extent(points);
   if (extent < 0.0) return Fail(ErrorCode::kInvalidArgument, "hull points must be finite");
@@ -154,8 +156,8 @@ Result<ConvexPolytope> ConvexHull(const std::vector<Eigen::Vector3d>& points) {
   std::vector<double> coords = Flatten(points);
   QhullRun run;
   if (const int code = run.Run(&coords, merge); code != 0) {
-    return Fail(ErrorCode::kInvalidArgument, "qhull failed (" + std::to_string(code) +
-                                                 "): " + run.ErrorText());
+    return Fail(ErrorCode::kInvalidArgument,
+                "qhull failed (" + std::to_string(code) + "): " + run.ErrorText());
   }
   qhT* qh = run.qh();
 
@@ -169,7 +171,9 @@ Result<ConvexPolytope> ConvexHull(const std::vector<Eigen::Vector3d>& points) {
     std::vector<int> loop;
     vertexT* vertex = nullptr;
     vertexT** vertexp = nullptr;
-    FOREACHvertex_(vertices) { loop.push_back(qh_pointid(qh, vertex->point)); }
+    FOREACHvertex_(vertices) {
+      loop.push_back(qh_pointid(qh, vertex->point));
+    }
     qh_settempfree(qh, &vertices);
     loops.push_back(std::move(loop));
     normals.emplace_back(facet->normal[0], facet->normal[1], facet->normal[2]);
@@ -179,7 +183,8 @@ Result<ConvexPolytope> ConvexHull(const std::vector<Eigen::Vector3d>& points) {
   // faces) are dropped from the loops.
   std::vector<int> face_count(points.size(), 0);
   for (const std::vector<int>& loop : loops) {
-    for (int id : loop) ++face_count[id];
+    for (int id : loop)
+      ++face_count[id];
   }
   std::vector<int> remap(points.size(), -1);
   std::vector<Eigen::Vector3d> vertices;
@@ -219,66 +224,117 @@ struct Plane {
   double d = 0.0;
 };
 
-// A piece of the solid: the mesh surface clipped to a convex cell, as polygons in a flat array.
+// A piece of the solid as polygons in a flat array: the mesh surface clipped to the piece's
+// convex cell ("real" polygons, tri >= 0) and its caps on the cell planes ("virtual" polygons,
+// tri < 0). A cap is stored as a fan of signed triangles from a point of its plane over the
+// cap's boundary edges; the fan is exact for the volume and stays exact when clipped again,
+// but its vertices may lie outside the cap, so only real polygons give points.
 struct Piece {
   std::vector<Plane> cell;
-  std::vector<int> tri;                  // source triangle of each polygon
-  std::vector<int> start{0};             // polygon k is pts[start[k] .. start[k+1])
+  std::vector<int> tri;       // source triangle of each polygon, -1 for cap fans
+  std::vector<int> start{0};  // polygon k is pts[start[k] .. start[k+1])
   std::vector<Eigen::Vector3d> pts;
-  std::vector<Eigen::Vector3d> unique;   // distinct polygon vertices
+  std::vector<Eigen::Vector3d> unique;   // distinct vertices of the real polygons
+  std::vector<Eigen::Vector3d> corners;  // cell corners inside the solid (no surface there)
+  double volume = 0.0;
   double hull_volume = 0.0;
   double concavity = 0.0;
   bool done = false;
+
+  void Add(int source, const Eigen::Vector3d* p, int count) {
+    tri.push_back(source);
+    pts.insert(pts.end(), p, p + count);
+    start.push_back(static_cast<int>(pts.size()));
+  }
 };
 
 // What the decomposition knows about the source mesh.
 struct MeshInfo {
   const TriangleMesh* mesh = nullptr;
-  std::vector<Eigen::Vector3d> normal;   // unit normal per triangle (zero if degenerate)
+  std::vector<Eigen::Vector3d> normal;  // unit normal per triangle (zero if degenerate)
   std::vector<double> area;
-  std::vector<int> group;                // candidate plane group per triangle, or -1
-  std::vector<Plane> groups;             // candidate cut planes (faces next to concave edges)
-  double eps = 0.0;                      // "on the plane" distance
-  double min_cut = 0.0;                  // a cut must leave material beyond this on both sides
+  std::vector<int> group;     // candidate plane group per triangle, or -1
+  std::vector<Plane> groups;  // candidate cut planes (faces next to concave edges)
+  double eps = 0.0;           // "on the plane" distance
+  double min_cut = 0.0;       // a cut must leave material beyond this on both sides
 };
 
-// Clips the polygon `in` to n . x <= d (points within eps count as inside) and appends it.
+// Clips the polygon `in` to n . x <= d (points within eps count as inside) and appends it to
+// `out`, with a flag per output point telling whether it lies on the plane.
 void ClipPolygon(const Eigen::Vector3d* in, int count, const Plane& plane, double eps,
-                 std::vector<Eigen::Vector3d>* out) {
+                 std::vector<Eigen::Vector3d>* out, std::vector<char>* on) {
   for (int i = 0; i < count; ++i) {
     const Eigen::Vector3d& a = in[i];
     const Eigen::Vector3d& b = in[(i + 1) % count];
     const double sa = plane.n.dot(a) - plane.d;
     const double sb = plane.n.dot(b) - plane.d;
-    if (sa <= eps) out->push_back(a);
+    if (sa <= eps) {
+      out->push_back(a);
+      on->push_back(sa >= -eps);
+    }
     if ((sa < -eps && sb > eps) || (sa > eps && sb < -eps)) {
       // Canonical endpoint order: both polygons sharing the edge get the same point.
-      const bool swap = std::lexicographical_compare(b.data(), b.data() + 3, a.data(),
-                                                     a.data() + 3);
+      const bool swap =
+          std::lexicographical_compare(b.data(), b.data() + 3, a.data(), a.data() + 3);
       const Eigen::Vector3d& p = swap ? b : a;
       const Eigen::Vector3d& q = swap ? a : b;
       const double sp = swap ? sb : sa;
       const double sq = swap ? sa : sb;
       out->push_back(p + (sp / (sp - sq)) * (q - p));
+      on->push_back(1);
     }
   }
 }
 
-void FinishPoints(Piece* piece) {
-  piece->unique = piece->pts;
-  std::sort(piece->unique.begin(), piece->unique.end(),
-            [](const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
-              return std::lexicographical_compare(a.data(), a.data() + 3, b.data(), b.data() + 3);
-            });
-  piece->unique.erase(std::unique(piece->unique.begin(), piece->unique.end()),
-                      piece->unique.end());
+bool LexLess(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  return std::lexicographical_compare(a.data(), a.data() + 3, b.data(), b.data() + 3);
 }
 
-// Splits `piece` by `plane` into the part below (n . x <= d) and the part above.
+// Fills the distinct real points and the exact volume of the piece.
+void FinishPoints(Piece* piece) {
+  piece->unique.clear();
+  piece->volume = 0.0;
+  for (size_t k = 0; k + 1 < piece->start.size(); ++k) {
+    const int begin = piece->start[k];
+    const int end = piece->start[k + 1];
+    for (int i = begin + 1; i + 1 < end; ++i) {
+      piece->volume += piece->pts[begin].dot(piece->pts[i].cross(piece->pts[i + 1])) / 6.0;
+    }
+    if (piece->tri[k] >= 0) {
+      piece->unique.insert(piece->unique.end(), piece->pts.begin() + begin,
+                           piece->pts.begin() + end);
+    }
+  }
+  std::sort(piece->unique.begin(), piece->unique.end(), LexLess);
+  piece->unique.erase(std::unique(piece->unique.begin(), piece->unique.end()), piece->unique.end());
+}
+
+// Generalised winding number of the mesh at `p`: 1 inside a closed mesh, 0 outside, and a
+// fraction on the surface itself (1/2 on a face, 7/8 in the inner corner of a pocket).
+double WindingNumber(const TriangleMesh& mesh, const Eigen::Vector3d& p) {
+  double total = 0.0;
+  for (const std::array<int, 3>& t : mesh.triangles) {
+    const Eigen::Vector3d a = mesh.vertices[t[0]] - p;
+    const Eigen::Vector3d b = mesh.vertices[t[1]] - p;
+    const Eigen::Vector3d c = mesh.vertices[t[2]] - p;
+    const double la = a.norm();
+    const double lb = b.norm();
+    const double lc = c.norm();
+    const double det = a.dot(b.cross(c));
+    const double den = la * lb * lc + a.dot(b) * lc + b.dot(c) * la + c.dot(a) * lb;
+    total += 2.0 * std::atan2(det, den);
+  }
+  return total / (4.0 * M_PI);
+}
+
+// Splits `piece` by `plane` into the part below (n . x <= d) and the part above, capping both.
 void Split(const Piece& piece, const Plane& plane, const MeshInfo& info, Piece* below,
            Piece* above) {
   const Plane flipped{-plane.n, -plane.d};
   std::vector<Eigen::Vector3d> scratch;
+  std::vector<char> on;
+  // Directed boundary edges each side leaves on the plane; the cap runs along them reversed.
+  std::array<std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>>, 2> chain;
   for (size_t k = 0; k + 1 < piece.start.size(); ++k) {
     const int begin = piece.start[k];
     const int count = piece.start[k + 1] - begin;
@@ -291,35 +347,90 @@ void Split(const Piece& piece, const Plane& plane, const MeshInfo& info, Piece* 
     }
     if (!neg && !pos) {
       // A face lying in the cut plane bounds the material behind its normal.
-      (info.normal[piece.tri[k]].dot(plane.n) >= 0.0 ? neg : pos) = true;
+      Eigen::Vector3d normal = Eigen::Vector3d::Zero();
+      if (piece.tri[k] >= 0) {
+        normal = info.normal[piece.tri[k]];
+      } else {
+        for (int i = 0; i < count; ++i) {
+          normal += piece.pts[begin + i].cross(piece.pts[begin + (i + 1) % count]);
+        }
+      }
+      (normal.dot(plane.n) >= 0.0 ? neg : pos) = true;
     }
     for (int side = 0; side < 2; ++side) {
       if (side == 0 ? !neg : !pos) continue;
-      Piece* out = side == 0 ? below : above;
       scratch.clear();
-      ClipPolygon(&piece.pts[begin], count, side == 0 ? plane : flipped, info.eps, &scratch);
-      if (scratch.size() < 3) continue;
-      out->tri.push_back(piece.tri[k]);
-      out->pts.insert(out->pts.end(), scratch.begin(), scratch.end());
-      out->start.push_back(static_cast<int>(out->pts.size()));
+      on.clear();
+      ClipPolygon(&piece.pts[begin], count, side == 0 ? plane : flipped, info.eps, &scratch, &on);
+      const int n = static_cast<int>(scratch.size());
+      if (n < 3) continue;
+      (side == 0 ? below : above)->Add(piece.tri[k], scratch.data(), n);
+      for (int i = 0; i < n; ++i) {
+        if (on[i] && on[(i + 1) % n]) chain[side].emplace_back(scratch[i], scratch[(i + 1) % n]);
+      }
+    }
+  }
+  for (int side = 0; side < 2; ++side) {
+    Piece* out = side == 0 ? below : above;
+    if (chain[side].empty()) continue;
+    const Eigen::Vector3d apex = chain[side][0].first;
+    for (const auto& [a, b] : chain[side]) {
+      if (a == apex || b == apex) continue;
+      const Eigen::Vector3d fan[3] = {apex, b, a};
+      out->Add(-1, fan, 3);
     }
   }
   below->cell = piece.cell;
   below->cell.push_back(plane);
   above->cell = piece.cell;
   above->cell.push_back(flipped);
+  // Corners: the parent's on each side, and the new plane's meetings with two old planes.
+  for (const Eigen::Vector3d& x : piece.corners) {
+    const double s = plane.n.dot(x) - plane.d;
+    if (s <= info.eps) below->corners.push_back(x);
+    if (s >= -info.eps) above->corners.push_back(x);
+  }
+  auto inside = [&info](const std::vector<Plane>& cell, const Eigen::Vector3d& x) {
+    for (const Plane& h : cell) {
+      if (h.n.dot(x) - h.d > info.eps) return false;
+    }
+    return true;
+  };
+  for (size_t i = 0; i < piece.cell.size(); ++i) {
+    for (size_t j = i + 1; j < piece.cell.size(); ++j) {
+      Eigen::Matrix3d a;
+      a.row(0) = plane.n;
+      a.row(1) = piece.cell[i].n;
+      a.row(2) = piece.cell[j].n;
+      if (std::abs(a.determinant()) < 1e-9) continue;
+      const Eigen::Vector3d x =
+          a.partialPivLu().solve(Eigen::Vector3d(plane.d, piece.cell[i].d, piece.cell[j].d));
+      const bool in_below = inside(below->cell, x);
+      const bool in_above = inside(above->cell, x);
+      // Inside is exactly 1; points on the surface give fractions (and noise at edges), and
+      // are corners of real polygons anyway.
+      if ((!in_below && !in_above) || std::abs(WindingNumber(*info.mesh, x) - 1.0) > 1e-4) {
+        continue;
+      }
+      if (in_below) below->corners.push_back(x);
+      if (in_above) above->corners.push_back(x);
+    }
+  }
 }
 
-// The points of the two sides of `plane` (unique points plus edge crossings), for scoring.
+// Summed hull volume of the two sides of `plane` (real points plus edge crossings).
 double SplitCost(const Piece& piece, const Plane& plane, const MeshInfo& info) {
   std::vector<Eigen::Vector3d> below;
   std::vector<Eigen::Vector3d> above;
-  for (const Eigen::Vector3d& p : piece.unique) {
-    const double s = plane.n.dot(p) - plane.d;
-    if (s <= info.eps) below.push_back(p);
-    if (s >= -info.eps) above.push_back(p);
+  for (const auto* points : {&piece.unique, &piece.corners}) {
+    for (const Eigen::Vector3d& p : *points) {
+      const double s = plane.n.dot(p) - plane.d;
+      if (s <= info.eps) below.push_back(p);
+      if (s >= -info.eps) above.push_back(p);
+    }
   }
   for (size_t k = 0; k + 1 < piece.start.size(); ++k) {
+    if (piece.tri[k] < 0) continue;
     const int begin = piece.start[k];
     const int count = piece.start[k + 1] - begin;
     for (int i = 0; i < count; ++i) {
@@ -337,49 +448,6 @@ double SplitCost(const Piece& piece, const Plane& plane, const MeshInfo& info) {
   return HullVolume(below) + HullVolume(above);
 }
 
-// Generalised winding number of the mesh at `p` (1 inside, 0 outside, 1/2 on the surface).
-double WindingNumber(const TriangleMesh& mesh, const Eigen::Vector3d& p) {
-  double total = 0.0;
-  for (const std::array<int, 3>& t : mesh.triangles) {
-    const Eigen::Vector3d a = mesh.vertices[t[0]] - p;
-    const Eigen::Vector3d b = mesh.vertices[t[1]] - p;
-    const Eigen::Vector3d c = mesh.vertices[t[2]] - p;
-    const double la = a.norm();
-    const double lb = b.norm();
-    const double lc = c.norm();
-    const double det = a.dot(b.cross(c));
-    const double den = la * lb * lc + a.dot(b) * lc + b.dot(c) * la + c.dot(a) * lb;
-    total += 2.0 * std::atan2(det, den);
-  }
-  return total / (4.0 * M_PI);
-}
-
-// Corners of the cell that lie inside the solid: piece vertices with no surface through them.
-std::vector<Eigen::Vector3d> InteriorCellCorners(const Piece& piece, const MeshInfo& info) {
-  std::vector<Eigen::Vector3d> corners;
-  const size_t m = piece.cell.size();
-  for (size_t i = 0; i < m; ++i) {
-    for (size_t j = i + 1; j < m; ++j) {
-      for (size_t k = j + 1; k < m; ++k) {
-        Eigen::Matrix3d a;
-        a.row(0) = piece.cell[i].n;
-        a.row(1) = piece.cell[j].n;
-        a.row(2) = piece.cell[k].n;
-        if (std::abs(a.determinant()) < 1e-9) continue;
-        const Eigen::Vector3d x =
-            a.partialPivLu().solve(Eigen::Vector3d(piece.cell[i].d, piece.cell[j].d,
-                                                   piece.cell[k].d));
-        bool in_cell = true;
-        for (const Plane& plane : piece.cell) {
-          in_cell = in_cell && plane.n.dot(x) - plane.d <= info.eps;
-        }
-        if (in_cell && WindingNumber(*info.mesh, x) > 0.5) corners.push_back(x);
-      }
-    }
-  }
-  return corners;
-}
-
 // Deepest point of the piece's surface below its hull: vertices and polygon centroids.
 double Concavity(const Piece& piece, const ConvexPolytope& hull) {
   auto depth = [&hull](const Eigen::Vector3d& p) {
@@ -390,20 +458,25 @@ double Concavity(const Piece& piece, const ConvexPolytope& hull) {
     return d;
   };
   double worst = 0.0;
-  for (const Eigen::Vector3d& p : piece.unique) worst = std::max(worst, depth(p));
+  for (const Eigen::Vector3d& p : piece.unique)
+    worst = std::max(worst, depth(p));
   for (size_t k = 0; k + 1 < piece.start.size(); ++k) {
+    if (piece.tri[k] < 0) continue;
     Eigen::Vector3d c = Eigen::Vector3d::Zero();
-    for (int i = piece.start[k]; i < piece.start[k + 1]; ++i) c += piece.pts[i];
+    for (int i = piece.start[k]; i < piece.start[k + 1]; ++i)
+      c += piece.pts[i];
     c /= static_cast<double>(piece.start[k + 1] - piece.start[k]);
     worst = std::max(worst, depth(c));
   }
   return worst;
 }
 
-// Computes the hull volume and concavity of a fresh piece. False if it is degenerate.
+// Computes the volume, hull volume and concavity of a fresh piece. False if it is degenerate.
 bool Measure(Piece* piece) {
   FinishPoints(piece);
-  Result<ConvexPolytope> hull = ConvexHull(piece->unique);
+  std::vector<Eigen::Vector3d> points = piece->unique;
+  points.insert(points.end(), piece->corners.begin(), piece->corners.end());
+  Result<ConvexPolytope> hull = ConvexHull(points);
   if (!hull) return false;
   piece->hull_volume = PolytopeVolume(*hull);
   piece->concavity = Concavity(*piece, *hull);
@@ -446,8 +519,7 @@ MeshInfo Analyze(const TriangleMesh& mesh, double diagonal) {
     for (int v : mesh.triangles[t2]) {
       if (v != key.first && v != key.second) far2 = v;
     }
-    const double s =
-        info.normal[t1].dot(mesh.vertices[far2] - mesh.vertices[key.first]);
+    const double s = info.normal[t1].dot(mesh.vertices[far2] - mesh.vertices[key.first]);
     if (s > info.eps) concave[t1] = concave[t2] = 1;
   }
   // Group the triangles next to concave edges by plane, together with their coplanar peers.
@@ -478,8 +550,9 @@ MeshInfo Analyze(const TriangleMesh& mesh, double diagonal) {
 // Splits `piece` by the best candidate plane. False if no candidate separates material.
 bool SplitBest(const Piece& piece, const MeshInfo& info, Piece* below, Piece* above) {
   // Rank the candidate planes by the area of this piece's surface lying in them.
-  std::unordered_map<int, double> local_area;
+  std::map<int, double> local_area;
   for (size_t k = 0; k < piece.tri.size(); ++k) {
+    if (piece.tri[k] < 0) continue;
     const int g = info.group[piece.tri[k]];
     if (g >= 0) local_area[g] += info.area[piece.tri[k]];
   }
@@ -488,11 +561,12 @@ bool SplitBest(const Piece& piece, const MeshInfo& info, Piece* below, Piece* ab
     const Plane& plane = info.groups[g];
     bool neg = false;
     bool pos = false;
-    for (const Eigen::Vector3d& p : piece.unique) {
-      const double s = plane.n.dot(p) - plane.d;
-      neg = neg || s < -info.min_cut;
-      pos = pos || s > info.min_cut;
-      if (neg && pos) break;
+    for (const auto* points : {&piece.unique, &piece.corners}) {
+      for (const Eigen::Vector3d& p : *points) {
+        const double s = plane.n.dot(p) - plane.d;
+        neg = neg || s < -info.min_cut;
+        pos = pos || s > info.min_cut;
+      }
     }
     if (neg && pos) ranked.emplace_back(-a, g);
   }
@@ -557,32 +631,43 @@ Result<std::vector<ConvexPolytope>> DecomposeConvex(const TriangleMesh& mesh,
   const MeshInfo info = Analyze(mesh, diagonal);
   const double max_concavity = options.max_concavity * diagonal;
   const size_t max_pieces = static_cast<size_t>(std::max(options.max_pieces, 1));
+  // How far a piece is from done: its deepest concavity, and its hull's excess volume against
+  // a quarter of the whole mesh's allowance (> 1 means split further). The volume allowance is
+  // absolute so that slivers, whose relative excess is large but harmless, are left alone.
+  const double excess_allowance = std::max(0.25 * options.convexity_tolerance * volume, 1e-300);
+  auto badness = [&](const Piece& piece) {
+    return std::max(piece.concavity / std::max(max_concavity, 1e-300),
+                    (piece.hull_volume - piece.volume) / excess_allowance);
+  };
 
   std::vector<Piece> pieces(1);
   for (size_t t = 0; t < mesh.triangles.size(); ++t) {
     if (info.area[t] == 0.0) continue;
-    pieces[0].tri.push_back(static_cast<int>(t));
-    for (int v : mesh.triangles[t]) pieces[0].pts.push_back(mesh.vertices[v]);
-    pieces[0].start.push_back(static_cast<int>(pieces[0].pts.size()));
+    const Eigen::Vector3d tri[3] = {mesh.vertices[mesh.triangles[t][0]],
+                                    mesh.vertices[mesh.triangles[t][1]],
+                                    mesh.vertices[mesh.triangles[t][2]]};
+    pieces[0].Add(static_cast<int>(t), tri, 3);
   }
   if (!Measure(&pieces[0])) return Fail(ErrorCode::kInternal, "cannot measure the mesh hull");
 
-  // Split the most concave piece until all are convex within tolerance or the budget is spent.
+  // Split the worst piece until all are convex within tolerance or the budget is spent.
   while (pieces.size() < max_pieces) {
     int worst = -1;
+    double worst_badness = 1.0;
     for (size_t i = 0; i < pieces.size(); ++i) {
       if (pieces[i].done) continue;
-      if (pieces[i].concavity <= max_concavity) {
+      const double b = badness(pieces[i]);
+      if (b <= 1.0) {
         pieces[i].done = true;
-        continue;
+      } else if (b > worst_badness) {
+        worst_badness = b;
+        worst = static_cast<int>(i);
       }
-      if (worst < 0 || pieces[i].concavity > pieces[worst].concavity) worst = static_cast<int>(i);
     }
     if (worst < 0) break;
     Piece below;
     Piece above;
-    if (!SplitBest(pieces[worst], info, &below, &above) || !Measure(&below) ||
-        !Measure(&above)) {
+    if (!SplitBest(pieces[worst], info, &below, &above) || !Measure(&below) || !Measure(&above)) {
       pieces[worst].done = true;
       continue;
     }
@@ -593,8 +678,7 @@ Result<std::vector<ConvexPolytope>> DecomposeConvex(const TriangleMesh& mesh,
   std::vector<ConvexPolytope> out;
   for (Piece& piece : pieces) {
     std::vector<Eigen::Vector3d> points = piece.unique;
-    const std::vector<Eigen::Vector3d> corners = InteriorCellCorners(piece, info);
-    points.insert(points.end(), corners.begin(), corners.end());
+    points.insert(points.end(), piece.corners.begin(), piece.corners.end());
     Result<ConvexPolytope> piece_hull = ConvexHull(points);
     if (piece_hull) out.push_back(std::move(*piece_hull));
   }

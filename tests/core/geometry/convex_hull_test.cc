@@ -47,25 +47,26 @@ void ExpectWellFormed(const ConvexPolytope& dut) {
 // faces, edges and inside.
 TEST(ConvexHullTest, BoxHasSixQuadFaces) {
   std::vector<Eigen::Vector3d> points = BoxCorners(Eigen::Vector3d(2, 3, 4));
-  points.emplace_back(1, 1.5, 2);    // inside
-  points.emplace_back(1, 0, 0);      // on an edge
-  points.emplace_back(1, 1.5, 0);    // on a face
-  points.emplace_back(2, 3, 4);      // duplicate corner
+  points.emplace_back(1, 1.5, 2);  // inside
+  points.emplace_back(1, 0, 0);    // on an edge
+  points.emplace_back(1, 1.5, 0);  // on a face
+  points.emplace_back(2, 3, 4);    // duplicate corner
   auto dut = ConvexHull(points);
   ASSERT_TRUE(dut.has_value()) << dut.error().ToString();
   EXPECT_EQ(dut->vertices.size(), 8u);
   EXPECT_EQ(dut->faces.size(), 6u);
   EXPECT_EQ(dut->edges.size(), 12u);
-  for (const auto& face : dut->faces) EXPECT_EQ(face.loop.size(), 4u);
+  for (const auto& face : dut->faces)
+    EXPECT_EQ(face.loop.size(), 4u);
   ExpectWellFormed(*dut);
   EXPECT_NEAR(PolytopeVolume(*dut), 24.0, 1e-12);
 }
 
 // A rotated box with single-precision noise on its coordinates still gives 6 merged faces.
 TEST(ConvexHullTest, NoisyRotatedBoxMergesFaces) {
-  const Eigen::Matrix3d r =
-      (Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()) *
-       Eigen::AngleAxisd(0.2, Eigen::Vector3d::UnitX())).toRotationMatrix();
+  const Eigen::Matrix3d r = (Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()) *
+                             Eigen::AngleAxisd(0.2, Eigen::Vector3d::UnitX()))
+                                .toRotationMatrix();
   std::vector<Eigen::Vector3d> points;
   for (const Eigen::Vector3d& p : BoxCorners(Eigen::Vector3d(7.62, 1.27, 1.5))) {
     const Eigen::Vector3d q = r * p;
@@ -120,9 +121,11 @@ TEST(ConvexHullTest, Deterministic) {
   auto b = ConvexHull(points);
   ASSERT_TRUE(a && b);
   ASSERT_EQ(a->vertices.size(), b->vertices.size());
-  for (size_t i = 0; i < a->vertices.size(); ++i) EXPECT_EQ(a->vertices[i], b->vertices[i]);
+  for (size_t i = 0; i < a->vertices.size(); ++i)
+    EXPECT_EQ(a->vertices[i], b->vertices[i]);
   ASSERT_EQ(a->faces.size(), b->faces.size());
-  for (size_t i = 0; i < a->faces.size(); ++i) EXPECT_EQ(a->faces[i].loop, b->faces[i].loop);
+  for (size_t i = 0; i < a->faces.size(); ++i)
+    EXPECT_EQ(a->faces[i].loop, b->faces[i].loop);
   ExpectWellFormed(*a);
 }
 
