@@ -174,9 +174,10 @@ TEST(ContactGraphTest, SphereOnBox) {
 // A compound body touches through any of its parts; a lying cylinder's lowest point is its side.
 TEST(ContactGraphTest, CompoundAndCylinder) {
   Body l_shape;
-  l_shape.shape = CompoundShape{{CompoundPart{BoxShape{Eigen::Vector3d(0.3, 0.1, 0.1)}, Pose{}},
-                                 CompoundPart{BoxShape{Eigen::Vector3d(0.1, 0.1, 0.2)},
-                                              Pose{Eigen::Vector3d(0.1, 0, 0.15), {}}}}};
+  l_shape.shape = CompoundShape{
+      {CompoundPart{BoxShape{Eigen::Vector3d(0.3, 0.1, 0.1)}, Pose{}},
+       CompoundPart{BoxShape{Eigen::Vector3d(0.1, 0.1, 0.2)},
+                    Pose{Eigen::Vector3d(0.1, 0, 0.15), Eigen::Quaterniond::Identity()}}}};
   l_shape.X_WB.p = Eigen::Vector3d(0, 0, 0.05);
   Body cylinder;
   cylinder.shape = CylinderShape{0.05, 0.3};
