@@ -44,7 +44,7 @@ file(GLOB DISMANTLE_API_SOURCES CONFIGURE_DEPENDS api/*.cc)
 add_library(dismantle_api STATIC ${DISMANTLE_API_SOURCES})
 add_library(dismantle::api ALIAS dismantle_api)
 target_link_libraries(dismantle_api
-  PUBLIC dismantle_core
+  PUBLIC dismantle_core dismantle_physics
   PRIVATE nlohmann_json::nlohmann_json dismantle_warnings)
 
 # --- server: CLI and process (CLI11); main() lives alone in server/exe ----------------------

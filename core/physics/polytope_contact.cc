@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <map>
+#include <utility>
 
 namespace dismantle {
 namespace {
@@ -97,29 +99,6 @@ void ClosestSegmentPoints(const Vector3d& p0, const Vector3d& p1, const Vector3d
   *cq = q0 + t * d2;
 }
 
-// The edge of `poly` parallel to `dir` that is extreme along n (max if `want_max`).
-bool SupportEdge(const WorldPolytope& poly, const Vector3d& dir, const Vector3d& n,
-                 bool want_max, Vector3d* e0, Vector3d* e1) {
-  double best = want_max ? -std::numeric_limits<double>::infinity()
-                         : std::numeric_limits<double>::infinity();
-  bool found = false;
-  for (const std::array<int, 2>& e : poly.local->edges) {
-    const Vector3d& a = poly.vertices[e[0]];
-    const Vector3d& b = poly.vertices[e[1]];
-    const Vector3d d = b - a;
-    const double len = d.norm();
-    if (len <= 0.0 || d.cross(dir).norm() > 1e-4 * len) continue;
-    const double v = n.dot(0.5 * (a + b));
-    if (want_max ? v > best : v < best) {
-      best = v;
-      *e0 = a;
-      *e1 = b;
-      found = true;
-    }
-  }
-  return found;
-}
-
 // Face contact: clips B's incident face against A's reference face `ref`, normal n (A to B).
 // When `flip` is set the roles are swapped (reference on B) and normals are negated.
 void FaceContact(const WorldPolytope& ref_poly, int ref, const WorldPolytope& inc_poly,
@@ -176,26 +155,30 @@ void FaceContact(const WorldPolytope& ref_poly, int ref, const WorldPolytope& in
 
 }  // namespace
 
-std::vector<Vector3d> UniqueEdgeDirections(const ConvexPolytope& polytope) {
-  std::vector<Vector3d> dirs;
-  for (const std::array<int, 2>& e : polytope.edges) {
-    Vector3d d = polytope.vertices[e[1]] - polytope.vertices[e[0]];
-    const double len = d.norm();
-    if (len <= 0.0) continue;
-    d /= len;
-    bool dup = false;
-    for (const Vector3d& o : dirs) {
-      if (o.cross(d).norm() < 1e-6) {
-        dup = true;
-        break;
+std::vector<PolytopeEdge> EdgeAdjacency(const ConvexPolytope& polytope) {
+  std::map<std::pair<int, int>, std::pair<int, int>> faces_of;  // edge -> (face, face)
+  for (size_t f = 0; f < polytope.faces.size(); ++f) {
+    const std::vector<int>& loop = polytope.faces[f].loop;
+    for (size_t k = 0; k < loop.size(); ++k) {
+      const int a = loop[k], b = loop[(k + 1) % loop.size()];
+      auto key = std::make_pair(std::min(a, b), std::max(a, b));
+      auto it = faces_of.find(key);
+      if (it == faces_of.end()) {
+        faces_of.emplace(key, std::make_pair(static_cast<int>(f), -1));
+      } else {
+        it->second.second = static_cast<int>(f);
       }
     }
-    if (!dup) dirs.push_back(d);
   }
-  return dirs;
+  std::vector<PolytopeEdge> edges;
+  for (const auto& [key, faces] : faces_of) {
+    if (faces.second < 0) continue;
+    edges.push_back(PolytopeEdge{key.first, key.second, faces.first, faces.second});
+  }
+  return edges;
 }
 
-void PoseWorldPolytope(const ConvexPolytope& local, const std::vector<Vector3d>& edge_dirs,
+void PoseWorldPolytope(const ConvexPolytope& local, const std::vector<PolytopeEdge>& edges,
                        const Eigen::Matrix3d& R, const Vector3d& p, WorldPolytope* out) {
   out->local = &local;
   out->vertices.resize(local.vertices.size());
@@ -206,8 +189,7 @@ void PoseWorldPolytope(const ConvexPolytope& local, const std::vector<Vector3d>&
     out->normals[i] = R * local.faces[i].normal;
     out->offsets[i] = local.faces[i].offset + out->normals[i].dot(p);
   }
-  out->edge_dirs.resize(edge_dirs.size());
-  for (size_t i = 0; i < edge_dirs.size(); ++i) out->edge_dirs[i] = R * edge_dirs[i];
+  out->edges = &edges;
   out->center = R * local.centroid + p;
   out->radius = local.radius;
 }
@@ -236,42 +218,57 @@ void CollidePolytopes(const WorldPolytope& a, const WorldPolytope& b, double tol
       face_b = static_cast<int>(j);
     }
   }
+  // Edge-edge axes, only for pairs whose arcs cross on the Gauss map (the pairs that form a
+  // face of the Minkowski difference); the others cannot give the separating axis.
   double best_e = -std::numeric_limits<double>::infinity();
   Vector3d edge_n = Vector3d::Zero();
-  int edge_ia = -1, edge_ib = -1;
-  for (size_t i = 0; i < a.edge_dirs.size(); ++i) {
-    for (size_t j = 0; j < b.edge_dirs.size(); ++j) {
-      Vector3d n = a.edge_dirs[i].cross(b.edge_dirs[j]);
+  Vector3d edge_a0, edge_a1, edge_b0, edge_b1;
+  bool have_edge = false;
+  for (const PolytopeEdge& ea : *a.edges) {
+    const Vector3d& na = a.normals[ea.f0];
+    const Vector3d& nb = a.normals[ea.f1];
+    const Vector3d bxa = nb.cross(na);
+    const Vector3d& pa0 = a.vertices[ea.v0];
+    const Vector3d da = a.vertices[ea.v1] - pa0;
+    for (const PolytopeEdge& eb : *b.edges) {
+      const Vector3d nc = -b.normals[eb.f0];
+      const Vector3d nd = -b.normals[eb.f1];
+      const double cba = nc.dot(bxa), dba = nd.dot(bxa);
+      if (cba * dba >= 0.0) continue;
+      const Vector3d dxc = nd.cross(nc);
+      const double adc = na.dot(dxc), bdc = nb.dot(dxc);
+      if (adc * bdc >= 0.0 || cba * bdc <= 0.0) continue;
+      const Vector3d& pb0 = b.vertices[eb.v0];
+      const Vector3d db = b.vertices[eb.v1] - pb0;
+      Vector3d n = da.cross(db);
       const double len = n.norm();
-      if (len < kParallel) continue;
+      if (len < kParallel * da.norm() * db.norm()) continue;
       n /= len;
-      const double s_pos = MinDot(b.vertices, n) - MaxDot(a.vertices, n);
-      const double s_neg = MinDot(a.vertices, n) - MaxDot(b.vertices, n);
-      const double s = std::max(s_pos, s_neg);
+      if (n.dot(pa0 - a.center) < 0.0) n = -n;
+      const double s = n.dot(pb0 - pa0);
       if (s > -tolerance) return;
       if (s > best_e) {
         best_e = s;
-        edge_n = s_pos >= s_neg ? n : Vector3d(-n);
-        edge_ia = static_cast<int>(i);
-        edge_ib = static_cast<int>(j);
+        edge_n = n;
+        edge_a0 = pa0;
+        edge_a1 = pa0 + da;
+        edge_b0 = pb0;
+        edge_b1 = pb0 + db;
+        have_edge = true;
       }
     }
   }
   const double best_face = std::max(best_a, best_b);
-  if (edge_ia >= 0 && best_e > best_face + edge_slop + 0.05 * std::abs(best_face)) {
-    Vector3d a0, a1, b0, b1;
-    if (SupportEdge(a, a.edge_dirs[edge_ia], edge_n, true, &a0, &a1) &&
-        SupportEdge(b, b.edge_dirs[edge_ib], edge_n, false, &b0, &b1)) {
-      Vector3d pa, pb;
-      ClosestSegmentPoints(a0, a1, b0, b1, &pa, &pb);
-      ContactPoint c;
-      c.point = 0.5 * (pa + pb);
-      c.normal = edge_n;
-      c.depth = -best_e;
-      c.weight = 1.0;
-      out->push_back(c);
-      return;
-    }
+  if (have_edge && best_e > best_face + edge_slop + 0.05 * std::abs(best_face)) {
+    Vector3d pa, pb;
+    ClosestSegmentPoints(edge_a0, edge_a1, edge_b0, edge_b1, &pa, &pb);
+    ContactPoint c;
+    c.point = 0.5 * (pa + pb);
+    c.normal = edge_n;
+    c.depth = -best_e;
+    c.weight = 1.0;
+    out->push_back(c);
+    return;
   }
   if (best_a >= best_b) {
     FaceContact(a, face_a, b, false, tolerance, reference_length, out);

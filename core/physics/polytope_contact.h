@@ -11,22 +11,28 @@
 
 namespace dismantle {
 
+/// An edge with its two adjacent faces (for Gauss-map pruning of edge-edge axes).
+struct PolytopeEdge {
+  int v0 = 0, v1 = 0;
+  int f0 = 0, f1 = 0;
+};
+
+/// Edges of a polytope with their adjacent faces; edges of only one face are skipped.
+std::vector<PolytopeEdge> EdgeAdjacency(const ConvexPolytope& polytope);
+
 /// A convex polytope posed in the world, with the data the manifold code needs.
 struct WorldPolytope {
   std::vector<Eigen::Vector3d> vertices;
   std::vector<Eigen::Vector3d> normals;    ///< per face, world
   std::vector<double> offsets;             ///< per face, world plane offsets
-  std::vector<Eigen::Vector3d> edge_dirs;  ///< unique edge directions, world
+  const std::vector<PolytopeEdge>* edges = nullptr;  ///< edge/face adjacency
   const ConvexPolytope* local = nullptr;   ///< topology (loops, edges)
   Eigen::Vector3d center = Eigen::Vector3d::Zero();
   double radius = 0.0;
 };
 
-/// Unique edge directions of a polytope (parallel edges merged), in its own frame.
-std::vector<Eigen::Vector3d> UniqueEdgeDirections(const ConvexPolytope& polytope);
-
 /// Poses `local` at rotation R and translation p into `out` (reusing its storage).
-void PoseWorldPolytope(const ConvexPolytope& local, const std::vector<Eigen::Vector3d>& edge_dirs,
+void PoseWorldPolytope(const ConvexPolytope& local, const std::vector<PolytopeEdge>& edges,
                        const Eigen::Matrix3d& R, const Eigen::Vector3d& p, WorldPolytope* out);
 
 /// One contact point. The normal points from body A to body B; `depth` > 0 is penetration;

@@ -39,7 +39,7 @@ struct SimBody {
   bool fixed = false;
   SimTK::MobilizedBodyIndex mobod;
   const BodyGeometry* geometry = nullptr;
-  std::vector<std::vector<Vector3d>> edge_dirs;  // per piece, body frame
+  std::vector<std::vector<PolytopeEdge>> edges;  // per piece
   double friction = 0.6;
   double stiffness = 1e5;  // per unit weight, N/m
   double mass = 0.0;
@@ -54,6 +54,41 @@ struct SimBody {
   std::vector<WorldPolytope> world;
   std::vector<Vector3d> sphere_centers;
   Vector3d center = Vector3d::Zero();
+};
+
+// Thrown from inside the integrator to abandon a check; caught in CheckStability.
+struct Abort {
+  bool cancelled = false;
+};
+
+// Wall-time budget and cancellation, polled from the force evaluation.
+class Watchdog {
+ public:
+  Watchdog(const CancelToken& cancel, double max_wall_s)
+      : cancel_(cancel),
+        deadline_(std::chrono::steady_clock::now() +
+                  std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                      std::chrono::duration<double>(max_wall_s))) {}
+  // Simbody may catch what is thrown from a force and rethrow its own exception, so the
+  // reason is also remembered here.
+  void Check() const {
+    if (cancel_.cancelled()) {
+      cancelled_ = true;
+      throw Abort{true};
+    }
+    if (std::chrono::steady_clock::now() > deadline_) {
+      expired_ = true;
+      throw Abort{false};
+    }
+  }
+  bool cancelled() const { return cancelled_; }
+  bool expired() const { return expired_; }
+
+ private:
+  mutable bool cancelled_ = false;
+  mutable bool expired_ = false;
+  CancelToken cancel_;
+  std::chrono::steady_clock::time_point deadline_;
 };
 
 struct ContactParams {
@@ -73,11 +108,13 @@ struct ContactParams {
 class ContactForce : public SimTK::Force::Custom::Implementation {
  public:
   ContactForce(const SimTK::SimbodyMatterSubsystem& matter, std::vector<SimBody>* bodies,
-               ContactParams params)
-      : matter_(matter), bodies_(bodies), params_(params) {}
+               ContactParams params, const Watchdog* watchdog)
+      : matter_(matter), bodies_(bodies), params_(params), watchdog_(watchdog) {}
 
   void calcForce(const SimTK::State& state, SimTK::Vector_<SimTK::SpatialVec>& body_forces,
                  SimTK::Vector_<SimTK::Vec3>&, SimTK::Vector&) const override {
+    // A single integrator step can stall; the budget and the cancel token are checked here too.
+    if ((++evaluations_ & 63) == 0) watchdog_->Check();
     std::vector<SimBody>& bodies = *bodies_;
     for (SimBody& b : bodies) {
       if (!b.fixed) {
@@ -130,7 +167,7 @@ class ContactForce : public SimTK::Force::Custom::Implementation {
     const std::vector<ConvexPolytope>& pieces = b->geometry->pieces;
     b->world.resize(pieces.size());
     for (size_t k = 0; k < pieces.size(); ++k) {
-      PoseWorldPolytope(pieces[k], b->edge_dirs[k], b->R, b->p, &b->world[k]);
+      PoseWorldPolytope(pieces[k], b->edges[k], b->R, b->p, &b->world[k]);
     }
     b->sphere_centers.resize(b->geometry->spheres.size());
     for (size_t k = 0; k < b->geometry->spheres.size(); ++k) {
@@ -201,7 +238,9 @@ class ContactForce : public SimTK::Force::Custom::Implementation {
   const SimTK::SimbodyMatterSubsystem& matter_;
   std::vector<SimBody>* bodies_;
   ContactParams params_;
+  const Watchdog* watchdog_;
   mutable std::vector<ContactPoint> points_;
+  mutable uint64_t evaluations_ = 0;
 };
 
 // Linear and angular damping at the centre of mass, proportional to mass and inertia, used only
@@ -288,60 +327,6 @@ std::vector<double> EstimateLoads(const Scene& scene, const SceneGeometry& geome
 
 }  // namespace
 
-Result<bool> StabilityOptions::Validate(const std::string& prefix) const {
-  std::vector<FieldViolation> v;
-  auto check = [&](bool ok, const char* field, const char* detail) {
-    if (!ok) v.push_back({prefix + "/" + field, detail});
-  };
-  auto finite = [](double x) { return std::isfinite(x); };
-  check(finite(simulated_time) && simulated_time > 0 && simulated_time <= 60, "simulated_time",
-        "must be in (0, 60] s");
-  check(finite(settle_time) && settle_time >= 0 && settle_time < simulated_time, "settle_time",
-        "must be in [0, simulated_time)");
-  check(finite(settle_damping) && settle_damping >= 0 && settle_damping <= 1e3, "settle_damping",
-        "must be in [0, 1000] 1/s");
-  check(finite(settle_angular_damping) && settle_angular_damping >= 0 &&
-            settle_angular_damping <= 1e5,
-        "settle_angular_damping", "must be in [0, 1e5] 1/s");
-  check(finite(check_interval) && check_interval >= 1e-4 && check_interval <= 0.1,
-        "check_interval", "must be in [1e-4, 0.1] s");
-  check(finite(lin_vel_threshold) && lin_vel_threshold > 0, "lin_vel_threshold",
-        "must be positive");
-  check(finite(ang_vel_threshold) && ang_vel_threshold > 0, "ang_vel_threshold",
-        "must be positive");
-  check(finite(rest_lin_vel) && rest_lin_vel > 0, "rest_lin_vel", "must be positive");
-  check(finite(rest_ang_vel) && rest_ang_vel > 0, "rest_ang_vel", "must be positive");
-  check(finite(drift_tolerance) && drift_tolerance > 0, "drift_tolerance", "must be positive");
-  check(finite(vertical_tolerance) && vertical_tolerance > 0, "vertical_tolerance",
-        "must be positive");
-  check(finite(settle_vertical_tolerance) && settle_vertical_tolerance > 0,
-        "settle_vertical_tolerance", "must be positive");
-  check(finite(rotation_tolerance_deg) && rotation_tolerance_deg > 0 &&
-            rotation_tolerance_deg < 90,
-        "rotation_tolerance_deg", "must be in (0, 90)");
-  check(finite(contact_sink) && contact_sink >= 1e-7 && contact_sink <= 1e-2, "contact_sink",
-        "must be in [1e-7, 1e-2] m");
-  check(finite(min_stiffness) && min_stiffness >= 1e2 && min_stiffness <= 1e12, "min_stiffness",
-        "must be in [1e2, 1e12] N/m");
-  check(finite(hunt_crossley) && hunt_crossley >= 0 && hunt_crossley <= 1e4, "hunt_crossley",
-        "must be in [0, 1e4] s/m");
-  check(finite(transition_velocity) && transition_velocity >= 1e-7 && transition_velocity <= 1,
-        "transition_velocity", "must be in [1e-7, 1] m/s");
-  check(finite(penetration_tolerance) && penetration_tolerance >= 0 &&
-            penetration_tolerance <= 0.01,
-        "penetration_tolerance", "must be in [0, 0.01] m");
-  check(finite(initial_preload) && initial_preload >= 0 && initial_preload <= 10,
-        "initial_preload", "must be in [0, 10] contact sinks");
-  check(cylinder_sides >= 6 && cylinder_sides <= 128, "cylinder_sides", "must be in [6, 128]");
-  check(finite(accuracy) && accuracy >= 1e-8 && accuracy <= 1e-1, "accuracy",
-        "must be in [1e-8, 0.1]");
-  check(finite(max_wall_time_s) && max_wall_time_s > 0 && max_wall_time_s <= 3600,
-        "max_wall_time_s", "must be in (0, 3600] s");
-  check(max_steps > 0, "max_steps", "must be positive");
-  if (!v.empty()) return Fail(ErrorCode::kInvalidArgument, "invalid stability options", v);
-  return true;
-}
-
 Result<StabilityReport> CheckStability(const Scene& scene, const SceneGeometry& geometry,
                                        uint64_t mask, const StabilityOptions& options,
                                        const CancelToken& cancel) {
@@ -369,7 +354,7 @@ Result<StabilityReport> CheckStability(const Scene& scene, const SceneGeometry& 
     b.fixed = body.fixed;
     b.geometry = &geometry.bodies[i];
     for (const ConvexPolytope& piece : b.geometry->pieces) {
-      b.edge_dirs.push_back(UniqueEdgeDirections(piece));
+      b.edges.push_back(EdgeAdjacency(piece));
     }
     b.friction = body.friction;
     b.stiffness = std::max(options.min_stiffness, loads[i] / (4.0 * options.contact_sink));
@@ -390,6 +375,7 @@ Result<StabilityReport> CheckStability(const Scene& scene, const SceneGeometry& 
     return report;
   }
 
+  const Watchdog watchdog(cancel, options.max_wall_time_s);
   try {
     SimTK::MultibodySystem system;
     SimTK::SimbodyMatterSubsystem matter(system);
@@ -416,7 +402,7 @@ Result<StabilityReport> CheckStability(const Scene& scene, const SceneGeometry& 
     params.ground = scene.ground.enabled;
     params.ground_height = scene.ground.height;
     params.ground_friction = scene.ground.friction;
-    SimTK::Force::Custom contact(forces, new ContactForce(matter, &bodies, params));
+    SimTK::Force::Custom contact(forces, new ContactForce(matter, &bodies, params, &watchdog));
     SimTK::Force::Custom damper(forces, new SettleDamper(matter, &bodies, options.settle_damping,
                                                          options.settle_angular_damping));
 
@@ -562,10 +548,19 @@ Result<StabilityReport> CheckStability(const Scene& scene, const SceneGeometry& 
         settled = true;
       }
     }
-  } catch (const std::exception& e) {
-    // The integrator gives up when bodies blow apart; that is a collapse, not a server fault.
+  } catch (const Abort& abort) {
+    if (abort.cancelled) return Fail(ErrorCode::kCancelled, "stability check cancelled");
     report.stable = false;
-    report.reason = std::string("simulation failed: ") + e.what();
+    report.reason = "watchdog: wall-time budget exceeded (treated as unstable)";
+  } catch (const std::exception& e) {
+    if (watchdog.cancelled()) return Fail(ErrorCode::kCancelled, "stability check cancelled");
+    report.stable = false;
+    if (watchdog.expired()) {
+      report.reason = "watchdog: wall-time budget exceeded (treated as unstable)";
+    } else {
+      // The integrator gives up when bodies blow apart; that is a collapse, not a server fault.
+      report.reason = std::string("simulation failed: ") + e.what();
+    }
   }
   if (report.first_mover >= 0) report.first_mover = scene.bodies[report.first_mover].id;
   report.wall_time = wall_seconds();

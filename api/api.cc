@@ -1,2 +1,0 @@
-// Anchor translation unit so that the api library always has a source.
-namespace dismantle::api_anchor {}
