@@ -129,6 +129,7 @@ std::string StabilityReportToJson(const StabilityReport& report, const std::vect
   j["simulated_time"] = report.simulated_time;
   j["wall_time"] = report.wall_time;
   j["steps"] = report.steps;
+  j["realizations"] = report.realizations;
   j["bodies"] = bodies;
   return j.dump();
 }

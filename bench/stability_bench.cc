@@ -32,6 +32,7 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--vt") && i + 1 < argc) options.transition_velocity = std::atof(argv[++i]);
     else if (!std::strcmp(argv[i], "--lin-damp") && i + 1 < argc) options.settle_damping = std::atof(argv[++i]);
     else if (!std::strcmp(argv[i], "--ang-damp") && i + 1 < argc) options.settle_angular_damping = std::atof(argv[++i]);
+    else if (!std::strcmp(argv[i], "--preload") && i + 1 < argc) options.initial_preload = std::atof(argv[++i]);
     else if (!std::strcmp(argv[i], "--hc") && i + 1 < argc) options.hunt_crossley = std::atof(argv[++i]);
     else {
       std::fprintf(stderr, "usage: %s [--random N] [--seed S] [--family NAME] [--verbose]\n",

@@ -1,6 +1,7 @@
 #include "core/geometry/body_geometry.h"
 
 #include <algorithm>
+#include <cmath>
 #include <string>
 
 namespace dismantle {
@@ -31,7 +32,10 @@ Result<bool> AddPrimitive(const PrimitiveShape& shape, const Pose& X_BP,
     if (!pieces) {
       return FailField(pointer, "cannot build convex contact geometry: " + pieces.error().message);
     }
-    for (ConvexPolytope& piece : *pieces) out->pieces.push_back(place(std::move(piece)));
+    for (ConvexPolytope& piece : *pieces) {
+      auto simple = SimplifyPolytope(piece, options.simplify_angle_deg * M_PI / 180.0);
+      out->pieces.push_back(place(simple ? std::move(*simple) : std::move(piece)));
+    }
   }
   return true;
 }

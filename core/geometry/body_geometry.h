@@ -31,6 +31,9 @@ struct BodyGeometry {
 /// Options for turning shapes into contact geometry.
 struct GeometryOptions {
   int cylinder_sides = 16;
+  /// Mesh pieces are simplified by merging face normals within this angle (0 keeps them exact):
+  /// finely tessellated fillets would otherwise cost hundreds of faces per contact test.
+  double simplify_angle_deg = 20.0;
   DecompositionOptions decomposition;
 };
 

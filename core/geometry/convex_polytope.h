@@ -45,6 +45,13 @@ ConvexPolytope MakePolytope(std::vector<Eigen::Vector3d> vertices,
 /// Errors: kInvalidArgument if the points are degenerate (fewer than 4, or coplanar).
 Result<ConvexPolytope> ConvexHull(const std::vector<Eigen::Vector3d>& points);
 
+/// An outer approximation of `polytope` with fewer faces: a face whose normal is within
+/// `angle_rad` of a larger face's and whose vertices lie within `relative_tolerance` x radius
+/// outside that face's plane is merged into it (larger faces keep their exact planes).
+/// Returns the input unchanged when it has 8 faces or fewer, or when the merge fails.
+Result<ConvexPolytope> SimplifyPolytope(const ConvexPolytope& polytope, double angle_rad,
+                                        double relative_tolerance = 2e-4);
+
 /// Volume of a polytope (divergence theorem over its faces).
 double PolytopeVolume(const ConvexPolytope& polytope);
 

@@ -192,17 +192,48 @@ void PoseWorldPolytope(const ConvexPolytope& local, const std::vector<PolytopeEd
   out->edges = &edges;
   out->center = R * local.centroid + p;
   out->radius = local.radius;
+  out->lo = Vector3d::Constant(std::numeric_limits<double>::infinity());
+  out->hi = -out->lo;
+  for (const Vector3d& v : out->vertices) {
+    out->lo = out->lo.cwiseMin(v);
+    out->hi = out->hi.cwiseMax(v);
+  }
 }
 
 void CollidePolytopes(const WorldPolytope& a, const WorldPolytope& b, double tolerance,
                       double reference_length, double edge_slop,
-                      std::vector<ContactPoint>* out) {
+                      std::vector<ContactPoint>* out, SatHint* hint) {
+  // Bounding boxes first, then last time's separating axis: most nearby pairs are apart.
+  for (int k = 0; k < 3; ++k) {
+    if (a.lo[k] - b.hi[k] > -tolerance || b.lo[k] - a.hi[k] > -tolerance) return;
+  }
+  if (hint != nullptr) {
+    double s = -std::numeric_limits<double>::infinity();
+    switch (hint->kind) {
+      case SatHint::Kind::kFaceA:
+        s = MinDot(b.vertices, a.normals[hint->index]) - a.offsets[hint->index];
+        break;
+      case SatHint::Kind::kFaceB:
+        s = MinDot(a.vertices, b.normals[hint->index]) - b.offsets[hint->index];
+        break;
+      case SatHint::Kind::kEdge:
+        s = MinDot(b.vertices, hint->axis) - MaxDot(a.vertices, hint->axis);
+        break;
+      case SatHint::Kind::kNone:
+        break;
+    }
+    if (s > -tolerance) return;
+    hint->kind = SatHint::Kind::kNone;
+  }
   // Separating-axis test; s > -tolerance on any axis means no point is deep enough.
   double best_a = -std::numeric_limits<double>::infinity();
   int face_a = -1;
   for (size_t i = 0; i < a.normals.size(); ++i) {
     const double s = MinDot(b.vertices, a.normals[i]) - a.offsets[i];
-    if (s > -tolerance) return;
+    if (s > -tolerance) {
+      if (hint != nullptr) *hint = SatHint{SatHint::Kind::kFaceA, static_cast<int>(i), Vector3d::Zero()};
+      return;
+    }
     if (s > best_a) {
       best_a = s;
       face_a = static_cast<int>(i);
@@ -212,7 +243,10 @@ void CollidePolytopes(const WorldPolytope& a, const WorldPolytope& b, double tol
   int face_b = -1;
   for (size_t j = 0; j < b.normals.size(); ++j) {
     const double s = MinDot(a.vertices, b.normals[j]) - b.offsets[j];
-    if (s > -tolerance) return;
+    if (s > -tolerance) {
+      if (hint != nullptr) *hint = SatHint{SatHint::Kind::kFaceB, static_cast<int>(j), Vector3d::Zero()};
+      return;
+    }
     if (s > best_b) {
       best_b = s;
       face_b = static_cast<int>(j);
@@ -246,7 +280,10 @@ void CollidePolytopes(const WorldPolytope& a, const WorldPolytope& b, double tol
       n /= len;
       if (n.dot(pa0 - a.center) < 0.0) n = -n;
       const double s = n.dot(pb0 - pa0);
-      if (s > -tolerance) return;
+      if (s > -tolerance) {
+        if (hint != nullptr) *hint = SatHint{SatHint::Kind::kEdge, 0, n};
+        return;
+      }
       if (s > best_e) {
         best_e = s;
         edge_n = n;
@@ -270,7 +307,9 @@ void CollidePolytopes(const WorldPolytope& a, const WorldPolytope& b, double tol
     out->push_back(c);
     return;
   }
-  if (best_a >= best_b) {
+  // Prefer A's face unless B's is clearly better: parallel faces give equal separations, and
+  // flipping the reference on rounding noise would make the manifold (and the force) jump.
+  if (best_b <= best_a + 0.1 * edge_slop + 0.02 * std::abs(best_a)) {
     FaceContact(a, face_a, b, false, tolerance, reference_length, out);
   } else {
     FaceContact(b, face_b, a, true, tolerance, reference_length, out);

@@ -29,6 +29,15 @@ struct WorldPolytope {
   const ConvexPolytope* local = nullptr;   ///< topology (loops, edges)
   Eigen::Vector3d center = Eigen::Vector3d::Zero();
   double radius = 0.0;
+  Eigen::Vector3d lo = Eigen::Vector3d::Zero();  ///< world bounding box
+  Eigen::Vector3d hi = Eigen::Vector3d::Zero();
+};
+
+/// The axis that separated a pair last time, tried first next time (temporal coherence).
+struct SatHint {
+  enum class Kind { kNone, kFaceA, kFaceB, kEdge } kind = Kind::kNone;
+  int index = 0;
+  Eigen::Vector3d axis = Eigen::Vector3d::Zero();  ///< for edge axes, A to B
 };
 
 /// Poses `local` at rotation R and translation p into `out` (reusing its storage).
@@ -51,7 +60,7 @@ struct ContactPoint {
 /// axis must beat the best face axis by to be preferred.
 void CollidePolytopes(const WorldPolytope& a, const WorldPolytope& b, double tolerance,
                       double reference_length, double edge_slop,
-                      std::vector<ContactPoint>* out);
+                      std::vector<ContactPoint>* out, SatHint* hint = nullptr);
 
 /// Appends the contact point between polytope A and the sphere (center, radius) as body B.
 void CollidePolytopeSphere(const WorldPolytope& a, const Eigen::Vector3d& center, double radius,

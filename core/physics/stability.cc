@@ -9,6 +9,8 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cmath>
+#include <map>
+#include <utility>
 #include <memory>
 #include <string>
 #include <vector>
@@ -137,7 +139,7 @@ class ContactForce : public SimTK::Force::Custom::Implementation {
         const double reach = a.geometry->radius + b.geometry->radius + params_.reference_length;
         if ((a.center - b.center).squaredNorm() > reach * reach) continue;
         points_.clear();
-        Collide(a, b);
+        Collide(a, b, i * n + j);
         if (points_.empty()) continue;
         const double k = std::max(a.stiffness, b.stiffness);
         const double mu = std::sqrt(a.friction * b.friction);
@@ -177,13 +179,18 @@ class ContactForce : public SimTK::Force::Custom::Implementation {
   }
 
  private:
-  void Collide(const SimBody& a, const SimBody& b) const {
+  void Collide(const SimBody& a, const SimBody& b, size_t pair_key) const {
     const double tol = params_.tolerance;
-    for (const WorldPolytope& pa : a.world) {
-      for (const WorldPolytope& pb : b.world) {
+    std::vector<SatHint>& hints = hints_[pair_key];
+    hints.resize(a.world.size() * b.world.size());
+    for (size_t ia = 0; ia < a.world.size(); ++ia) {
+      const WorldPolytope& pa = a.world[ia];
+      for (size_t ib = 0; ib < b.world.size(); ++ib) {
+        const WorldPolytope& pb = b.world[ib];
         const double reach = pa.radius + pb.radius;
         if ((pa.center - pb.center).squaredNorm() > reach * reach) continue;
-        CollidePolytopes(pa, pb, tol, params_.reference_length, params_.edge_slop, &points_);
+        CollidePolytopes(pa, pb, tol, params_.reference_length, params_.edge_slop, &points_,
+                         &hints[ia * b.world.size() + ib]);
       }
       for (size_t s = 0; s < b.sphere_centers.size(); ++s) {
         CollidePolytopeSphere(pa, b.sphere_centers[s], b.geometry->spheres[s].radius, tol,
@@ -240,6 +247,7 @@ class ContactForce : public SimTK::Force::Custom::Implementation {
   ContactParams params_;
   const Watchdog* watchdog_;
   mutable std::vector<ContactPoint> points_;
+  mutable std::map<size_t, std::vector<SatHint>> hints_;  // per body pair, per piece pair
   mutable uint64_t evaluations_ = 0;
 };
 
@@ -275,6 +283,21 @@ class SettleDamper : public SimTK::Force::Custom::Implementation {
   double linear_;
   double angular_;
 };
+
+// World bounding box of a body's posed geometry.
+std::pair<Vector3d, Vector3d> WorldBox(const SimBody& b) {
+  Vector3d lo = Vector3d::Constant(1e300), hi = -lo;
+  for (const WorldPolytope& w : b.world) {
+    lo = lo.cwiseMin(w.lo);
+    hi = hi.cwiseMax(w.hi);
+  }
+  for (size_t k = 0; k < b.sphere_centers.size(); ++k) {
+    const Vector3d r = Vector3d::Constant(b.geometry->spheres[k].radius);
+    lo = lo.cwiseMin(b.sphere_centers[k] - r);
+    hi = hi.cwiseMax(b.sphere_centers[k] + r);
+  }
+  return {lo, hi};
+}
 
 double RotationAngle(const Eigen::Quaterniond& q0, const Matrix3d& R) {
   const Matrix3d D = q0.toRotationMatrix().transpose() * R;
@@ -421,13 +444,19 @@ Result<StabilityReport> CheckStability(const Scene& scene, const SceneGeometry& 
       for (size_t r = 0; r < order.size(); ++r) {
         const SimBody& b = bodies[order[r]];
         if (b.fixed) continue;
+        // A lower body supports this one when its top meets this body's bottom (within a
+        // sliver) and their footprints overlap; interleaved parts, such as a post standing in a
+        // hole, do not count.
         int below = 0;
+        const auto [b_lo, b_hi] = WorldBox(b);
+        const double sliver = 0.05 * b.geometry->size;
         for (size_t q = 0; q < r; ++q) {
           const SimBody& o = bodies[order[q]];
-          const double reach = b.geometry->radius + o.geometry->radius;
-          if ((b.center - o.center).squaredNorm() <= reach * reach) {
-            below = std::max(below, level[order[q]]);
-          }
+          const auto [o_lo, o_hi] = WorldBox(o);
+          const bool stacked = std::abs(o_hi.z() - b_lo.z()) <= sliver;
+          const bool overlap = o_lo.x() < b_hi.x() && b_lo.x() < o_hi.x() &&
+                               o_lo.y() < b_hi.y() && b_lo.y() < o_hi.y();
+          if (stacked && overlap) below = std::max(below, level[order[q]]);
         }
         level[order[r]] = below + 1;
         presink[order[r]] = options.initial_preload * options.contact_sink * level[order[r]];

@@ -44,7 +44,7 @@ struct StabilityOptions {
   int cylinder_sides = 16;
   // Integrator and watchdog.
   double accuracy = 1e-3;           ///< CPodes relative accuracy
-  double max_wall_time_s = 20.0;    ///< a check that runs longer is reported as unstable
+  double max_wall_time_s = 60.0;    ///< a check that runs longer is reported as unstable
   int64_t max_steps = 2000000;      ///< same, in integrator steps
 
   /// Checks every field; errors name the field as "/<prefix>/<field>" pointers.
