@@ -15,12 +15,14 @@
 
 int main(int argc, char** argv) {
   int random = 300;
+  int large = 30;
   uint32_t seed = 1;
   std::string only;
   bool verbose = false;
   dismantle::StabilityOptions options;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--random") && i + 1 < argc) random = std::atoi(argv[++i]);
+    else if (!std::strcmp(argv[i], "--large") && i + 1 < argc) large = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--seed") && i + 1 < argc) seed = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--family") && i + 1 < argc) only = argv[++i];
     else if (!std::strcmp(argv[i], "--verbose")) verbose = true;
@@ -47,7 +49,7 @@ int main(int argc, char** argv) {
   std::map<std::string, Row> rows;
   std::vector<std::string> order;
   int wrong_total = 0;
-  for (const dismantle::testing::Case& c : dismantle::testing::AllCases(random, seed)) {
+  for (const dismantle::testing::Case& c : dismantle::testing::AllCases(random, seed, large)) {
     if (!only.empty() && c.family != only) continue;
     auto geometry = dismantle::BuildSceneGeometry(c.scene);
     if (!geometry) {

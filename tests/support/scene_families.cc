@@ -105,7 +105,7 @@ Body MakeMeshBox(int id, const Vector3d& size, const Vector3d& p, double density
   return b;
 }
 
-Case RandomTower(uint32_t seed, double min_margin) {
+Case RandomTower(uint32_t seed, double min_margin, double scale) {
   Rng rng(seed * 2654435761u + 12345u);
   for (;;) {
     const int n = rng.Int(2, 6);
@@ -120,7 +120,7 @@ Case RandomTower(uint32_t seed, double min_margin) {
         const double fx = rng.Uniform(-1.0, 1.0), fy = rng.Uniform(-1.0, 1.0);
         const double sx = std::min(half[i].x(), half[i - 1].x());
         const double sy = std::min(half[i].y(), half[i - 1].y());
-        const double reach = 0.9 / std::sqrt(static_cast<double>(n - 1));
+        const double reach = 1.25 / std::sqrt(static_cast<double>(n - 1));
         center[i] = Vector3d(center[i - 1].x() + fx * reach * sx * 1.6,
                              center[i - 1].y() + fy * reach * sy * 1.6, 0.0);
       }
@@ -146,16 +146,16 @@ Case RandomTower(uint32_t seed, double min_margin) {
       if (hix - lox < 0.004 || hiy - loy < 0.004) overlap_ok = false;
       const double m = std::min({com.x() - lox, hix - com.x(), com.y() - loy, hiy - com.y()});
       worst = std::min(worst, m);
-      if (std::abs(m) < min_margin) overlap_ok = false;
+      if (std::abs(m) * scale < min_margin * scale) overlap_ok = false;
     }
     if (!overlap_ok) continue;
     Scene scene;
     scene.name = "random tower " + std::to_string(seed);
     for (int i = 0; i < n; ++i) {
-      scene.bodies.push_back(MakeBox(i + 1, 2.0 * half[i], center[i]));
+      scene.bodies.push_back(MakeBox(i + 1, 2.0 * scale * half[i], scale * center[i]));
     }
-    return Make("random_tower", "seed " + std::to_string(seed), std::move(scene), worst > 0.0,
-                worst);
+    return Make(scale == 1.0 ? "random_tower" : "random_tower_x" + std::to_string(int(scale)),
+                "seed " + std::to_string(seed), std::move(scene), worst > 0.0, scale * worst);
   }
 }
 
@@ -260,9 +260,10 @@ Case HarmonicStack(double factor) {
               worst);
 }
 
-std::vector<Case> AllCases(int random_count, uint32_t seed0) {
+std::vector<Case> AllCases(int random_count, uint32_t seed0, int large_count) {
   std::vector<Case> cases;
   for (int i = 0; i < random_count; ++i) cases.push_back(RandomTower(seed0 + i));
+  for (int i = 0; i < large_count; ++i) cases.push_back(RandomTower(seed0 + 10000 + i, 0.002, 10.0));
   for (int drop : {0, 1, 2}) cases.push_back(PlankOnSupports(drop));
   for (double r : {0.5, 0.7, 0.9, 1.1, 1.3}) cases.push_back(BoxOnIncline(r));
   for (double o : {-0.05, 0.05}) cases.push_back(HeavyStack(o));

@@ -33,7 +33,8 @@ Body MakeMeshBox(int id, const Eigen::Vector3d& size, const Eigen::Vector3d& p,
 /// A random single column of 2-6 axis-aligned boxes (half sizes 2-6 x 2-6 x 1-5 cm) with exact
 /// contact. Truth: at every interface the combined centre of mass of the boxes above lies inside
 /// the overlap rectangle of the two faces. Every margin is at least `min_margin` in magnitude.
-Case RandomTower(uint32_t seed, double min_margin = 0.002);
+/// `scale` multiplies every length (and the margin): 10 gives towers of 0.4-1.2 m blocks.
+Case RandomTower(uint32_t seed, double min_margin = 0.002, double scale = 1.0);
 
 /// A plank on two supports; `drop_support` 0 keeps both (stable), 1 or 2 removes one (the plank
 /// then overhangs the other: unstable).
@@ -60,6 +61,7 @@ Case BoxOnBox(double offset, bool as_mesh);
 Case HarmonicStack(double factor);
 
 /// Every family in the suite: `random_count` random towers from `seed0`, plus the fixed cases.
-std::vector<Case> AllCases(int random_count, uint32_t seed0 = 1);
+/// `large_count` more random towers are built at ten times the size (metre blocks, tonnes).
+std::vector<Case> AllCases(int random_count, uint32_t seed0 = 1, int large_count = 0);
 
 }  // namespace dismantle::testing

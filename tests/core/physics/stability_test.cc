@@ -1,0 +1,250 @@
+// Verdicts of the stability check against analytic truth, plus determinism, threads,
+// cancellation, the watchdog and option validation.
+#include "core/physics/stability.h"
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <thread>
+
+#include "api/scene_json.h"
+#include "core/geometry/body_geometry.h"
+#include "tests/support/scene_families.h"
+
+namespace dismantle {
+namespace {
+
+using testing::AllCases;
+using testing::Case;
+
+Result<StabilityReport> Check(const Case& c, const StabilityOptions& options = {},
+                              const CancelToken& cancel = CancelToken()) {
+  auto geometry = BuildSceneGeometry(c.scene);
+  EXPECT_TRUE(geometry.has_value()) << (geometry ? "" : geometry.error().ToString());
+  if (!geometry) return tl::unexpected(geometry.error());
+  return CheckStability(c.scene, **geometry, c.mask, options, cancel);
+}
+
+std::string Describe(const Case& c, const StabilityReport& r) {
+  std::ostringstream out;
+  out << c.family << " " << c.name << ": expected " << (c.expected_stable ? "stable" : "unstable")
+      << ", margin " << c.margin << ", got " << (r.stable ? "stable" : "unstable") << " ("
+      << r.reason << ")";
+  return out.str();
+}
+
+// 300 random 2-6 box towers (margins of at least 2 mm), every verdict right.
+TEST(StabilityTest, RandomTowersMatchAnalyticTruth) {
+  int wrong = 0, stable = 0;
+  for (const Case& c : AllCases(300, 1)) {
+    if (c.family != "random_tower") continue;
+    auto report = Check(c);
+    ASSERT_TRUE(report.has_value()) << report.error().ToString();
+    stable += c.expected_stable;
+    if (report->stable != c.expected_stable) {
+      ++wrong;
+      ADD_FAILURE() << Describe(c, *report);
+    }
+  }
+  EXPECT_EQ(wrong, 0);
+  // The family must exercise both verdicts.
+  EXPECT_GT(stable, 90);
+  EXPECT_LT(stable, 210);
+}
+
+// Towers of 0.4-1.2 m blocks weighing up to tonnes: stiffness scales with load, tolerances with
+// size.
+TEST(StabilityTest, MetreScaleTowersMatchAnalyticTruth) {
+  for (const Case& c : AllCases(0, 1, 30)) {
+    if (c.family.rfind("random_tower_x", 0) != 0) continue;
+    auto report = Check(c);
+    ASSERT_TRUE(report.has_value()) << report.error().ToString();
+    EXPECT_EQ(report->stable, c.expected_stable) << Describe(c, *report);
+  }
+}
+
+// Plank on supports, incline below/above the friction angle, heavy stack, friction-held block,
+// cylinder on a box, mesh and primitive boxes, harmonic stack at 0.9 and 1.1.
+TEST(StabilityTest, HandMadeFamiliesMatchAnalyticTruth) {
+  int checked = 0;
+  for (const Case& c : AllCases(0)) {
+    auto report = Check(c);
+    ASSERT_TRUE(report.has_value()) << report.error().ToString();
+    EXPECT_EQ(report->stable, c.expected_stable) << Describe(c, *report);
+    if (!report->stable) EXPECT_FALSE(report->reason.empty());
+    ++checked;
+  }
+  EXPECT_GE(checked, 22);
+}
+
+// The same box as a 12-triangle mesh and as a primitive gives the same verdict and motion.
+TEST(StabilityTest, MeshBoxAndPrimitiveBoxAgree) {
+  for (double offset : {-0.005, 0.005}) {
+    auto primitive = Check(testing::BoxOnBox(offset, false));
+    auto mesh = Check(testing::BoxOnBox(offset, true));
+    ASSERT_TRUE(primitive && mesh);
+    EXPECT_EQ(primitive->stable, mesh->stable);
+    EXPECT_EQ(primitive->first_mover, mesh->first_mover);
+    EXPECT_NEAR(primitive->simulated_time, mesh->simulated_time, 1e-9);
+  }
+}
+
+// An overhanging top box is named as the first mover, with a reason and speeds.
+TEST(StabilityTest, ReportsFirstMover) {
+  auto report = Check(testing::BoxOnBox(0.01, false));
+  ASSERT_TRUE(report.has_value());
+  EXPECT_FALSE(report->stable);
+  EXPECT_EQ(report->first_mover, 2);
+  EXPECT_LT(report->simulated_time, 1.5);
+  EXPECT_GT(report->steps, 0);
+  auto stable = Check(testing::BoxOnBox(-0.01, false));
+  ASSERT_TRUE(stable.has_value());
+  EXPECT_TRUE(stable->stable);
+  EXPECT_EQ(stable->first_mover, -1);
+  EXPECT_DOUBLE_EQ(stable->simulated_time, 1.5);
+  EXPECT_LT(stable->max_linear_speed, 0.05);
+}
+
+// Two runs of the same check are bit-identical.
+TEST(StabilityTest, IsDeterministic) {
+  const Case c = testing::RandomTower(7);
+  auto a = Check(c);
+  auto b = Check(c);
+  ASSERT_TRUE(a && b);
+  EXPECT_EQ(a->stable, b->stable);
+  EXPECT_EQ(a->steps, b->steps);
+  EXPECT_EQ(a->realizations, b->realizations);
+  EXPECT_EQ(a->max_linear_speed, b->max_linear_speed);
+  EXPECT_EQ(a->max_angular_speed, b->max_angular_speed);
+}
+
+// Checks on two threads at once give the same results as serial checks.
+TEST(StabilityTest, ParallelChecksMatchSerial) {
+  std::vector<Case> cases;
+  for (uint32_t seed = 20; seed < 28; ++seed) cases.push_back(testing::RandomTower(seed));
+  std::vector<StabilityReport> serial;
+  for (const Case& c : cases) serial.push_back(*Check(c));
+  std::vector<StabilityReport> parallel(cases.size());
+  std::atomic<size_t> next{0};
+  auto work = [&] {
+    for (size_t i = next++; i < cases.size(); i = next++) parallel[i] = *Check(cases[i]);
+  };
+  std::thread t1(work), t2(work);
+  t1.join();
+  t2.join();
+  for (size_t i = 0; i < cases.size(); ++i) {
+    EXPECT_EQ(serial[i].stable, parallel[i].stable);
+    EXPECT_EQ(serial[i].steps, parallel[i].steps);
+    EXPECT_EQ(serial[i].max_linear_speed, parallel[i].max_linear_speed);
+  }
+}
+
+// A cancelled token stops a long check within a fraction of a second.
+TEST(StabilityTest, CancelStopsPromptly) {
+  StabilityOptions options;
+  options.simulated_time = 30.0;
+  const Case c = testing::HarmonicStack(0.9);
+  CancelToken cancel;
+  std::thread canceller([cancel] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(30));
+    cancel.Cancel();
+  });
+  const auto start = std::chrono::steady_clock::now();
+  auto report = Check(c, options, cancel);
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  canceller.join();
+  ASSERT_FALSE(report.has_value());
+  EXPECT_EQ(report.error().code, ErrorCode::kCancelled);
+  EXPECT_LT(seconds, 1.0);
+}
+
+// A check over its wall-time budget ends as unstable, saying why.
+TEST(StabilityTest, WatchdogEndsRunawayChecks) {
+  StabilityOptions options;
+  options.max_wall_time_s = 0.002;
+  options.simulated_time = 30.0;
+  auto report = Check(testing::HarmonicStack(0.9), options);
+  ASSERT_TRUE(report.has_value());
+  EXPECT_FALSE(report->stable);
+  EXPECT_NE(report->reason.find("watchdog"), std::string::npos);
+}
+
+// Bad options are rejected by field pointer before any simulation.
+TEST(StabilityTest, RejectsBadOptions) {
+  StabilityOptions options;
+  options.simulated_time = -1;
+  options.contact_sink = 0;
+  auto report = Check(testing::BoxOnBox(0, false), options);
+  ASSERT_FALSE(report.has_value());
+  EXPECT_EQ(report.error().code, ErrorCode::kInvalidArgument);
+  std::vector<std::string> pointers;
+  for (const FieldViolation& v : report.error().violations) pointers.push_back(v.pointer);
+  EXPECT_NE(std::find(pointers.begin(), pointers.end(), "/stability/simulated_time"),
+            pointers.end());
+  EXPECT_NE(std::find(pointers.begin(), pointers.end(), "/stability/contact_sink"),
+            pointers.end());
+}
+
+// A configuration with only fixed bodies (or none) is trivially stable.
+TEST(StabilityTest, EmptyConfigurationIsStable) {
+  Case c = testing::BoxOnIncline(0.5);
+  c.mask = 0;
+  auto report = Check(c);
+  ASSERT_TRUE(report.has_value());
+  EXPECT_TRUE(report->stable);
+}
+
+Result<Scene> LoadExample(const std::string& name) {
+  const std::filesystem::path file = std::filesystem::path(DISMANTLE_SOURCE_DIR) / "examples" / name;
+  std::ifstream in(file);
+  std::stringstream text;
+  text << in.rdbuf();
+  const std::filesystem::path base = file.parent_path();
+  return ParseScene(text.str(), [&](const MeshRef& ref)
+                                    -> Result<std::shared_ptr<const TriangleMesh>> {
+    std::ifstream f(base / ref.value, std::ios::binary);
+    if (!f) return FailField(ref.pointer, "cannot open " + ref.value);
+    std::stringstream bytes;
+    bytes << f.rdbuf();
+    auto mesh = ParseMesh(bytes.str());
+    if (!mesh) return tl::unexpected(mesh.error());
+    return std::make_shared<const TriangleMesh>(std::move(*mesh));
+  });
+}
+
+// The real ASAP beam assembly (overlapping CAD meshes, decomposed into convex pieces) gets a
+// verdict in bounded time: the frame stands, with the base free on the ground or welded.
+TEST(StabilityTest, AsapBeamAssemblyStands) {
+  for (const char* name : {"asap_beam.json", "asap_beam_fixed_base.json"}) {
+    auto scene = LoadExample(name);
+    ASSERT_TRUE(scene.has_value()) << scene.error().ToString();
+    ASSERT_EQ(scene->bodies.size(), 5u);
+    auto geometry = BuildSceneGeometry(*scene);
+    ASSERT_TRUE(geometry.has_value()) << geometry.error().ToString();
+    auto report = CheckStability(*scene, **geometry, scene->MovableMask(), StabilityOptions{});
+    ASSERT_TRUE(report.has_value()) << report.error().ToString();
+    EXPECT_TRUE(report->stable) << name << ": " << report->reason;
+    EXPECT_LT(report->wall_time, 60.0);
+  }
+}
+
+// Without its posts the top beams fall: removing a post (body 2) leaves beam 0 unsupported.
+TEST(StabilityTest, AsapBeamWithoutPostFalls) {
+  auto scene = LoadExample("asap_beam.json");
+  ASSERT_TRUE(scene.has_value()) << scene.error().ToString();
+  auto geometry = BuildSceneGeometry(*scene);
+  ASSERT_TRUE(geometry.has_value());
+  const uint64_t mask = scene->MovableMask() & ~(uint64_t{1} << scene->IndexOf(2));
+  auto report = CheckStability(*scene, **geometry, mask, StabilityOptions{});
+  ASSERT_TRUE(report.has_value());
+  EXPECT_FALSE(report->stable);
+  EXPECT_EQ(report->first_mover, 0);
+}
+
+}  // namespace
+}  // namespace dismantle
