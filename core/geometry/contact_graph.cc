@@ -149,6 +149,9 @@ Result<ContactGraph> BuildContactGraph(const Scene& scene, const ContactGraphOpt
   }
   ContactGraph graph;
   graph.adjacency.assign(n, 0);
+  for (size_t i = 0; i < n && i < 64; ++i) {
+    if (scene.bodies[i].fixed) graph.fixed |= uint64_t{1} << i;
+  }
   try {
     std::vector<WorldBody> bodies(n);
     for (size_t i = 0; i < n; ++i) {
@@ -221,6 +224,7 @@ std::vector<uint64_t> Clusters(const ContactGraph& graph, uint64_t mask) {
   std::vector<uint64_t> clusters;
   const int n = static_cast<int>(graph.adjacency.size());
   if (n < 64) mask &= (uint64_t{1} << n) - 1;
+  mask &= ~graph.fixed;
   uint64_t left = mask;
   while (left != 0) {
     // Flood from the lowest remaining body through bodies of the mask only.

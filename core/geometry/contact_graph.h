@@ -25,6 +25,7 @@ struct ContactPair {
 struct ContactGraph {
   std::vector<uint64_t> adjacency;  ///< adjacency[i] = bodies touching body i (fixed ones too)
   uint64_t on_ground = 0;           ///< bodies touching the ground plane
+  uint64_t fixed = 0;               ///< fixed bodies (never part of a cluster)
   std::vector<ContactPair> pairs;   ///< every touching pair, sorted by (a, b)
 };
 

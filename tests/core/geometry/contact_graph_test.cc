@@ -130,6 +130,9 @@ TEST(ContactGraphTest, FixedBodyDoesNotConnect) {
   EXPECT_EQ(PairsOf(*dut), (std::vector<std::pair<int, int>>{{0, 1}, {1, 2}}));
   EXPECT_EQ(scene.MovableMask(), 0b101u);
   EXPECT_EQ(Clusters(*dut, scene.MovableMask()), (std::vector<uint64_t>{0b001, 0b100}));
+  // Even a mask that names the fixed body keeps it out of every cluster.
+  EXPECT_EQ(dut->fixed, 0b010u);
+  EXPECT_EQ(Clusters(*dut, 0b111), (std::vector<uint64_t>{0b001, 0b100}));
 }
 
 // Boxes 1 mm apart are not in contact at a 0.5 mm tolerance, and are at 2 mm.
