@@ -1,6 +1,7 @@
 #include "api/stability_json.h"
 
 #include <cmath>
+
 #include <nlohmann/json.hpp>
 
 namespace dismantle {
@@ -76,8 +77,10 @@ Result<bool> SetStabilityOption(StabilityOptions& options, std::string_view name
 
 std::vector<std::string> StabilityOptionNames() {
   std::vector<std::string> names;
-  for (const DoubleField& f : kDoubleFields) names.emplace_back(f.name);
-  for (const IntField& f : kIntFields) names.emplace_back(f.name);
+  for (const DoubleField& f : kDoubleFields)
+    names.emplace_back(f.name);
+  for (const IntField& f : kIntFields)
+    names.emplace_back(f.name);
   names.emplace_back("max_steps");
   return names;
 }
@@ -101,7 +104,8 @@ Result<StabilityOptions> ParseStabilityOptions(std::string_view json_object,
     }
     auto set = SetStabilityOption(options, it.key(), it.value().get<double>(), pointer);
     if (!set) {
-      for (FieldViolation& v : set.error().violations) violations.push_back(std::move(v));
+      for (FieldViolation& v : set.error().violations)
+        violations.push_back(std::move(v));
     }
   }
   if (!violations.empty()) {
@@ -113,8 +117,10 @@ Result<StabilityOptions> ParseStabilityOptions(std::string_view json_object,
 
 std::string StabilityOptionsToJson(const StabilityOptions& options) {
   Json j = Json::object();
-  for (const DoubleField& f : kDoubleFields) j[f.name] = options.*f.member;
-  for (const IntField& f : kIntFields) j[f.name] = options.*f.member;
+  for (const DoubleField& f : kDoubleFields)
+    j[f.name] = options.*f.member;
+  for (const IntField& f : kIntFields)
+    j[f.name] = options.*f.member;
   j["max_steps"] = options.max_steps;
   return j.dump();
 }

@@ -20,22 +20,25 @@ int main(int argc, char** argv) {
   std::stringstream text;
   text << in.rdbuf();
   const std::filesystem::path base = std::filesystem::path(argv[1]).parent_path();
-  auto scene = dismantle::ParseScene(text.str(), [&](const dismantle::MeshRef& ref)
-      -> dismantle::Result<std::shared_ptr<const dismantle::TriangleMesh>> {
-    std::ifstream f(base / ref.value, std::ios::binary);
-    std::stringstream b;
-    b << f.rdbuf();
-    auto mesh = dismantle::ParseMesh(b.str());
-    if (!mesh) return tl::unexpected(mesh.error());
-    return std::make_shared<const dismantle::TriangleMesh>(std::move(*mesh));
-  });
+  auto scene = dismantle::ParseScene(
+      text.str(),
+      [&](const dismantle::MeshRef& ref)
+          -> dismantle::Result<std::shared_ptr<const dismantle::TriangleMesh>> {
+        std::ifstream f(base / ref.value, std::ios::binary);
+        std::stringstream b;
+        b << f.rdbuf();
+        auto mesh = dismantle::ParseMesh(b.str());
+        if (!mesh) return tl::unexpected(mesh.error());
+        return std::make_shared<const dismantle::TriangleMesh>(std::move(*mesh));
+      });
   if (!scene) {
     std::fprintf(stderr, "%s\n", scene.error().ToString().c_str());
     return 2;
   }
   const auto t0 = std::chrono::steady_clock::now();
   auto geometry = dismantle::BuildSceneGeometry(*scene);
-  const double build_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double build_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (!geometry) {
     std::fprintf(stderr, "%s\n", geometry.error().ToString().c_str());
     return 2;
@@ -77,7 +80,8 @@ int main(int argc, char** argv) {
       }
     }
   }
-  const double pass_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+  const double pass_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
   std::printf("one contact pass: %d piece pairs, %zu points, %.3f ms\n", pairs, points.size(),
               pass_s * 1e3);
   for (const auto& p : points) {

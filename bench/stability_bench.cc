@@ -21,21 +21,36 @@ int main(int argc, char** argv) {
   bool verbose = false;
   dismantle::StabilityOptions options;
   for (int i = 1; i < argc; ++i) {
-    if (!std::strcmp(argv[i], "--random") && i + 1 < argc) random = std::atoi(argv[++i]);
-    else if (!std::strcmp(argv[i], "--large") && i + 1 < argc) large = std::atoi(argv[++i]);
-    else if (!std::strcmp(argv[i], "--seed") && i + 1 < argc) seed = std::atoi(argv[++i]);
-    else if (!std::strcmp(argv[i], "--family") && i + 1 < argc) only = argv[++i];
-    else if (!std::strcmp(argv[i], "--verbose")) verbose = true;
-    else if (!std::strcmp(argv[i], "--accuracy") && i + 1 < argc) options.accuracy = std::atof(argv[++i]);
-    else if (!std::strcmp(argv[i], "--time") && i + 1 < argc) options.simulated_time = std::atof(argv[++i]);
-    else if (!std::strcmp(argv[i], "--settle") && i + 1 < argc) options.settle_time = std::atof(argv[++i]);
-    else if (!std::strcmp(argv[i], "--interval") && i + 1 < argc) options.check_interval = std::atof(argv[++i]);
-    else if (!std::strcmp(argv[i], "--sink") && i + 1 < argc) options.contact_sink = std::atof(argv[++i]);
-    else if (!std::strcmp(argv[i], "--vt") && i + 1 < argc) options.transition_velocity = std::atof(argv[++i]);
-    else if (!std::strcmp(argv[i], "--lin-damp") && i + 1 < argc) options.settle_damping = std::atof(argv[++i]);
-    else if (!std::strcmp(argv[i], "--ang-damp") && i + 1 < argc) options.settle_angular_damping = std::atof(argv[++i]);
-    else if (!std::strcmp(argv[i], "--preload") && i + 1 < argc) options.initial_preload = std::atof(argv[++i]);
-    else if (!std::strcmp(argv[i], "--hc") && i + 1 < argc) options.hunt_crossley = std::atof(argv[++i]);
+    if (!std::strcmp(argv[i], "--random") && i + 1 < argc)
+      random = std::atoi(argv[++i]);
+    else if (!std::strcmp(argv[i], "--large") && i + 1 < argc)
+      large = std::atoi(argv[++i]);
+    else if (!std::strcmp(argv[i], "--seed") && i + 1 < argc)
+      seed = std::atoi(argv[++i]);
+    else if (!std::strcmp(argv[i], "--family") && i + 1 < argc)
+      only = argv[++i];
+    else if (!std::strcmp(argv[i], "--verbose"))
+      verbose = true;
+    else if (!std::strcmp(argv[i], "--accuracy") && i + 1 < argc)
+      options.accuracy = std::atof(argv[++i]);
+    else if (!std::strcmp(argv[i], "--time") && i + 1 < argc)
+      options.simulated_time = std::atof(argv[++i]);
+    else if (!std::strcmp(argv[i], "--settle") && i + 1 < argc)
+      options.settle_time = std::atof(argv[++i]);
+    else if (!std::strcmp(argv[i], "--interval") && i + 1 < argc)
+      options.check_interval = std::atof(argv[++i]);
+    else if (!std::strcmp(argv[i], "--sink") && i + 1 < argc)
+      options.contact_sink = std::atof(argv[++i]);
+    else if (!std::strcmp(argv[i], "--vt") && i + 1 < argc)
+      options.transition_velocity = std::atof(argv[++i]);
+    else if (!std::strcmp(argv[i], "--lin-damp") && i + 1 < argc)
+      options.settle_damping = std::atof(argv[++i]);
+    else if (!std::strcmp(argv[i], "--ang-damp") && i + 1 < argc)
+      options.settle_angular_damping = std::atof(argv[++i]);
+    else if (!std::strcmp(argv[i], "--preload") && i + 1 < argc)
+      options.initial_preload = std::atof(argv[++i]);
+    else if (!std::strcmp(argv[i], "--hc") && i + 1 < argc)
+      options.hunt_crossley = std::atof(argv[++i]);
     else {
       std::fprintf(stderr, "usage: %s [--random N] [--seed S] [--family NAME] [--verbose]\n",
                    argv[0]);
@@ -81,7 +96,9 @@ int main(int argc, char** argv) {
                   static_cast<long>(report->steps), report->reason.c_str());
     }
   }
-  std::printf("\n| family | cases | correct | false stable | false unstable | mean ms | max ms | mean realizations |\n");
+  std::printf(
+      "\n| family | cases | correct | false stable | false unstable | mean ms | max ms | mean "
+      "realizations |\n");
   std::printf("|---|---|---|---|---|---|---|---|\n");
   for (const std::string& f : order) {
     const Row& r = rows[f];

@@ -49,7 +49,8 @@ MeshResolver FileResolver(const std::filesystem::path& base) {
     auto bytes = ReadFile(path);
     if (!bytes) return FailField(ref.pointer, "cannot read mesh file " + path.string());
     std::string ext = path.extension().string();
-    for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    for (char& c : ext)
+      c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
     auto mesh = ParseMesh(*bytes, ext == ".obj" ? "obj" : ext == ".stl" ? "stl" : "");
     if (!mesh) return FailField(ref.pointer, path.string() + ": " + mesh.error().message);
     return std::make_shared<const TriangleMesh>(std::move(*mesh));
@@ -63,8 +64,7 @@ Result<Scene> LoadScene(const std::string& file) {
 }
 
 // Parses "1,2,5" into body ids and then a mask; fixed bodies are accepted (always present).
-Result<uint64_t> MaskFromIds(const Scene& scene, const std::string& list,
-                             std::vector<int>* ids) {
+Result<uint64_t> MaskFromIds(const Scene& scene, const std::string& list, std::vector<int>* ids) {
   uint64_t mask = 0;
   std::stringstream ss(list);
   std::string item;
@@ -132,9 +132,8 @@ int RunCheck(const std::string& scene_file, const std::string& bodies, bool json
                 report->simulated_time, report->wall_time * 1e3,
                 static_cast<long long>(report->steps));
   } else {
-    std::string who = report->first_mover >= 0
-                          ? "body " + std::to_string(report->first_mover)
-                          : std::string("the configuration");
+    std::string who = report->first_mover >= 0 ? "body " + std::to_string(report->first_mover)
+                                               : std::string("the configuration");
     std::printf("unstable: %s %s (%.0f ms, %lld steps)\n", who.c_str(), report->reason.c_str(),
                 report->wall_time * 1e3, static_cast<long long>(report->steps));
   }

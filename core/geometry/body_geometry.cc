@@ -14,9 +14,11 @@ Result<bool> AddPrimitive(const PrimitiveShape& shape, const Pose& X_BP,
   auto place = [&X_BP](ConvexPolytope poly) {
     std::vector<Eigen::Vector3d> v;
     v.reserve(poly.vertices.size());
-    for (const Eigen::Vector3d& p : poly.vertices) v.push_back(X_BP * p);
+    for (const Eigen::Vector3d& p : poly.vertices)
+      v.push_back(X_BP * p);
     std::vector<std::vector<int>> f;
-    for (ConvexPolytope::Face& face : poly.faces) f.push_back(std::move(face.loop));
+    for (ConvexPolytope::Face& face : poly.faces)
+      f.push_back(std::move(face.loop));
     return MakePolytope(std::move(v), std::move(f));
   };
   if (const auto* box = std::get_if<BoxShape>(&shape)) {
@@ -68,7 +70,8 @@ Result<std::shared_ptr<const SceneGeometry>> BuildSceneGeometry(const Scene& sce
       added = AddPrimitive(primitive, Pose{}, options, pointer, &out);
     }
     if (!added) {
-      for (FieldViolation& v : added.error().violations) violations.push_back(std::move(v));
+      for (FieldViolation& v : added.error().violations)
+        violations.push_back(std::move(v));
       continue;
     }
     // Bounding box, then the bounding sphere about its centre.

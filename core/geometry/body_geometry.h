@@ -44,7 +44,7 @@ struct SceneGeometry {
 
 /// Builds the contact geometry of a validated scene. Errors: kInvalidArgument (naming the body's
 /// shape by JSON pointer) when a mesh cannot be made convex or decomposed.
-Result<std::shared_ptr<const SceneGeometry>> BuildSceneGeometry(const Scene& scene,
-                                                                const GeometryOptions& options = {});
+Result<std::shared_ptr<const SceneGeometry>> BuildSceneGeometry(
+    const Scene& scene, const GeometryOptions& options = {});
 
 }  // namespace dismantle

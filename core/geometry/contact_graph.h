@@ -14,8 +14,8 @@ namespace dismantle {
 
 /// One pair of bodies whose surfaces are within the contact tolerance.
 struct ContactPair {
-  int a = 0;  ///< body index
-  int b = 0;  ///< body index, a < b
+  int a = 0;              ///< body index
+  int b = 0;              ///< body index, a < b
   double distance = 0.0;  ///< signed: negative when the shapes overlap (depth when FCL gives it)
   Eigen::Vector3d p_Wa = Eigen::Vector3d::Zero();  ///< nearest point on a, world
   Eigen::Vector3d p_Wb = Eigen::Vector3d::Zero();  ///< nearest point on b, world

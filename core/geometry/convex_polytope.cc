@@ -14,7 +14,8 @@ ConvexPolytope MakePolytope(std::vector<Eigen::Vector3d> vertices,
   ConvexPolytope poly;
   poly.vertices = std::move(vertices);
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-  for (const Eigen::Vector3d& v : poly.vertices) sum += v;
+  for (const Eigen::Vector3d& v : poly.vertices)
+    sum += v;
   if (!poly.vertices.empty()) poly.centroid = sum / static_cast<double>(poly.vertices.size());
   for (const Eigen::Vector3d& v : poly.vertices) {
     poly.radius = std::max(poly.radius, (v - poly.centroid).norm());

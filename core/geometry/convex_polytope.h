@@ -17,15 +17,15 @@ namespace dismantle {
 /// counter-clockwise seen from outside; coplanar triangles are merged into one face.
 struct ConvexPolytope {
   struct Face {
-    std::vector<int> loop;     ///< vertex indices, counter-clockwise seen from outside
-    Eigen::Vector3d normal;    ///< outward unit normal
-    double offset = 0.0;       ///< normal . x = offset on the face plane
+    std::vector<int> loop;   ///< vertex indices, counter-clockwise seen from outside
+    Eigen::Vector3d normal;  ///< outward unit normal
+    double offset = 0.0;     ///< normal . x = offset on the face plane
   };
   std::vector<Eigen::Vector3d> vertices;
   std::vector<Face> faces;
-  std::vector<std::array<int, 2>> edges;  ///< unique undirected edges
+  std::vector<std::array<int, 2>> edges;               ///< unique undirected edges
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero();  ///< mean of the vertices
-  double radius = 0.0;  ///< max distance of a vertex from `centroid`
+  double radius = 0.0;                                 ///< max distance of a vertex from `centroid`
 };
 
 /// The box with full edge lengths `size` centred at the origin.

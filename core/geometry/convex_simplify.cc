@@ -30,8 +30,9 @@ Result<ConvexPolytope> SimplifyPolytope(const ConvexPolytope& polytope, double a
     order[i] = i;
     area[i] = FaceArea(polytope, polytope.faces[i]);
   }
-  std::stable_sort(order.begin(), order.end(),
-                   [&area](size_t a, size_t b) { return area[a] > area[b]; });
+  std::stable_sort(order.begin(), order.end(), [&area](size_t a, size_t b) {
+    return area[a] > area[b];
+  });
   const double cos_limit = std::cos(angle_rad);
   // A face joins a cluster only if no vertex of it lies more than `slack` outside the cluster's
   // plane: the simplified polytope then stays within about `slack` of the original.
@@ -44,7 +45,8 @@ Result<ConvexPolytope> SimplifyPolytope(const ConvexPolytope& polytope, double a
     for (size_t c = 0; c < normals.size() && !joined; ++c) {
       if (normals[c].dot(face.normal) < cos_limit) continue;
       double reach = -1e300;
-      for (int v : face.loop) reach = std::max(reach, normals[c].dot(polytope.vertices[v]));
+      for (int v : face.loop)
+        reach = std::max(reach, normals[c].dot(polytope.vertices[v]));
       if (reach <= offsets[c] + slack) joined = true;
     }
     if (!joined) {
@@ -55,7 +57,8 @@ Result<ConvexPolytope> SimplifyPolytope(const ConvexPolytope& polytope, double a
   if (normals.size() >= polytope.faces.size()) return polytope;
   // Supporting planes: the simplified polytope contains the original.
   for (size_t c = 0; c < normals.size(); ++c) {
-    for (const Vector3d& v : polytope.vertices) offsets[c] = std::max(offsets[c], normals[c].dot(v));
+    for (const Vector3d& v : polytope.vertices)
+      offsets[c] = std::max(offsets[c], normals[c].dot(v));
   }
   // Vertices of the half-space intersection: every triple of planes, kept when inside all.
   const double eps = 1e-9 * std::max(polytope.radius, 1e-9);
@@ -72,7 +75,8 @@ Result<ConvexPolytope> SimplifyPolytope(const ConvexPolytope& polytope, double a
                             offsets[b] * normals[c].cross(normals[a]) + offsets[c] * ab) /
                            det;
         bool inside = true;
-        for (size_t m = 0; m < k && inside; ++m) inside = normals[m].dot(p) <= offsets[m] + eps;
+        for (size_t m = 0; m < k && inside; ++m)
+          inside = normals[m].dot(p) <= offsets[m] + eps;
         // A far vertex means nearly parallel planes met outside the part: keep the original.
         if (inside && (p - polytope.centroid).norm() > 3.0 * polytope.radius) return polytope;
         if (inside) points.push_back(p);

@@ -19,13 +19,15 @@ constexpr double kMinWeight = 0.25;
 
 double MinDot(const std::vector<Vector3d>& pts, const Vector3d& n) {
   double m = std::numeric_limits<double>::infinity();
-  for (const Vector3d& p : pts) m = std::min(m, n.dot(p));
+  for (const Vector3d& p : pts)
+    m = std::min(m, n.dot(p));
   return m;
 }
 
 double MaxDot(const std::vector<Vector3d>& pts, const Vector3d& n) {
   double m = -std::numeric_limits<double>::infinity();
-  for (const Vector3d& p : pts) m = std::max(m, n.dot(p));
+  for (const Vector3d& p : pts)
+    m = std::max(m, n.dot(p));
   return m;
 }
 
@@ -101,9 +103,8 @@ void ClosestSegmentPoints(const Vector3d& p0, const Vector3d& p1, const Vector3d
 
 // Face contact: clips B's incident face against A's reference face `ref`, normal n (A to B).
 // When `flip` is set the roles are swapped (reference on B) and normals are negated.
-void FaceContact(const WorldPolytope& ref_poly, int ref, const WorldPolytope& inc_poly,
-                 bool flip, double tolerance, double reference_length,
-                 std::vector<ContactPoint>* out) {
+void FaceContact(const WorldPolytope& ref_poly, int ref, const WorldPolytope& inc_poly, bool flip,
+                 double tolerance, double reference_length, std::vector<ContactPoint>* out) {
   const Vector3d& n = ref_poly.normals[ref];
   const double offset = ref_poly.offsets[ref];
   // Incident face: most anti-parallel to the reference normal.
@@ -117,7 +118,8 @@ void FaceContact(const WorldPolytope& ref_poly, int ref, const WorldPolytope& in
     }
   }
   std::vector<Vector3d> poly, tmp;
-  for (int vi : inc_poly.local->faces[inc].loop) poly.push_back(inc_poly.vertices[vi]);
+  for (int vi : inc_poly.local->faces[inc].loop)
+    poly.push_back(inc_poly.vertices[vi]);
   const std::vector<int>& loop = ref_poly.local->faces[ref].loop;
   for (size_t k = 0; k < loop.size() && !poly.empty(); ++k) {
     const Vector3d& a = ref_poly.vertices[loop[k]];
@@ -182,7 +184,8 @@ void PoseWorldPolytope(const ConvexPolytope& local, const std::vector<PolytopeEd
                        const Eigen::Matrix3d& R, const Vector3d& p, WorldPolytope* out) {
   out->local = &local;
   out->vertices.resize(local.vertices.size());
-  for (size_t i = 0; i < local.vertices.size(); ++i) out->vertices[i] = R * local.vertices[i] + p;
+  for (size_t i = 0; i < local.vertices.size(); ++i)
+    out->vertices[i] = R * local.vertices[i] + p;
   out->normals.resize(local.faces.size());
   out->offsets.resize(local.faces.size());
   for (size_t i = 0; i < local.faces.size(); ++i) {
@@ -201,8 +204,8 @@ void PoseWorldPolytope(const ConvexPolytope& local, const std::vector<PolytopeEd
 }
 
 void CollidePolytopes(const WorldPolytope& a, const WorldPolytope& b, double tolerance,
-                      double reference_length, double edge_slop,
-                      std::vector<ContactPoint>* out, SatHint* hint) {
+                      double reference_length, double edge_slop, std::vector<ContactPoint>* out,
+                      SatHint* hint) {
   // Bounding boxes first, then last time's separating axis: most nearby pairs are apart.
   for (int k = 0; k < 3; ++k) {
     if (a.lo[k] - b.hi[k] > -tolerance || b.lo[k] - a.hi[k] > -tolerance) return;
@@ -219,8 +222,7 @@ void CollidePolytopes(const WorldPolytope& a, const WorldPolytope& b, double tol
       case SatHint::Kind::kEdge:
         s = MinDot(b.vertices, hint->axis) - MaxDot(a.vertices, hint->axis);
         break;
-      case SatHint::Kind::kNone:
-        break;
+      case SatHint::Kind::kNone: break;
     }
     if (s > -tolerance) return;
     hint->kind = SatHint::Kind::kNone;
@@ -231,7 +233,8 @@ void CollidePolytopes(const WorldPolytope& a, const WorldPolytope& b, double tol
   for (size_t i = 0; i < a.normals.size(); ++i) {
     const double s = MinDot(b.vertices, a.normals[i]) - a.offsets[i];
     if (s > -tolerance) {
-      if (hint != nullptr) *hint = SatHint{SatHint::Kind::kFaceA, static_cast<int>(i), Vector3d::Zero()};
+      if (hint != nullptr)
+        *hint = SatHint{SatHint::Kind::kFaceA, static_cast<int>(i), Vector3d::Zero()};
       return;
     }
     if (s > best_a) {
@@ -244,7 +247,8 @@ void CollidePolytopes(const WorldPolytope& a, const WorldPolytope& b, double tol
   for (size_t j = 0; j < b.normals.size(); ++j) {
     const double s = MinDot(a.vertices, b.normals[j]) - b.offsets[j];
     if (s > -tolerance) {
-      if (hint != nullptr) *hint = SatHint{SatHint::Kind::kFaceB, static_cast<int>(j), Vector3d::Zero()};
+      if (hint != nullptr)
+        *hint = SatHint{SatHint::Kind::kFaceB, static_cast<int>(j), Vector3d::Zero()};
       return;
     }
     if (s > best_b) {
@@ -361,7 +365,8 @@ void CollidePolytopeSphere(const WorldPolytope& a, const Vector3d& center, doubl
       const Vector3d& v0 = a.vertices[e[0]];
       const Vector3d& v1 = a.vertices[e[1]];
       const Vector3d d = v1 - v0;
-      const double t = std::clamp((center - v0).dot(d) / std::max(d.squaredNorm(), 1e-30), 0.0, 1.0);
+      const double t =
+          std::clamp((center - v0).dot(d) / std::max(d.squaredNorm(), 1e-30), 0.0, 1.0);
       const Vector3d p = v0 + t * d;
       const double dd = (center - p).norm();
       if (dd < best) {
@@ -383,8 +388,8 @@ void CollidePolytopeSphere(const WorldPolytope& a, const Vector3d& center, doubl
   out->push_back(c);
 }
 
-void CollideSpheres(const Vector3d& ca, double ra, const Vector3d& cb, double rb,
-                    double tolerance, std::vector<ContactPoint>* out) {
+void CollideSpheres(const Vector3d& ca, double ra, const Vector3d& cb, double rb, double tolerance,
+                    std::vector<ContactPoint>* out) {
   const Vector3d d = cb - ca;
   const double dist = d.norm();
   const double depth = ra + rb - dist;

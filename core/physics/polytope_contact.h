@@ -23,10 +23,10 @@ std::vector<PolytopeEdge> EdgeAdjacency(const ConvexPolytope& polytope);
 /// A convex polytope posed in the world, with the data the manifold code needs.
 struct WorldPolytope {
   std::vector<Eigen::Vector3d> vertices;
-  std::vector<Eigen::Vector3d> normals;    ///< per face, world
-  std::vector<double> offsets;             ///< per face, world plane offsets
+  std::vector<Eigen::Vector3d> normals;              ///< per face, world
+  std::vector<double> offsets;                       ///< per face, world plane offsets
   const std::vector<PolytopeEdge>* edges = nullptr;  ///< edge/face adjacency
-  const ConvexPolytope* local = nullptr;   ///< topology (loops, edges)
+  const ConvexPolytope* local = nullptr;             ///< topology (loops, edges)
   Eigen::Vector3d center = Eigen::Vector3d::Zero();
   double radius = 0.0;
   Eigen::Vector3d lo = Eigen::Vector3d::Zero();  ///< world bounding box
@@ -59,8 +59,8 @@ struct ContactPoint {
 /// `reference_length` normalises the weights. `edge_slop` is the absolute separation an edge
 /// axis must beat the best face axis by to be preferred.
 void CollidePolytopes(const WorldPolytope& a, const WorldPolytope& b, double tolerance,
-                      double reference_length, double edge_slop,
-                      std::vector<ContactPoint>* out, SatHint* hint = nullptr);
+                      double reference_length, double edge_slop, std::vector<ContactPoint>* out,
+                      SatHint* hint = nullptr);
 
 /// Appends the contact point between polytope A and the sphere (center, radius) as body B.
 void CollidePolytopeSphere(const WorldPolytope& a, const Eigen::Vector3d& center, double radius,

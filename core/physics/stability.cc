@@ -6,13 +6,13 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
-#include <cmath>
 #include <map>
-#include <utility>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/physics/polytope_contact.h"
@@ -25,12 +25,17 @@ using Eigen::Vector3d;
 
 constexpr double kSizeScaleLength = 0.1;  // tolerances are given for 10 cm parts
 
-Vector3d ToEigen(const SimTK::Vec3& v) { return Vector3d(v[0], v[1], v[2]); }
-SimTK::Vec3 ToSimTK(const Vector3d& v) { return SimTK::Vec3(v.x(), v.y(), v.z()); }
+Vector3d ToEigen(const SimTK::Vec3& v) {
+  return Vector3d(v[0], v[1], v[2]);
+}
+SimTK::Vec3 ToSimTK(const Vector3d& v) {
+  return SimTK::Vec3(v.x(), v.y(), v.z());
+}
 Matrix3d ToEigen(const SimTK::Rotation& R) {
   Matrix3d m;
   for (int i = 0; i < 3; ++i) {
-    for (int j = 0; j < 3; ++j) m(i, j) = R[i][j];
+    for (int j = 0; j < 3; ++j)
+      m(i, j) = R[i][j];
   }
   return m;
 }
@@ -143,7 +148,8 @@ class ContactForce : public SimTK::Force::Custom::Implementation {
         if (points_.empty()) continue;
         const double k = std::max(a.stiffness, b.stiffness);
         const double mu = std::sqrt(a.friction * b.friction);
-        for (const ContactPoint& c : points_) ApplyPoint(c, k, mu, &a, &b, body_forces);
+        for (const ContactPoint& c : points_)
+          ApplyPoint(c, k, mu, &a, &b, body_forces);
       }
       if (params_.ground && !a.fixed) {
         points_.clear();
@@ -204,7 +210,8 @@ class ContactForce : public SimTK::Force::Custom::Implementation {
                               &points_);
       }
       // Those points have the polytope (B) first: flip them to run from A to B.
-      for (size_t k = first; k < points_.size(); ++k) points_[k].normal = -points_[k].normal;
+      for (size_t k = first; k < points_.size(); ++k)
+        points_[k].normal = -points_[k].normal;
       for (size_t t = 0; t < b.sphere_centers.size(); ++t) {
         CollideSpheres(a.sphere_centers[s], a.geometry->spheres[s].radius, b.sphere_centers[t],
                        b.geometry->spheres[t].radius, tol, &points_);
@@ -299,6 +306,13 @@ std::pair<Vector3d, Vector3d> WorldBox(const SimBody& b) {
   return {lo, hi};
 }
 
+// Short number formatting for verdict reasons ("5.2 mm", "0.517 rad/s").
+std::string Num(double x) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof(buffer), "%.3g", x);
+  return buffer;
+}
+
 double RotationAngle(const Eigen::Quaterniond& q0, const Matrix3d& R) {
   const Matrix3d D = q0.toRotationMatrix().transpose() * R;
   const double c = std::clamp((D.trace() - 1.0) / 2.0, -1.0, 1.0);
@@ -308,7 +322,8 @@ double RotationAngle(const Eigen::Quaterniond& q0, const Matrix3d& R) {
 // Median body size, the length that normalises contact weights and slops.
 double ReferenceLength(const SceneGeometry& geometry) {
   std::vector<double> sizes;
-  for (const BodyGeometry& g : geometry.bodies) sizes.push_back(g.size);
+  for (const BodyGeometry& g : geometry.bodies)
+    sizes.push_back(g.size);
   if (sizes.empty()) return kSizeScaleLength;
   std::sort(sizes.begin(), sizes.end());
   return std::max(sizes[sizes.size() / 2], 1e-4);
@@ -320,9 +335,11 @@ double ReferenceLength(const SceneGeometry& geometry) {
 std::vector<double> EstimateLoads(const Scene& scene, const SceneGeometry& geometry) {
   const size_t n = scene.bodies.size();
   std::vector<int> component(n);
-  for (size_t i = 0; i < n; ++i) component[i] = static_cast<int>(i);
+  for (size_t i = 0; i < n; ++i)
+    component[i] = static_cast<int>(i);
   auto find = [&component](int x) {
-    while (component[x] != x) x = component[x] = component[component[x]];
+    while (component[x] != x)
+      x = component[x] = component[component[x]];
     return x;
   };
   for (size_t i = 0; i < n; ++i) {
@@ -339,7 +356,8 @@ std::vector<double> EstimateLoads(const Scene& scene, const SceneGeometry& geome
   const double g = scene.gravity.norm();
   std::vector<double> weight(n, 0.0);
   for (size_t i = 0; i < n; ++i) {
-    if (!scene.bodies[i].fixed) weight[find(static_cast<int>(i))] += scene.bodies[i].mass_properties.mass * g;
+    if (!scene.bodies[i].fixed)
+      weight[find(static_cast<int>(i))] += scene.bodies[i].mass_properties.mass * g;
   }
   std::vector<double> load(n);
   for (size_t i = 0; i < n; ++i) {
@@ -391,7 +409,8 @@ Result<StabilityReport> CheckStability(const Scene& scene, const SceneGeometry& 
     bodies.push_back(std::move(b));
   }
   bool any_free = false;
-  for (const SimBody& b : bodies) any_free = any_free || !b.fixed;
+  for (const SimBody& b : bodies)
+    any_free = any_free || !b.fixed;
   if (!any_free) {
     report.stable = true;
     report.wall_time = wall_seconds();
@@ -436,7 +455,8 @@ Result<StabilityReport> CheckStability(const Scene& scene, const SceneGeometry& 
     std::vector<double> presink(bodies.size(), 0.0);
     if (options.initial_preload > 0.0) {
       std::vector<size_t> order;
-      for (size_t k = 0; k < bodies.size(); ++k) order.push_back(k);
+      for (size_t k = 0; k < bodies.size(); ++k)
+        order.push_back(k);
       std::sort(order.begin(), order.end(), [&](size_t x, size_t y) {
         return bodies[x].center.z() < bodies[y].center.z();
       });
@@ -454,8 +474,8 @@ Result<StabilityReport> CheckStability(const Scene& scene, const SceneGeometry& 
           const SimBody& o = bodies[order[q]];
           const auto [o_lo, o_hi] = WorldBox(o);
           const bool stacked = std::abs(o_hi.z() - b_lo.z()) <= sliver;
-          const bool overlap = o_lo.x() < b_hi.x() && b_lo.x() < o_hi.x() &&
-                               o_lo.y() < b_hi.y() && b_lo.y() < o_hi.y();
+          const bool overlap = o_lo.x() < b_hi.x() && b_lo.x() < o_hi.x() && o_lo.y() < b_hi.y() &&
+                               b_lo.y() < o_hi.y();
           if (stacked && overlap) below = std::max(below, level[order[q]]);
         }
         level[order[r]] = below + 1;
@@ -485,7 +505,8 @@ Result<StabilityReport> CheckStability(const Scene& scene, const SceneGeometry& 
       z_settle[k] = (bodies[k].X_WB0 * bodies[k].p_BoBcm).z();
     }
     bool settled = options.settle_time <= 0.0;
-    const int checks = static_cast<int>(std::ceil(options.simulated_time / options.check_interval - 1e-9));
+    const int checks =
+        static_cast<int>(std::ceil(options.simulated_time / options.check_interval - 1e-9));
     auto fail = [&report](const SimBody& b, std::string reason) {
       report.stable = false;
       report.first_mover = b.scene_index;
@@ -532,32 +553,31 @@ Result<StabilityReport> CheckStability(const Scene& scene, const SceneGeometry& 
         const double drift = (com - com0).head<2>().norm();
         const double angle = RotationAngle(b.X_WB0.q, R);
         note(b, drift / (options.drift_tolerance * scale),
-             "drifted " + std::to_string(drift * 1e3) + " mm horizontally");
-        note(b, angle / rot_tol, "rotated " + std::to_string(angle * 180.0 / M_PI) + " deg");
+             "drifted " + Num(drift * 1e3) + " mm horizontally");
+        note(b, angle / rot_tol, "rotated " + Num(angle * 180.0 / M_PI) + " deg");
         if (in_settle) {
           const double dz = std::abs(com.z() - com0.z());
           note(b, dz / (options.settle_vertical_tolerance * scale),
-               "moved " + std::to_string(dz * 1e3) + " mm vertically while settling");
+               "moved " + Num(dz * 1e3) + " mm vertically while settling");
         } else {
           const double dz = std::abs(com.z() - z_settle[k]);
           note(b, dz / (options.vertical_tolerance * scale),
-               "moved " + std::to_string(dz * 1e3) + " mm vertically");
+               "moved " + Num(dz * 1e3) + " mm vertically");
           report.max_linear_speed = std::max(report.max_linear_speed, v.norm());
           report.max_angular_speed = std::max(report.max_angular_speed, w.norm());
           note(b, v.norm() / (options.lin_vel_threshold * scale),
-               "linear speed " + std::to_string(v.norm()) + " m/s");
+               "linear speed " + Num(v.norm()) + " m/s");
           note(b, w.norm() / options.ang_vel_threshold,
-               "angular speed " + std::to_string(w.norm()) + " rad/s");
+               "angular speed " + Num(w.norm()) + " rad/s");
           if (at_end) {
             note(b, v.norm() / (options.rest_lin_vel * scale),
-                 "not at rest: " + std::to_string(v.norm()) + " m/s");
-            note(b, w.norm() / options.rest_ang_vel,
-                 "not at rest: " + std::to_string(w.norm()) + " rad/s");
+                 "not at rest: " + Num(v.norm()) + " m/s");
+            note(b, w.norm() / options.rest_ang_vel, "not at rest: " + Num(w.norm()) + " rad/s");
           }
         }
       }
       if (worst_body != nullptr) {
-        fail(*worst_body, worst_reason + " at t=" + std::to_string(report.simulated_time) + " s");
+        fail(*worst_body, worst_reason + " at t=" + Num(report.simulated_time) + " s");
         break;
       }
       if (in_settle && t >= options.settle_time - 1e-12) {

@@ -18,34 +18,35 @@ namespace dismantle {
 /// blocks.
 struct StabilityOptions {
   // Protocol.
-  double simulated_time = 1.5;     ///< T: total simulated time, s (settle included)
-  double settle_time = 0.3;        ///< damped settle at the start, s (0 disables it)
-  double settle_damping = 2.0;     ///< linear damping rate during the settle, 1/s (x mass)
-  double settle_angular_damping = 1000.0;  ///< angular damping rate during the settle, 1/s (x inertia)
-  double check_interval = 0.01;    ///< simulated time between checks, s
+  double simulated_time = 1.5;  ///< T: total simulated time, s (settle included)
+  double settle_time = 0.3;     ///< damped settle at the start, s (0 disables it)
+  double settle_damping = 2.0;  ///< linear damping rate during the settle, 1/s (x mass)
+  double settle_angular_damping =
+      1000.0;                    ///< angular damping rate during the settle, 1/s (x inertia)
+  double check_interval = 0.01;  ///< simulated time between checks, s
   // Verdict thresholds (Algorithm 2 plus the pose criterion of SPEC.md).
-  double lin_vel_threshold = 0.05;      ///< m/s after the settle (scaled)
-  double ang_vel_threshold = 0.5;       ///< rad/s after the settle
-  double rest_lin_vel = 0.01;           ///< m/s: must be below at the end (scaled)
-  double rest_ang_vel = 0.05;           ///< rad/s: must be below at the end
-  double drift_tolerance = 0.005;       ///< horizontal drift from the given pose, m (scaled)
-  double vertical_tolerance = 0.005;    ///< vertical motion after the settle, m (scaled)
+  double lin_vel_threshold = 0.05;          ///< m/s after the settle (scaled)
+  double ang_vel_threshold = 0.5;           ///< rad/s after the settle
+  double rest_lin_vel = 0.01;               ///< m/s: must be below at the end (scaled)
+  double rest_ang_vel = 0.05;               ///< rad/s: must be below at the end
+  double drift_tolerance = 0.005;           ///< horizontal drift from the given pose, m (scaled)
+  double vertical_tolerance = 0.005;        ///< vertical motion after the settle, m (scaled)
   double settle_vertical_tolerance = 0.02;  ///< vertical motion during the settle, m (scaled)
-  double rotation_tolerance_deg = 3.0;  ///< rotation from the given pose
+  double rotation_tolerance_deg = 3.0;      ///< rotation from the given pose
   // Contact model.
-  double contact_sink = 1e-5;       ///< static sink of the whole load on one 4-corner face, m
-  double min_stiffness = 1e5;       ///< floor of the per-corner stiffness, N/m
-  double hunt_crossley = 100.0;     ///< dissipation c, s/m
-  double transition_velocity = 1e-4;  ///< friction regularisation, m/s
+  double contact_sink = 1e-5;          ///< static sink of the whole load on one 4-corner face, m
+  double min_stiffness = 1e5;          ///< floor of the per-corner stiffness, N/m
+  double hunt_crossley = 100.0;        ///< dissipation c, s/m
+  double transition_velocity = 1e-4;   ///< friction regularisation, m/s
   double penetration_tolerance = 0.0;  ///< initial overlap ignored by the contact force, m
   /// Initial pre-load: each body starts this many contact sinks deeper per stack level, so the
   /// contacts are engaged from the first step (0 disables it).
   double initial_preload = 1.0;
   int cylinder_sides = 16;
   // Integrator and watchdog.
-  double accuracy = 1e-3;           ///< CPodes relative accuracy
-  double max_wall_time_s = 60.0;    ///< a check that runs longer is reported as unstable
-  int64_t max_steps = 2000000;      ///< same, in integrator steps
+  double accuracy = 1e-3;         ///< CPodes relative accuracy
+  double max_wall_time_s = 60.0;  ///< a check that runs longer is reported as unstable
+  int64_t max_steps = 2000000;    ///< same, in integrator steps
 
   /// Checks every field; errors name the field as "/<prefix>/<field>" pointers.
   Result<bool> Validate(const std::string& prefix = "") const;

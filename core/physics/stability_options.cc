@@ -11,7 +11,9 @@ Result<bool> StabilityOptions::Validate(const std::string& prefix) const {
   auto check = [&](bool ok, const char* field, const char* detail) {
     if (!ok) v.push_back({prefix + "/" + field, detail});
   };
-  auto finite = [](double x) { return std::isfinite(x); };
+  auto finite = [](double x) {
+    return std::isfinite(x);
+  };
   check(finite(simulated_time) && simulated_time > 0 && simulated_time <= 60, "simulated_time",
         "must be in (0, 60] s");
   check(finite(settle_time) && settle_time >= 0 && settle_time < simulated_time, "settle_time",
@@ -21,8 +23,8 @@ Result<bool> StabilityOptions::Validate(const std::string& prefix) const {
   check(finite(settle_angular_damping) && settle_angular_damping >= 0 &&
             settle_angular_damping <= 1e5,
         "settle_angular_damping", "must be in [0, 1e5] 1/s");
-  check(finite(check_interval) && check_interval >= 1e-4 && check_interval <= 0.1,
-        "check_interval", "must be in [1e-4, 0.1] s");
+  check(finite(check_interval) && check_interval >= 1e-4 && check_interval <= 0.1, "check_interval",
+        "must be in [1e-4, 0.1] s");
   check(finite(lin_vel_threshold) && lin_vel_threshold > 0, "lin_vel_threshold",
         "must be positive");
   check(finite(ang_vel_threshold) && ang_vel_threshold > 0, "ang_vel_threshold",
@@ -34,8 +36,7 @@ Result<bool> StabilityOptions::Validate(const std::string& prefix) const {
         "must be positive");
   check(finite(settle_vertical_tolerance) && settle_vertical_tolerance > 0,
         "settle_vertical_tolerance", "must be positive");
-  check(finite(rotation_tolerance_deg) && rotation_tolerance_deg > 0 &&
-            rotation_tolerance_deg < 90,
+  check(finite(rotation_tolerance_deg) && rotation_tolerance_deg > 0 && rotation_tolerance_deg < 90,
         "rotation_tolerance_deg", "must be in (0, 90)");
   check(finite(contact_sink) && contact_sink >= 1e-7 && contact_sink <= 1e-2, "contact_sink",
         "must be in [1e-7, 1e-2] m");
@@ -45,11 +46,11 @@ Result<bool> StabilityOptions::Validate(const std::string& prefix) const {
         "must be in [0, 1e4] s/m");
   check(finite(transition_velocity) && transition_velocity >= 1e-7 && transition_velocity <= 1,
         "transition_velocity", "must be in [1e-7, 1] m/s");
-  check(finite(penetration_tolerance) && penetration_tolerance >= 0 &&
-            penetration_tolerance <= 0.01,
-        "penetration_tolerance", "must be in [0, 0.01] m");
-  check(finite(initial_preload) && initial_preload >= 0 && initial_preload <= 10,
-        "initial_preload", "must be in [0, 10] contact sinks");
+  check(
+      finite(penetration_tolerance) && penetration_tolerance >= 0 && penetration_tolerance <= 0.01,
+      "penetration_tolerance", "must be in [0, 0.01] m");
+  check(finite(initial_preload) && initial_preload >= 0 && initial_preload <= 10, "initial_preload",
+        "must be in [0, 10] contact sinks");
   check(cylinder_sides >= 6 && cylinder_sides <= 128, "cylinder_sides", "must be in [6, 128]");
   check(finite(accuracy) && accuracy >= 1e-8 && accuracy <= 1e-1, "accuracy",
         "must be in [1e-8, 0.1]");

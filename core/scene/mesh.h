@@ -24,13 +24,13 @@ struct TriangleMesh {
 /// Facts about a mesh that decide whether mass properties can be computed from it.
 struct MeshReport {
   int triangles = 0;
-  int degenerate_triangles = 0;   ///< zero-area triangles (area below 1e-12 of bbox diagonal^2)
-  int boundary_edges = 0;         ///< edges used by exactly one triangle
-  int non_manifold_edges = 0;     ///< edges used by more than two triangles
-  int inconsistent_edges = 0;     ///< edges traversed twice in the same direction
-  double signed_volume = 0.0;     ///< positive for a closed, outward-oriented mesh
-  bool watertight = false;        ///< closed, manifold and consistently oriented
-  int first_degenerate = -1;      ///< index of the first zero-area triangle, or -1
+  int degenerate_triangles = 0;  ///< zero-area triangles (area below 1e-12 of bbox diagonal^2)
+  int boundary_edges = 0;        ///< edges used by exactly one triangle
+  int non_manifold_edges = 0;    ///< edges used by more than two triangles
+  int inconsistent_edges = 0;    ///< edges traversed twice in the same direction
+  double signed_volume = 0.0;    ///< positive for a closed, outward-oriented mesh
+  bool watertight = false;       ///< closed, manifold and consistently oriented
+  int first_degenerate = -1;     ///< index of the first zero-area triangle, or -1
 };
 
 /// Checks indices and degeneracy, and measures closedness and orientation.

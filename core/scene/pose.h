@@ -22,7 +22,8 @@ struct Pose {
   }
 };
 
-/// Rotation from roll, pitch, yaw (radians) about fixed x, y, z axes: R = Rz(yaw) Ry(pitch) Rx(roll).
+/// Rotation from roll, pitch, yaw (radians) about fixed x, y, z axes: R = Rz(yaw) Ry(pitch)
+/// Rx(roll).
 Eigen::Quaterniond QuaternionFromRpy(double roll, double pitch, double yaw);
 
 }  // namespace dismantle

@@ -12,12 +12,12 @@ struct SceneLimits {
   int max_bodies = kMaxBodies;
   int max_triangles_per_mesh = 200000;
   int max_triangles_per_scene = 1000000;
-  double max_coordinate = 1e3;   ///< |position|, |vertex| in metres
-  double min_mass = 1e-6;        ///< kg
-  double max_mass = 1e6;         ///< kg
-  double max_mass_ratio = 1e6;   ///< heaviest / lightest non-fixed body
-  double min_size = 1e-4;        ///< smallest shape dimension, m
-  double max_size = 1e3;         ///< largest shape dimension, m
+  double max_coordinate = 1e3;  ///< |position|, |vertex| in metres
+  double min_mass = 1e-6;       ///< kg
+  double max_mass = 1e6;        ///< kg
+  double max_mass_ratio = 1e6;  ///< heaviest / lightest non-fixed body
+  double min_size = 1e-4;       ///< smallest shape dimension, m
+  double max_size = 1e3;        ///< largest shape dimension, m
   int max_demonstrations = 64;
 };
 

@@ -1,3 +1,5 @@
 #include "server/cli.h"
 
-int main(int argc, char** argv) { return dismantle::RunCli(argc, argv); }
+int main(int argc, char** argv) {
+  return dismantle::RunCli(argc, argv);
+}

@@ -17,7 +17,9 @@ class Rng {
   double Uniform(double lo, double hi) {
     return lo + (hi - lo) * (static_cast<double>(gen_()) / 4294967296.0);
   }
-  int Int(int lo, int hi) { return lo + static_cast<int>(gen_() % static_cast<uint32_t>(hi - lo + 1)); }
+  int Int(int lo, int hi) {
+    return lo + static_cast<int>(gen_() % static_cast<uint32_t>(hi - lo + 1));
+  }
 
  private:
   std::mt19937 gen_;
@@ -175,8 +177,8 @@ Case BoxOnIncline(double ratio, double mu) {
   const double slope = std::atan(ratio * mu);
   Scene scene;
   scene.name = "box on incline";
-  Body incline = MakeBox(1, Vector3d(1.0, 0.4, 0.1), Vector3d(0, 0, 1.0), 2000,
-                         Vector3d(0, slope, 0), mu);
+  Body incline =
+      MakeBox(1, Vector3d(1.0, 0.4, 0.1), Vector3d(0, 0, 1.0), 2000, Vector3d(0, slope, 0), mu);
   incline.fixed = true;
   const Eigen::Matrix3d R = incline.X_WB.q.toRotationMatrix();
   const Vector3d p = incline.X_WB.p + R * Vector3d(0, 0, 0.05 + 0.05);
@@ -208,8 +210,8 @@ Case FrictionHeldBlock(double mu) {
   left.fixed = right.fixed = true;
   scene.bodies.push_back(left);
   scene.bodies.push_back(right);
-  scene.bodies.push_back(MakeBox(3, Vector3d(0.1, 0.1, 0.1), Vector3d(0, 0, 0.5), 500,
-                                 Vector3d::Zero(), mu));
+  scene.bodies.push_back(
+      MakeBox(3, Vector3d(0.1, 0.1, 0.1), Vector3d(0, 0, 0.5), 500, Vector3d::Zero(), mu));
   return Make("friction_held", "mu " + std::to_string(mu), std::move(scene), mu > 0.0, mu);
 }
 
@@ -218,8 +220,8 @@ Case CylinderOnBox(double offset) {
   scene.name = "cylinder on box";
   scene.bodies.push_back(MakeBox(1, Vector3d(0.2, 0.2, 0.1), Vector3d(0, 0, 0.05)));
   scene.bodies.push_back(MakeCylinder(2, 0.03, 0.12, Vector3d(0.1 + offset, 0, 0.16)));
-  return Make("cylinder_on_box", "offset " + std::to_string(offset), std::move(scene),
-              offset < 0.0, -offset);
+  return Make("cylinder_on_box", "offset " + std::to_string(offset), std::move(scene), offset < 0.0,
+              -offset);
 }
 
 Case BoxOnBox(double offset, bool as_mesh) {
@@ -245,14 +247,15 @@ Case HarmonicStack(double factor) {
     x[level] = x[level - 1] + factor * L / (2.0 * k_from_top);
   }
   for (int level = 0; level < 4; ++level) {
-    scene.bodies.push_back(MakeBox(level + 1, Vector3d(L, 0.1, 0.05),
-                                   Vector3d(x[level], 0, 0.025 + 0.05 * level)));
+    scene.bodies.push_back(
+        MakeBox(level + 1, Vector3d(L, 0.1, 0.05), Vector3d(x[level], 0, 0.025 + 0.05 * level)));
   }
   // Margin: the worst interface, combined COM above vs the edge below.
   double worst = 1e9;
   for (int level = 1; level < 4; ++level) {
     double com = 0.0;
-    for (int j = level; j < 4; ++j) com += x[j];
+    for (int j = level; j < 4; ++j)
+      com += x[j];
     com /= (4 - level);
     worst = std::min(worst, x[level - 1] + L / 2 - com);
   }
@@ -262,17 +265,26 @@ Case HarmonicStack(double factor) {
 
 std::vector<Case> AllCases(int random_count, uint32_t seed0, int large_count) {
   std::vector<Case> cases;
-  for (int i = 0; i < random_count; ++i) cases.push_back(RandomTower(seed0 + i));
-  for (int i = 0; i < large_count; ++i) cases.push_back(RandomTower(seed0 + 10000 + i, 0.002, 10.0));
-  for (int drop : {0, 1, 2}) cases.push_back(PlankOnSupports(drop));
-  for (double r : {0.5, 0.7, 0.9, 1.1, 1.3}) cases.push_back(BoxOnIncline(r));
-  for (double o : {-0.05, 0.05}) cases.push_back(HeavyStack(o));
-  for (double mu : {0.6, 0.0}) cases.push_back(FrictionHeldBlock(mu));
-  for (double o : {-0.01, -0.005, 0.005, 0.01}) cases.push_back(CylinderOnBox(o));
+  for (int i = 0; i < random_count; ++i)
+    cases.push_back(RandomTower(seed0 + i));
+  for (int i = 0; i < large_count; ++i)
+    cases.push_back(RandomTower(seed0 + 10000 + i, 0.002, 10.0));
+  for (int drop : {0, 1, 2})
+    cases.push_back(PlankOnSupports(drop));
+  for (double r : {0.5, 0.7, 0.9, 1.1, 1.3})
+    cases.push_back(BoxOnIncline(r));
+  for (double o : {-0.05, 0.05})
+    cases.push_back(HeavyStack(o));
+  for (double mu : {0.6, 0.0})
+    cases.push_back(FrictionHeldBlock(mu));
+  for (double o : {-0.01, -0.005, 0.005, 0.01})
+    cases.push_back(CylinderOnBox(o));
   for (bool mesh : {false, true}) {
-    for (double o : {-0.005, 0.005}) cases.push_back(BoxOnBox(o, mesh));
+    for (double o : {-0.005, 0.005})
+      cases.push_back(BoxOnBox(o, mesh));
   }
-  for (double f : {0.9, 1.1}) cases.push_back(HarmonicStack(f));
+  for (double f : {0.9, 1.1})
+    cases.push_back(HarmonicStack(f));
   return cases;
 }
 

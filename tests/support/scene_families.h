@@ -14,9 +14,9 @@ struct Case {
   std::string family;
   std::string name;
   Scene scene;
-  uint64_t mask = 0;          ///< configuration to check (all movable bodies by default)
+  uint64_t mask = 0;  ///< configuration to check (all movable bodies by default)
   bool expected_stable = false;
-  double margin = 0.0;        ///< signed distance to the tipping/sliding limit, m (or ratio)
+  double margin = 0.0;  ///< signed distance to the tipping/sliding limit, m (or ratio)
 };
 
 /// Adds a box body with full sizes `size` at `p` (rpy rotation), density kg/m^3. Mass properties

@@ -84,8 +84,7 @@ TEST(PolytopeContactTest, SphereContacts) {
 
 // Every vertex of a box below the ground is a contact point.
 TEST(PolytopeContactTest, GroundContactUsesVerticesBelow) {
-  Posed box(MakeBoxPolytope(Vector3d(0.1, 0.1, 0.1)), Matrix3d::Identity(),
-            Vector3d(0, 0, 0.0499));
+  Posed box(MakeBoxPolytope(Vector3d(0.1, 0.1, 0.1)), Matrix3d::Identity(), Vector3d(0, 0, 0.0499));
   std::vector<ContactPoint> dut;
   CollideGroundPolytope(0.0, box.world, 0.0, &dut);
   EXPECT_EQ(dut.size(), 4u);

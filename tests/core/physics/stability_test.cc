@@ -2,14 +2,14 @@
 // cancellation, the watchdog and option validation.
 #include "core/physics/stability.h"
 
-#include <gtest/gtest.h>
-
 #include <atomic>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <thread>
+
+#include <gtest/gtest.h>
 
 #include "api/scene_json.h"
 #include "core/geometry/body_geometry.h"
@@ -75,7 +75,9 @@ TEST(StabilityTest, HandMadeFamiliesMatchAnalyticTruth) {
     auto report = Check(c);
     ASSERT_TRUE(report.has_value()) << report.error().ToString();
     EXPECT_EQ(report->stable, c.expected_stable) << Describe(c, *report);
-    if (!report->stable) EXPECT_FALSE(report->reason.empty());
+    if (!report->stable) {
+      EXPECT_FALSE(report->reason.empty());
+    }
     ++checked;
   }
   EXPECT_GE(checked, 22);
@@ -125,13 +127,16 @@ TEST(StabilityTest, IsDeterministic) {
 // Checks on two threads at once give the same results as serial checks.
 TEST(StabilityTest, ParallelChecksMatchSerial) {
   std::vector<Case> cases;
-  for (uint32_t seed = 20; seed < 28; ++seed) cases.push_back(testing::RandomTower(seed));
+  for (uint32_t seed = 20; seed < 28; ++seed)
+    cases.push_back(testing::RandomTower(seed));
   std::vector<StabilityReport> serial;
-  for (const Case& c : cases) serial.push_back(*Check(c));
+  for (const Case& c : cases)
+    serial.push_back(*Check(c));
   std::vector<StabilityReport> parallel(cases.size());
   std::atomic<size_t> next{0};
   auto work = [&] {
-    for (size_t i = next++; i < cases.size(); i = next++) parallel[i] = *Check(cases[i]);
+    for (size_t i = next++; i < cases.size(); i = next++)
+      parallel[i] = *Check(cases[i]);
   };
   std::thread t1(work), t2(work);
   t1.join();
@@ -183,11 +188,11 @@ TEST(StabilityTest, RejectsBadOptions) {
   ASSERT_FALSE(report.has_value());
   EXPECT_EQ(report.error().code, ErrorCode::kInvalidArgument);
   std::vector<std::string> pointers;
-  for (const FieldViolation& v : report.error().violations) pointers.push_back(v.pointer);
+  for (const FieldViolation& v : report.error().violations)
+    pointers.push_back(v.pointer);
   EXPECT_NE(std::find(pointers.begin(), pointers.end(), "/stability/simulated_time"),
             pointers.end());
-  EXPECT_NE(std::find(pointers.begin(), pointers.end(), "/stability/contact_sink"),
-            pointers.end());
+  EXPECT_NE(std::find(pointers.begin(), pointers.end(), "/stability/contact_sink"), pointers.end());
 }
 
 // A configuration with only fixed bodies (or none) is trivially stable.
@@ -200,21 +205,22 @@ TEST(StabilityTest, EmptyConfigurationIsStable) {
 }
 
 Result<Scene> LoadExample(const std::string& name) {
-  const std::filesystem::path file = std::filesystem::path(DISMANTLE_SOURCE_DIR) / "examples" / name;
+  const std::filesystem::path file =
+      std::filesystem::path(DISMANTLE_SOURCE_DIR) / "examples" / name;
   std::ifstream in(file);
   std::stringstream text;
   text << in.rdbuf();
   const std::filesystem::path base = file.parent_path();
-  return ParseScene(text.str(), [&](const MeshRef& ref)
-                                    -> Result<std::shared_ptr<const TriangleMesh>> {
-    std::ifstream f(base / ref.value, std::ios::binary);
-    if (!f) return FailField(ref.pointer, "cannot open " + ref.value);
-    std::stringstream bytes;
-    bytes << f.rdbuf();
-    auto mesh = ParseMesh(bytes.str());
-    if (!mesh) return tl::unexpected(mesh.error());
-    return std::make_shared<const TriangleMesh>(std::move(*mesh));
-  });
+  return ParseScene(text.str(),
+                    [&](const MeshRef& ref) -> Result<std::shared_ptr<const TriangleMesh>> {
+                      std::ifstream f(base / ref.value, std::ios::binary);
+                      if (!f) return FailField(ref.pointer, "cannot open " + ref.value);
+                      std::stringstream bytes;
+                      bytes << f.rdbuf();
+                      auto mesh = ParseMesh(bytes.str());
+                      if (!mesh) return tl::unexpected(mesh.error());
+                      return std::make_shared<const TriangleMesh>(std::move(*mesh));
+                    });
 }
 
 // The real ASAP beam assembly (overlapping CAD meshes, decomposed into convex pieces) gets a
