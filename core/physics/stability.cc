@@ -550,6 +550,8 @@ Result<StabilityReport> CheckStability(const Scene& scene, const SceneGeometry& 
         const Vector3d v = ToEigen(mb.getBodyOriginVelocity(s)) + w.cross(com - p);
         const Vector3d com0 = b.X_WB0 * b.p_BoBcm;
         const double scale = b.tolerance_scale;
+        report.max_linear_speed = std::max(report.max_linear_speed, v.norm());
+        report.max_angular_speed = std::max(report.max_angular_speed, w.norm());
         const double drift = (com - com0).head<2>().norm();
         const double angle = RotationAngle(b.X_WB0.q, R);
         note(b, drift / (options.drift_tolerance * scale),
@@ -563,8 +565,6 @@ Result<StabilityReport> CheckStability(const Scene& scene, const SceneGeometry& 
           const double dz = std::abs(com.z() - z_settle[k]);
           note(b, dz / (options.vertical_tolerance * scale),
                "moved " + Num(dz * 1e3) + " mm vertically");
-          report.max_linear_speed = std::max(report.max_linear_speed, v.norm());
-          report.max_angular_speed = std::max(report.max_angular_speed, w.norm());
           note(b, v.norm() / (options.lin_vel_threshold * scale),
                "linear speed " + Num(v.norm()) + " m/s");
           note(b, w.norm() / options.ang_vel_threshold,

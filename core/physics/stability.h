@@ -57,7 +57,7 @@ struct StabilityReport {
   bool stable = false;
   int first_mover = -1;            ///< body id that violated a bound first, -1 if stable
   std::string reason;              ///< which bound, in words; empty if stable
-  double max_linear_speed = 0.0;   ///< over the checked steps after the settle, m/s
+  double max_linear_speed = 0.0;   ///< over every checked step (settle included), m/s
   double max_angular_speed = 0.0;  ///< rad/s
   double simulated_time = 0.0;     ///< s, less than T on early exit
   double wall_time = 0.0;          ///< s
