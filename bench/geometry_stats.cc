@@ -7,30 +7,16 @@
 #include <fstream>
 #include <sstream>
 
-#include "api/scene_json.h"
 #include "core/geometry/body_geometry.h"
 #include "core/physics/polytope_contact.h"
+#include "tests/support/scene_files.h"
 
 int main(int argc, char** argv) {
   if (argc != 2) {
     std::fprintf(stderr, "usage: %s SCENE.json\n", argv[0]);
     return 2;
   }
-  std::ifstream in(argv[1]);
-  std::stringstream text;
-  text << in.rdbuf();
-  const std::filesystem::path base = std::filesystem::path(argv[1]).parent_path();
-  auto scene = dismantle::ParseScene(
-      text.str(),
-      [&](const dismantle::MeshRef& ref)
-          -> dismantle::Result<std::shared_ptr<const dismantle::TriangleMesh>> {
-        std::ifstream f(base / ref.value, std::ios::binary);
-        std::stringstream b;
-        b << f.rdbuf();
-        auto mesh = dismantle::ParseMesh(b.str());
-        if (!mesh) return tl::unexpected(mesh.error());
-        return std::make_shared<const dismantle::TriangleMesh>(std::move(*mesh));
-      });
+  auto scene = dismantle::testing::LoadSceneFile(argv[1]);
   if (!scene) {
     std::fprintf(stderr, "%s\n", scene.error().ToString().c_str());
     return 2;

@@ -34,8 +34,15 @@ if(TARGET cli_tests)
 endif()
 
 # Scene families with analytic truth, shared by the physics tests and the benchmarks.
-add_library(dismantle_test_support STATIC support/scene_families.cc)
-target_link_libraries(dismantle_test_support PUBLIC dismantle_core PRIVATE dismantle_warnings)
-if(TARGET physics_tests)
-  target_link_libraries(physics_tests PRIVATE dismantle_test_support)
-endif()
+add_library(dismantle_test_support STATIC support/scene_families.cc support/scene_files.cc)
+target_link_libraries(dismantle_test_support
+  PUBLIC dismantle_core dismantle_api
+  PRIVATE nlohmann_json::nlohmann_json dismantle_warnings)
+target_compile_definitions(dismantle_test_support PRIVATE
+  DISMANTLE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  DISMANTLE_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+foreach(t core_tests physics_tests)
+  if(TARGET ${t})
+    target_link_libraries(${t} PRIVATE dismantle_test_support)
+  endif()
+endforeach()

@@ -16,6 +16,8 @@
 #include <Eigen/Core>
 #include <gtest/gtest.h>
 
+#include "tests/support/scene_files.h"
+
 namespace dismantle {
 namespace {
 
@@ -40,47 +42,6 @@ Scene SceneOf(std::vector<Body> bodies) {
     bodies[i].id = static_cast<int>(i);
   scene.bodies = std::move(bodies);
   return scene;
-}
-
-// Reads the v and f records of an OBJ file (the test must not depend on the scene parsers).
-std::shared_ptr<const TriangleMesh> ReadObj(const std::string& path) {
-  auto mesh = std::make_shared<TriangleMesh>();
-  std::ifstream in(path);
-  std::string line;
-  while (std::getline(in, line)) {
-    std::istringstream s(line);
-    std::string tag;
-    s >> tag;
-    if (tag == "v") {
-      Eigen::Vector3d v;
-      s >> v.x() >> v.y() >> v.z();
-      mesh->vertices.push_back(v);
-    } else if (tag == "f") {
-      std::vector<int> ids;
-      std::string token;
-      while (s >> token)
-        ids.push_back(std::stoi(token.substr(0, token.find('/'))) - 1);
-      for (size_t i = 1; i + 1 < ids.size(); ++i) {
-        mesh->triangles.push_back({ids[0], ids[i], ids[i + 1]});
-      }
-    }
-  }
-  return mesh;
-}
-
-// Reads final_state = [x, y, z, rx, ry, rz] of `part` from config.json (R = Rz Ry Rx).
-Pose ReadAssembledPose(int part) {
-  std::ifstream in(kAsapDir + "/config.json");
-  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  const size_t at = text.find("\"" + std::to_string(part) + "\"");
-  const size_t key = text.find("\"final_state\"", at);
-  const size_t open = text.find('[', key);
-  std::string list = text.substr(open + 1, text.find(']', open) - open - 1);
-  std::replace(list.begin(), list.end(), ',', ' ');
-  std::istringstream s(list);
-  double x, y, z, rx, ry, rz;
-  s >> x >> y >> z >> rx >> ry >> rz;
-  return Pose{Eigen::Vector3d(x, y, z), QuaternionFromRpy(rx, ry, rz)};
 }
 
 std::vector<std::pair<int, int>> PairsOf(const ContactGraph& graph) {
@@ -224,9 +185,9 @@ TEST(ContactGraphTest, AsapBeamAssembly) {
     Body body;
     MeshShape mesh;
     mesh.file = std::to_string(part) + ".obj";
-    mesh.mesh = ReadObj(kAsapDir + "/" + mesh.file);
+    mesh.mesh = *testing::LoadMeshFile(kAsapDir + "/" + mesh.file);
     body.shape = mesh;
-    body.X_WB = ReadAssembledPose(part);
+    body.X_WB = testing::AsapAssembledPose(part);
     bodies.push_back(std::move(body));
   }
   Scene scene = SceneOf(std::move(bodies));

@@ -16,53 +16,13 @@
 
 #include "core/geometry/convex_polytope.h"
 #include "core/scene/pose.h"
+#include "tests/support/scene_files.h"
 
 namespace dismantle {
 namespace {
 
 const std::string kAsapDir = std::string(DISMANTLE_SHARED_DATA_DIR) + "/asap_beam_assembly";
 const std::array<int, 5> kAsapParts = {0, 1, 2, 3, 6};
-
-// Reads the v and f records of an OBJ file (the test must not depend on the scene parsers).
-TriangleMesh ReadObj(const std::string& path) {
-  TriangleMesh mesh;
-  std::ifstream in(path);
-  std::string line;
-  while (std::getline(in, line)) {
-    std::istringstream s(line);
-    std::string tag;
-    s >> tag;
-    if (tag == "v") {
-      Eigen::Vector3d v;
-      s >> v.x() >> v.y() >> v.z();
-      mesh.vertices.push_back(v);
-    } else if (tag == "f") {
-      std::vector<int> ids;
-      std::string token;
-      while (s >> token)
-        ids.push_back(std::stoi(token.substr(0, token.find('/'))) - 1);
-      for (size_t i = 1; i + 1 < ids.size(); ++i) {
-        mesh.triangles.push_back({ids[0], ids[i], ids[i + 1]});
-      }
-    }
-  }
-  return mesh;
-}
-
-// Reads final_state = [x, y, z, rx, ry, rz] of `part` from config.json (R = Rz Ry Rx).
-Pose ReadAssembledPose(int part) {
-  std::ifstream in(kAsapDir + "/config.json");
-  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  const size_t at = text.find("\"" + std::to_string(part) + "\"");
-  const size_t key = text.find("\"final_state\"", at);
-  const size_t open = text.find('[', key);
-  std::string list = text.substr(open + 1, text.find(']', open) - open - 1);
-  std::replace(list.begin(), list.end(), ',', ' ');
-  std::istringstream s(list);
-  double x, y, z, rx, ry, rz;
-  s >> x >> y >> z >> rx >> ry >> rz;
-  return Pose{Eigen::Vector3d(x, y, z), QuaternionFromRpy(rx, ry, rz)};
-}
 
 double MeshVolume(const TriangleMesh& mesh) {
   double volume = 0.0;
@@ -214,7 +174,8 @@ TEST(ConvexDecompositionTest, AsapBeamAssembly) {
   std::vector<std::vector<ConvexPolytope>> world(kAsapParts.size());
   for (size_t k = 0; k < kAsapParts.size(); ++k) {
     const int part = kAsapParts[k];
-    const TriangleMesh mesh = ReadObj(kAsapDir + "/" + std::to_string(part) + ".obj");
+    const TriangleMesh mesh =
+        **testing::LoadMeshFile(kAsapDir + "/" + std::to_string(part) + ".obj");
     ASSERT_GT(mesh.triangles.size(), 4000u);
     const auto start = std::chrono::steady_clock::now();
     auto dut = DecomposeConvex(mesh, options);
@@ -243,7 +204,7 @@ TEST(ConvexDecompositionTest, AsapBeamAssembly) {
     for (size_t i = 0; i < dut->size(); ++i) {
       ASSERT_EQ((*again)[i].vertices, (*dut)[i].vertices) << "part " << part;
     }
-    const Pose X_WB = ReadAssembledPose(part);
+    const Pose X_WB = testing::AsapAssembledPose(part);
     for (const ConvexPolytope& piece : *dut)
       world[k].push_back(Transform(piece, X_WB));
   }

@@ -14,12 +14,14 @@
 #include "api/scene_json.h"
 #include "core/geometry/body_geometry.h"
 #include "tests/support/scene_families.h"
+#include "tests/support/scene_files.h"
 
 namespace dismantle {
 namespace {
 
 using testing::AllCases;
 using testing::Case;
+using testing::LoadExample;
 
 Result<StabilityReport> Check(const Case& c, const StabilityOptions& options = {},
                               const CancelToken& cancel = CancelToken()) {
@@ -202,25 +204,6 @@ TEST(StabilityTest, EmptyConfigurationIsStable) {
   auto report = Check(c);
   ASSERT_TRUE(report.has_value());
   EXPECT_TRUE(report->stable);
-}
-
-Result<Scene> LoadExample(const std::string& name) {
-  const std::filesystem::path file =
-      std::filesystem::path(DISMANTLE_SOURCE_DIR) / "examples" / name;
-  std::ifstream in(file);
-  std::stringstream text;
-  text << in.rdbuf();
-  const std::filesystem::path base = file.parent_path();
-  return ParseScene(text.str(),
-                    [&](const MeshRef& ref) -> Result<std::shared_ptr<const TriangleMesh>> {
-                      std::ifstream f(base / ref.value, std::ios::binary);
-                      if (!f) return FailField(ref.pointer, "cannot open " + ref.value);
-                      std::stringstream bytes;
-                      bytes << f.rdbuf();
-                      auto mesh = ParseMesh(bytes.str());
-                      if (!mesh) return tl::unexpected(mesh.error());
-                      return std::make_shared<const TriangleMesh>(std::move(*mesh));
-                    });
 }
 
 // The real ASAP beam assembly (overlapping CAD meshes, decomposed into convex pieces) gets a
