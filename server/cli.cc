@@ -71,8 +71,8 @@ Result<uint64_t> MaskFromIds(const Scene& scene, const std::string& list, std::v
   while (std::getline(ss, item, ',')) {
     if (item.empty()) continue;
     char* end = nullptr;
-    const long id = std::strtol(item.c_str(), &end, 10);
-    if (end == item.c_str() || *end != '\0') {
+    const long long id = std::strtoll(item.c_str(), &end, 10);
+    if (end == item.c_str() || *end != '\0' || id < 0 || id > 1000000000) {
       return FailField("--bodies", "'" + item + "' is not a body id");
     }
     const int index = scene.IndexOf(static_cast<int>(id));
@@ -82,6 +82,7 @@ Result<uint64_t> MaskFromIds(const Scene& scene, const std::string& list, std::v
   for (size_t i = 0; i < scene.bodies.size(); ++i) {
     if ((mask >> i) & 1u) ids->push_back(scene.bodies[i].id);
   }
+  if (mask == 0) return FailField("--bodies", "names no movable body");
   return mask;
 }
 

@@ -21,6 +21,8 @@ const char* ErrorCodeName(ErrorCode code) {
 std::string Error::ToString() const {
   std::string out = message;
   for (const FieldViolation& v : violations) {
+    // FailField's message already is its single violation.
+    if (violations.size() == 1 && message == v.pointer + ": " + v.detail) continue;
     if (!out.empty()) out.push_back('\n');
     out.append("  ");
     out.append(v.pointer.empty() ? std::string("/") : v.pointer);
