@@ -1,20 +1,27 @@
 #include "server/cli.h"
 
+#include <unistd.h>
+
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <CLI/CLI.hpp>
 
 #include "api/asap_import.h"
+#include "api/plan_json.h"
 #include "api/scene_json.h"
 #include "api/stability_json.h"
 #include "core/geometry/body_geometry.h"
+#include "core/geometry/contact_graph.h"
+#include "core/graph/graph_builder.h"
 #include "core/physics/stability.h"
+#include "server/thread_pool.h"
 
 namespace dismantle {
 namespace {
@@ -141,6 +148,136 @@ int RunCheck(const std::string& scene_file, const std::string& bodies, bool json
   return kExitOk;
 }
 
+struct PlanArgs {
+  std::string scene_file;
+  std::string demos_file;
+  std::string optimizations = "A,B,C,D";
+  int threads = 0;
+  bool json = false;
+  int64_t max_configurations = 1000000;
+  double time_limit_s = 600.0;
+  std::vector<std::string> settings;
+};
+
+// Demonstrations as body ids (from DEMOS.json or the scene) to body indices.
+Result<std::vector<std::vector<int>>> DemonstrationIndices(const Scene& scene,
+                                                           const std::vector<std::vector<int>>& ids,
+                                                           const std::string& prefix) {
+  std::vector<std::vector<int>> out;
+  std::vector<FieldViolation> bad;
+  for (size_t d = 0; d < ids.size(); ++d) {
+    std::vector<int> demo;
+    uint64_t seen = 0;
+    for (size_t k = 0; k < ids[d].size(); ++k) {
+      const std::string pointer = prefix + "/" + std::to_string(d) + "/" + std::to_string(k);
+      const int index = scene.IndexOf(ids[d][k]);
+      if (index < 0) {
+        bad.push_back({pointer, "no body with id " + std::to_string(ids[d][k])});
+      } else if (scene.bodies[index].fixed) {
+        bad.push_back({pointer, "body " + std::to_string(ids[d][k]) + " is fixed"});
+      } else if (seen & (uint64_t{1} << index)) {
+        bad.push_back({pointer, "body " + std::to_string(ids[d][k]) + " is repeated"});
+      } else {
+        seen |= uint64_t{1} << index;
+        demo.push_back(index);
+      }
+    }
+    out.push_back(std::move(demo));
+  }
+  if (!bad.empty()) return Fail(ErrorCode::kInvalidArgument, "invalid demonstrations", bad);
+  return out;
+}
+
+int RunPlan(const PlanArgs& args) {
+  auto scene = LoadScene(args.scene_file);
+  if (!scene) return ReportError(scene.error());
+  StabilityOptions options;
+  if (auto ok = ApplyOptions(args.settings, &options); !ok) return ReportError(ok.error());
+  auto optimizations = ParseOptimizations(args.optimizations, "--opt");
+  if (!optimizations) return ReportError(optimizations.error());
+  std::vector<std::vector<int>> demo_ids = scene->demonstrations;
+  std::string demo_prefix = "/demonstrations";
+  if (!args.demos_file.empty()) {
+    auto text = ReadFile(args.demos_file);
+    if (!text) return ReportError(text.error());
+    auto parsed = ParseDemonstrations(*text);
+    if (!parsed) return ReportError(parsed.error());
+    demo_ids = std::move(*parsed);
+    demo_prefix = args.demos_file;
+  }
+  auto demos = DemonstrationIndices(*scene, demo_ids, demo_prefix);
+  if (!demos) return ReportError(demos.error());
+
+  GeometryOptions geometry_options;
+  geometry_options.cylinder_sides = options.cylinder_sides;
+  auto geometry = BuildSceneGeometry(*scene, geometry_options);
+  if (!geometry) return ReportError(geometry.error());
+  auto contacts = BuildContactGraph(*scene);
+  if (!contacts) return ReportError(contacts.error());
+
+  PlanInput input;
+  input.root = scene->MovableMask();
+  input.demonstrations = std::move(*demos);
+  input.contact_graph = &*contacts;
+  PlanOptions plan_options;
+  plan_options.optimizations = *optimizations;
+  plan_options.max_configurations = args.max_configurations;
+  plan_options.time_limit_s = args.time_limit_s;
+  const std::shared_ptr<const SceneGeometry> shared = *geometry;
+  const Scene& model = *scene;
+  StabilityFn stability = [&model, shared, options](uint64_t mask,
+                                                    const CancelToken& token) -> Result<bool> {
+    auto report = CheckStability(model, *shared, mask, options, token);
+    if (!report) return tl::unexpected(report.error());
+    return report->stable;
+  };
+  const int threads = args.threads > 0
+                          ? args.threads
+                          : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  ThreadRunner runner(threads);
+  const bool bar = !args.json && isatty(STDERR_FILENO);
+  ProgressFn progress;
+  if (bar) {
+    progress = [](const PlanProgress& p) {
+      const int width = 30;
+      const int done = p.levels > 0 ? (p.level + 1) * width / p.levels : width;
+      std::fprintf(
+          stderr, "\r[%s%s] level %d/%d  %lld evaluated, %lld stable, %lld simulated, %.1f s",
+          std::string(done, '#').c_str(), std::string(width - done, '.').c_str(), p.level + 1,
+          p.levels, static_cast<long long>(p.evaluated), static_cast<long long>(p.stable),
+          static_cast<long long>(p.attempts), p.elapsed_s);
+      std::fflush(stderr);
+    };
+  }
+  auto result = BuildDisassemblyGraph(input, stability, plan_options, runner, progress);
+  if (bar) std::fprintf(stderr, "\n");
+  if (!result) return ReportError(result.error());
+  if (args.json) {
+    std::printf("%s\n", PlanSummaryToJson(*result, *scene, *optimizations).c_str());
+    return kExitOk;
+  }
+  const PlanCounters& c = result->counters;
+  std::printf("%s: %lld stable configurations, %s sequences%s\n", optimizations->ToString().c_str(),
+              static_cast<long long>(c.stable_configurations), c.sequences.c_str(),
+              c.truncated ? (" (truncated: " + c.truncated_reason + ")").c_str() : "");
+  std::printf("  %.2f s, %lld simulations (%lld found stable), decided by A %lld, B %lld, C %lld\n",
+              c.wall_seconds, static_cast<long long>(c.attempts),
+              static_cast<long long>(c.fully_simulated), static_cast<long long>(c.decided_by_a),
+              static_cast<long long>(c.decided_by_b), static_cast<long long>(c.decided_by_c));
+  std::printf("  clusters of the root:");
+  for (uint64_t cluster : result->root_clusters) {
+    std::printf(" {");
+    bool first = true;
+    for (uint64_t rest = cluster; rest != 0; rest &= rest - 1) {
+      std::printf(first ? "%d" : ",%d", scene->bodies[__builtin_ctzll(rest)].id);
+      first = false;
+    }
+    std::printf("}");
+  }
+  std::printf("\n");
+  return kExitOk;
+}
+
 int RunValidate(const std::string& scene_file) {
   auto scene = LoadScene(scene_file);
   if (!scene) return ReportError(scene.error());
@@ -176,6 +313,20 @@ int RunCli(int argc, char** argv) {
   check->add_option("--option", settings,
                     "stability option NAME=VALUE (repeatable), e.g. simulated_time=2");
 
+  PlanArgs plan_args;
+  CLI::App* plan = app.add_subcommand("plan", "Build the disassembly graph (Algorithm 1)");
+  plan->add_option("scene", plan_args.scene_file, "scene JSON file")->required();
+  plan->add_option("--demos", plan_args.demos_file,
+                   "JSON array of demonstrations, each an array of body ids in assembly order");
+  plan->add_option("--opt", plan_args.optimizations,
+                   "optimizations: none, or letters of A,B,C,D (D implies C); default A,B,C,D");
+  plan->add_option("--threads", plan_args.threads, "worker threads for D (default: cores)");
+  plan->add_flag("--json", plan_args.json, "print one JSON object with a summary");
+  plan->add_option("--max-configurations", plan_args.max_configurations,
+                   "configuration budget (the plan ends truncated when it is reached)");
+  plan->add_option("--time-limit", plan_args.time_limit_s, "wall-time budget, seconds");
+  plan->add_option("--option", plan_args.settings, "stability option NAME=VALUE (repeatable)");
+
   std::string validate_file;
   CLI::App* validate =
       app.add_subcommand("validate", "Validate a scene and print it normalised, with masses");
@@ -201,6 +352,7 @@ int RunCli(int argc, char** argv) {
   }
   try {
     if (*check) return RunCheck(scene_file, bodies, json, settings);
+    if (*plan) return RunPlan(plan_args);
     if (*validate) return RunValidate(validate_file);
     if (*import_asap) return RunImportAsap(asap_dir, asap);
   } catch (const std::exception& e) {

@@ -1,0 +1,17 @@
+#pragma once
+// JSON of a plan: the summary object shared by `dismantle plan --json` and the server.
+
+#include <string>
+
+#include "core/graph/graph_builder.h"
+#include "core/scene/scene.h"
+
+namespace dismantle {
+
+/// The summary: stable_configurations, sequences (decimal string), attempts, fully_simulated,
+/// decided_by_A, decided_by_B, decided_by_C, evaluated, wall_seconds, truncated,
+/// truncated_reason, optimizations and clusters (the root's clusters as arrays of body ids).
+std::string PlanSummaryToJson(const PlanResult& result, const Scene& scene,
+                              const Optimizations& optimizations);
+
+}  // namespace dismantle

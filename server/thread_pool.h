@@ -1,0 +1,19 @@
+#pragma once
+// A TaskRunner on real threads, for optimization D.
+
+#include "core/graph/task_runner.h"
+
+namespace dismantle {
+
+/// Runs each batch on up to `threads` threads (the calling thread is one of them).
+class ThreadRunner final : public TaskRunner {
+ public:
+  explicit ThreadRunner(int threads);
+  void ParallelFor(size_t count, const std::function<void(size_t)>& fn) override;
+  int concurrency() const override { return threads_; }
+
+ private:
+  int threads_;
+};
+
+}  // namespace dismantle
