@@ -22,7 +22,7 @@ dismantle_test(core_tests
   LIBS dismantle_core)
 dismantle_test(physics_tests
   SOURCES core/physics/*_test.cc
-  LIBS dismantle_physics dismantle_api)
+  LIBS dismantle_physics dismantle_api dismantle_server)
 dismantle_test(api_tests
   SOURCES api/*_test.cc
   LIBS dismantle_api nlohmann_json::nlohmann_json)

@@ -1,0 +1,199 @@
+// Algorithm 1 on real stability checks: Table I experiment 3 rebuilt exactly, optimization
+// counters, determinism under D, budgets and cancellation.
+#include "core/graph/graph_builder.h"
+
+#include <atomic>
+#include <chrono>
+#include <map>
+#include <thread>
+
+#include <gtest/gtest.h>
+
+#include "core/geometry/body_geometry.h"
+#include "core/geometry/contact_graph.h"
+#include "core/graph/graph_queries.h"
+#include "core/physics/stability.h"
+#include "server/thread_pool.h"
+#include "tests/support/scene_families.h"
+#include "tests/support/scene_files.h"
+
+namespace dismantle {
+namespace {
+
+// A scene made ready for planning: geometry, contacts, demonstrations as indices.
+struct Planner {
+  Scene scene;
+  std::shared_ptr<const SceneGeometry> geometry;
+  ContactGraph contacts;
+  PlanInput input;
+  std::atomic<int> checks{0};
+
+  explicit Planner(Scene s) : scene(std::move(s)) {
+    geometry = *BuildSceneGeometry(scene);
+    contacts = *BuildContactGraph(scene);
+    input.root = scene.MovableMask();
+    for (const std::vector<int>& demo : scene.demonstrations) {
+      std::vector<int> indices;
+      for (int id : demo)
+        indices.push_back(scene.IndexOf(id));
+      input.demonstrations.push_back(indices);
+    }
+    input.contact_graph = &contacts;
+  }
+
+  Result<PlanResult> Plan(const std::string& opt, TaskRunner& runner, PlanOptions options = {},
+                          const CancelToken& cancel = CancelToken()) {
+    options.optimizations = *ParseOptimizations(opt, "opt");
+    StabilityFn fn = [this](uint64_t mask, const CancelToken& token) -> Result<bool> {
+      ++checks;
+      auto report = CheckStability(scene, *geometry, mask, StabilityOptions{}, token);
+      if (!report) return tl::unexpected(report.error());
+      return report->stable;
+    };
+    return BuildDisassemblyGraph(input, fn, options, runner, {}, cancel);
+  }
+};
+
+std::vector<uint64_t> Masks(const DisassemblyGraph& graph) {
+  std::vector<uint64_t> out;
+  for (const GraphNode& n : graph.nodes())
+    out.push_back(n.mask);
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+// Experiment 3: nine isolated objects, the paper's four demonstrations. 511 stable
+// configurations and 9! sequences under every optimization; 511 simulations without
+// optimizations, 479 with A, 9 with C, and B as the rule is written (R is empty: 1).
+TEST(GraphBuilderTest, Experiment3MatchesTableOne) {
+  auto scene = testing::LoadExample("experiment3.json");
+  ASSERT_TRUE(scene.has_value()) << scene.error().ToString();
+  Planner dut(*scene);
+  SerialRunner serial;
+  ThreadRunner threads(2);
+  auto none = dut.Plan("none", serial);
+  ASSERT_TRUE(none.has_value()) << none.error().ToString();
+  EXPECT_EQ(none->counters.stable_configurations, 511);
+  EXPECT_EQ(none->counters.sequences, "362880");
+  EXPECT_EQ(none->counters.attempts, 511);
+  EXPECT_EQ(none->counters.fully_simulated, 511);
+  EXPECT_FALSE(none->counters.truncated);
+  EXPECT_EQ(none->root_clusters.size(), 9u);
+  const std::vector<uint64_t> expected = Masks(none->graph);
+
+  struct Row {
+    const char* opt;
+    int64_t max_attempts;
+  };
+  // Upper bounds are the paper's figures (B: 128, C: 9, A+B: 123, A+B+D: 9); A, B and C are
+  // determined by the structure.
+  std::map<std::string, PlanCounters> counters;
+  for (Row row : {Row{"A", 479}, Row{"B", 128}, Row{"A+B", 123}, Row{"C", 9}, Row{"D", 9},
+                  Row{"A+B+D", 9}, Row{"A+B+C+D", 9}}) {
+    auto plan = dut.Plan(row.opt, threads);
+    ASSERT_TRUE(plan.has_value()) << row.opt << ": " << plan.error().ToString();
+    EXPECT_EQ(plan->counters.stable_configurations, 511) << row.opt;
+    EXPECT_EQ(plan->counters.sequences, "362880") << row.opt;
+    EXPECT_EQ(Masks(plan->graph), expected) << row.opt;
+    EXPECT_LE(plan->counters.attempts, row.max_attempts) << row.opt;
+    counters[row.opt] = plan->counters;
+  }
+  EXPECT_EQ(counters["A"].attempts, 479);  // 32 distinct prefixes known
+  EXPECT_EQ(counters["A"].decided_by_a, 32);
+  EXPECT_EQ(counters["C"].attempts, 9);  // one per single-body cluster
+  EXPECT_EQ(counters["B"].attempts, 1);  // R is empty: every child of a stable node is stable
+  EXPECT_EQ(counters["B"].decided_by_b, 510);
+}
+
+// A tower: only the top can come off, so one sequence; the graph is a chain.
+TEST(GraphBuilderTest, TowerIsAChain) {
+  Scene scene;
+  for (int i = 0; i < 3; ++i) {
+    scene.bodies.push_back(testing::MakeBox(i + 1, Eigen::Vector3d(0.1, 0.1, 0.1),
+                                            Eigen::Vector3d(0, 0, 0.05 + 0.1 * i)));
+  }
+  // A wide plank across two posts: removing a post drops it.
+  Planner dut(scene);
+  SerialRunner serial;
+  auto plan = dut.Plan("none", serial);
+  ASSERT_TRUE(plan.has_value());
+  // Removing a lower box of a tower leaves the upper ones in the air: unstable.
+  EXPECT_EQ(plan->counters.stable_configurations, 3);
+  EXPECT_EQ(plan->counters.sequences, "1");
+  EXPECT_TRUE(plan->graph.Contains(0b011));
+  EXPECT_TRUE(plan->graph.Contains(0b001));
+}
+
+// With D the same graph comes out whatever the thread count.
+TEST(GraphBuilderTest, ParallelPlanIsDeterministic) {
+  Scene scene = testing::PlankOnSupports(0).scene;
+  Planner dut(scene);
+  SerialRunner serial;
+  ThreadRunner threads(2);
+  auto one = dut.Plan("D", serial);
+  auto two = dut.Plan("D", threads);
+  ASSERT_TRUE(one && two);
+  EXPECT_EQ(Masks(one->graph), Masks(two->graph));
+  EXPECT_EQ(one->counters.attempts, two->counters.attempts);
+  EXPECT_EQ(one->counters.sequences, two->counters.sequences);
+}
+
+// A configuration budget ends the plan truncated, promptly, with what was found.
+TEST(GraphBuilderTest, BudgetTruncates) {
+  auto scene = testing::LoadExample("experiment3.json");
+  ASSERT_TRUE(scene.has_value());
+  Planner dut(*scene);
+  SerialRunner serial;
+  PlanOptions options;
+  options.max_configurations = 20;
+  auto plan = dut.Plan("C", serial, options);
+  ASSERT_TRUE(plan.has_value());
+  EXPECT_TRUE(plan->counters.truncated);
+  EXPECT_NE(plan->counters.truncated_reason.find("budget"), std::string::npos);
+  EXPECT_LE(plan->counters.evaluated, 20);
+  EXPECT_GE(plan->counters.stable_configurations, 1);
+}
+
+// Cancelling stops the plan at once and reports it as truncated by cancellation; a time limit
+// does the same.
+TEST(GraphBuilderTest, CancelAndTimeLimitTruncate) {
+  auto scene = testing::LoadExample("experiment3.json");
+  ASSERT_TRUE(scene.has_value());
+  Planner dut(*scene);
+  SerialRunner serial;
+  CancelToken cancel;
+  std::thread canceller([cancel] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    cancel.Cancel();
+  });
+  const auto start = std::chrono::steady_clock::now();
+  auto plan = dut.Plan("none", serial, {}, cancel);
+  canceller.join();
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  ASSERT_TRUE(plan.has_value());
+  EXPECT_TRUE(plan->counters.truncated);
+  EXPECT_EQ(plan->counters.truncated_reason, "cancelled");
+  EXPECT_LT(seconds, 1.5);
+
+  PlanOptions limited;
+  limited.time_limit_s = 0.3;
+  auto timed = dut.Plan("none", serial, limited);
+  ASSERT_TRUE(timed.has_value());
+  EXPECT_TRUE(timed->counters.truncated);
+  EXPECT_NE(timed->counters.truncated_reason.find("time limit"), std::string::npos);
+}
+
+// Bad demonstrations are rejected by pointer.
+TEST(GraphBuilderTest, RejectsBadDemonstrations) {
+  Planner dut(testing::PlankOnSupports(0).scene);
+  dut.input.demonstrations = {{0, 1, 1}};
+  SerialRunner serial;
+  auto plan = dut.Plan("A", serial);
+  ASSERT_FALSE(plan.has_value());
+  ASSERT_EQ(plan.error().violations.size(), 1u);
+  EXPECT_EQ(plan.error().violations[0].pointer, "/demonstrations/0/2");
+}
+
+}  // namespace
+}  // namespace dismantle
