@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <unordered_map>
 #include <utility>
 #include <vector>
 
@@ -22,7 +23,8 @@ class BigUint {
  public:
   BigUint() = default;
   explicit BigUint(uint64_t value);
-  /// Parses a decimal string. Errors: kInvalidArgument if it is not one.
+  /// Parses a decimal string (digits only, leading zeros allowed, at most 1000 digits).
+  /// Errors: kInvalidArgument if it is not one.
   static Result<BigUint> FromString(const std::string& decimal);
   BigUint& operator+=(const BigUint& other);
   friend BigUint operator+(BigUint a, const BigUint& b) { return a += b; }
@@ -57,19 +59,23 @@ class SequenceCounter {
 using Sequence = std::vector<int>;
 
 /// Sequences from `from` with ranks [offset, offset + count) in a fixed order (children by
-/// ascending removed body), computed by unranking: no state between pages.
-/// Errors: kNotFound if `from` is not a node.
+/// ascending removed body), computed by unranking: no state between pages. The page is clipped
+/// at the total; an offset at or past it gives an empty page. `counter` must be built from
+/// `graph`. Errors: kNotFound if `from` is not a node.
 Result<std::vector<Sequence>> SequencesPage(const SequenceCounter& counter,
                                             const DisassemblyGraph& graph, uint64_t from,
                                             const BigUint& offset, size_t count);
 
 /// The fewest removals from the root after which `target` (a body index) can be removed
 /// through a stable configuration, or is alone. Returns the bodies to remove first, in order.
-/// Errors: kNotFound when no path frees it.
+/// Errors: kInvalidArgument if `target` is not a body of the root; kNotFound when the root is
+/// not a node or no path frees it.
 Result<Sequence> FewestRemovalsToFree(const DisassemblyGraph& graph, int target);
 
-/// A sequence from `from` that removes a before b for every (a, b) in `before`.
-/// Errors: kNotFound when none exists.
+/// A sequence from `from` that removes a before b for every (a, b) in `before`; the terminal's
+/// body counts as removed last. Pairs naming a body outside `from` are ignored (they say nothing
+/// about the removals from `from` on). Errors: kInvalidArgument for an index outside 0..63 or a
+/// pair (a, a); kNotFound when `from` is not a node or no sequence meets the constraints.
 Result<Sequence> ConstrainedSequence(const DisassemblyGraph& graph, uint64_t from,
                                      const std::vector<std::pair<int, int>>& before);
 
