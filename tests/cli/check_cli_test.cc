@@ -328,5 +328,47 @@ TEST_F(CheckCliTest, ShippedExamples) {
   EXPECT_EQ(report["first_mover"], 3) << overhang.out;
 }
 
+// `plan --json` prints the summary of Table I's counters for experiment 3.
+TEST_F(CheckCliTest, PlanPrintsSummary) {
+  const fs::path scene = fs::path(DISMANTLE_SOURCE_DIR) / "examples" / "experiment3.json";
+  const Outcome plan = Run({"plan", scene.string(), "--opt", "C", "--json"});
+  ASSERT_EQ(plan.exit_code, 0) << plan.err;
+  const json summary = ParseOut(plan).at("summary");
+  EXPECT_EQ(summary.at("stable_configurations"), 511);
+  EXPECT_EQ(summary.at("sequences"), "362880");
+  EXPECT_EQ(summary.at("attempts"), 9);
+  EXPECT_EQ(summary.at("fully_simulated"), 9);
+  EXPECT_EQ(summary.at("decided_by_C"), 511);
+  EXPECT_EQ(summary.at("truncated"), false);
+  EXPECT_EQ(summary.at("clusters").size(), 9u);
+  for (const char* key : {"decided_by_A", "decided_by_B", "wall_seconds"}) {
+    EXPECT_TRUE(summary.contains(key)) << key;
+  }
+}
+
+// Demonstrations from a file override the scene's; bad ones exit 2 naming the entry.
+TEST_F(CheckCliTest, PlanDemonstrationsFile) {
+  const std::string scene = WriteScene(
+      "stack.json",
+      SceneOf({Box(1, {0.1, 0.1, 0.1}, {0, 0, 0.05}), Box(2, {0.1, 0.1, 0.1}, {0, 0, 0.15})}));
+  const std::string demos = Write("demos.json", "[[1, 2]]");
+  const Outcome ok = Run({"plan", scene, "--demos", demos, "--opt", "A", "--json"});
+  ASSERT_EQ(ok.exit_code, 0) << ok.err;
+  const json summary = ParseOut(ok).at("summary");
+  EXPECT_EQ(summary.at("stable_configurations"), 2);
+  EXPECT_EQ(summary.at("sequences"), "1");
+  EXPECT_EQ(summary.at("decided_by_A"), 2);
+  EXPECT_EQ(summary.at("attempts"), 1);  // {2} alone is no prefix: simulated, it falls
+  EXPECT_EQ(summary.at("fully_simulated"), 0);
+
+  const std::string bad = Write("bad.json", "[[1, 7]]");
+  const Outcome rejected = Run({"plan", scene, "--demos", bad});
+  EXPECT_EQ(rejected.exit_code, 2);
+  EXPECT_THAT(rejected.err, HasSubstr("/0/1"));
+  const Outcome bad_opt = Run({"plan", scene, "--opt", "X"});
+  EXPECT_EQ(bad_opt.exit_code, 2);
+  EXPECT_THAT(bad_opt.err, HasSubstr("--opt"));
+}
+
 }  // namespace
 }  // namespace dismantle

@@ -184,6 +184,24 @@ TEST(GraphBuilderTest, CancelAndTimeLimitTruncate) {
   EXPECT_NE(timed->counters.truncated_reason.find("time limit"), std::string::npos);
 }
 
+// Thirty bodies in six separate stacks of five: with C each distinct sub-stack is simulated
+// once, and the 46655 stable configurations and 30!/(5!)^6 sequences (past 2^64) come out in
+// seconds.
+TEST(GraphBuilderTest, ThirtyBodiesInSixStacksPlanWithClusters) {
+  auto scene = testing::LoadExample("six_stacks.json");
+  ASSERT_TRUE(scene.has_value()) << scene.error().ToString();
+  Planner dut(*scene);
+  ThreadRunner threads(2);
+  auto plan = dut.Plan("C", threads);
+  ASSERT_TRUE(plan.has_value());
+  EXPECT_FALSE(plan->counters.truncated);
+  EXPECT_EQ(plan->counters.stable_configurations, 46655);  // 6^6 - 1
+  EXPECT_EQ(plan->counters.sequences, "88832646059788350720");
+  EXPECT_LE(plan->counters.attempts, 90);  // intervals of each stack, memoised across stacks
+  EXPECT_EQ(plan->root_clusters.size(), 6u);
+  EXPECT_LT(plan->counters.wall_seconds, 60.0);
+}
+
 // Bad demonstrations are rejected by pointer.
 TEST(GraphBuilderTest, RejectsBadDemonstrations) {
   Planner dut(testing::PlankOnSupports(0).scene);

@@ -1,0 +1,104 @@
+// Table I of the paper, rebuilt: for each experiment scene and each optimization, the wall time,
+// simulations started and simulations that ran to the end, then the speed-up of the best
+// optimization over None. All runs side by side in one process.
+//   table1_bench [--threads N] [SCENE.json ...]   (default: examples/experiment{1,2,3,4}.json)
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "core/geometry/body_geometry.h"
+#include "core/geometry/contact_graph.h"
+#include "core/graph/graph_builder.h"
+#include "core/physics/stability.h"
+#include "server/thread_pool.h"
+#include "tests/support/scene_files.h"
+
+int main(int argc, char** argv) {
+  using namespace dismantle;  // NOLINT: a benchmark's main
+  int threads = std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  std::vector<std::string> files;
+  for (int i = 1; i < argc; ++i) {
+    if (!std::strcmp(argv[i], "--threads") && i + 1 < argc) {
+      threads = std::atoi(argv[++i]);
+    } else {
+      files.emplace_back(argv[i]);
+    }
+  }
+  if (files.empty()) {
+    for (int e = 1; e <= 4; ++e) {
+      const std::string f =
+          std::string(DISMANTLE_SOURCE_DIR) + "/examples/experiment" + std::to_string(e) + ".json";
+      if (std::filesystem::exists(f)) files.push_back(f);
+    }
+  }
+  const char* opts[] = {"none", "A", "B", "A+B", "C", "D", "A+B+D", "A+B+C+D"};
+  std::printf("Time in seconds (simulations started, ran to the end); %d threads for D\n\n",
+              threads);
+  std::printf(
+      "| scene | None | A | B | A+B | C | D | A+B+D | A+B+C+D | speedup | stable | sequences |\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+  int status = 0;
+  for (const std::string& file : files) {
+    auto scene = testing::LoadSceneFile(file);
+    if (!scene) {
+      std::fprintf(stderr, "%s: %s\n", file.c_str(), scene.error().ToString().c_str());
+      return 2;
+    }
+    auto geometry = BuildSceneGeometry(*scene);
+    auto contacts = BuildContactGraph(*scene);
+    if (!geometry || !contacts) return 2;
+    PlanInput input;
+    input.root = scene->MovableMask();
+    for (const std::vector<int>& demo : scene->demonstrations) {
+      std::vector<int> indices;
+      for (int id : demo)
+        indices.push_back(scene->IndexOf(id));
+      input.demonstrations.push_back(indices);
+    }
+    input.contact_graph = &*contacts;
+    const std::shared_ptr<const SceneGeometry> shared = *geometry;
+    const Scene& model = *scene;
+    StabilityFn fn = [&model, shared](uint64_t mask, const CancelToken& token) -> Result<bool> {
+      auto report = CheckStability(model, *shared, mask, StabilityOptions{}, token);
+      if (!report) return tl::unexpected(report.error());
+      return report->stable;
+    };
+    ThreadRunner runner(threads);
+    std::string row = "| " + std::filesystem::path(file).stem().string();
+    double none_time = 0, best_time = 1e300;
+    std::string stable, sequences;
+    for (const char* o : opts) {
+      PlanOptions options;
+      options.optimizations = *ParseOptimizations(o, "opt");
+      auto plan = BuildDisassemblyGraph(input, fn, options, runner);
+      if (!plan) {
+        std::fprintf(stderr, "%s %s: %s\n", file.c_str(), o, plan.error().ToString().c_str());
+        return 2;
+      }
+      const PlanCounters& c = plan->counters;
+      char cell[96];
+      std::snprintf(cell, sizeof(cell), " | %.2f (%lld, %lld)", c.wall_seconds,
+                    static_cast<long long>(c.attempts), static_cast<long long>(c.fully_simulated));
+      row += cell;
+      if (std::string(o) == "none") {
+        none_time = c.wall_seconds;
+        stable = std::to_string(c.stable_configurations);
+        sequences = c.sequences;
+      } else if (std::to_string(c.stable_configurations) != stable || c.sequences != sequences) {
+        std::fprintf(stderr, "%s: %s disagrees with None\n", file.c_str(), o);
+        status = 1;
+      }
+      best_time = std::min(best_time, c.wall_seconds);
+    }
+    char tail[160];
+    std::snprintf(tail, sizeof(tail), " | %.0f | %s | %s |", none_time / std::max(best_time, 1e-3),
+                  stable.c_str(), sequences.c_str());
+    std::printf("%s%s\n", row.c_str(), tail);
+    std::fflush(stdout);
+  }
+  return status;
+}
