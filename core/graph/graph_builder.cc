@@ -142,6 +142,13 @@ Result<PlanResult> BuildDisassemblyGraph(const PlanInput& input, const Stability
   };
 
   for (int level = 0; level < levels && !counters.truncated; ++level) {
+    // Rules alone can decide whole levels without a check polling the token.
+    if (token.cancelled()) {
+      stop(cancel.cancelled() && !token.expired()
+               ? "cancelled"
+               : "time limit of " + std::to_string(options.time_limit_s) + " s reached");
+      break;
+    }
     // The candidates of this level: the root, or every child of a stable node.
     std::map<uint64_t, Candidate> candidates;
     if (level == 0) {
