@@ -4,6 +4,7 @@
 #include <bit>
 #include <cctype>
 #include <chrono>
+#include <cstdio>
 #include <map>
 #include <set>
 #include <unordered_map>
@@ -144,9 +145,8 @@ Result<PlanResult> BuildDisassemblyGraph(const PlanInput& input, const Stability
   for (int level = 0; level < levels && !counters.truncated; ++level) {
     // Rules alone can decide whole levels without a check polling the token.
     if (token.cancelled()) {
-      stop(cancel.cancelled() && !token.expired()
-               ? "cancelled"
-               : "time limit of " + std::to_string(options.time_limit_s) + " s reached");
+      stop(cancel.cancelled() && !token.expired() ? "cancelled"
+                                                  : TimeLimitReason(options.time_limit_s));
       break;
     }
     // The candidates of this level: the root, or every child of a stable node.
@@ -244,9 +244,8 @@ Result<PlanResult> BuildDisassemblyGraph(const PlanInput& input, const Stability
     }
     if (failed) return tl::unexpected(failure);
     if (interrupted) {
-      stop(cancel.cancelled() && !token.expired()
-               ? "cancelled"
-               : "time limit of " + std::to_string(options.time_limit_s) + " s reached");
+      stop(cancel.cancelled() && !token.expired() ? "cancelled"
+                                                  : TimeLimitReason(options.time_limit_s));
       break;
     }
 
