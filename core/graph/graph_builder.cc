@@ -19,6 +19,12 @@ uint64_t Bit(int i) {
   return uint64_t{1} << i;
 }
 
+std::string TimeLimitReason(double seconds) {
+  char text[64];
+  std::snprintf(text, sizeof(text), "time limit of %g s reached", seconds);
+  return text;
+}
+
 // What is known about one configuration of the current level while it is being decided.
 struct Candidate {
   uint64_t mask = 0;
