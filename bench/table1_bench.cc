@@ -53,12 +53,7 @@ int main(int argc, char** argv) {
     if (!geometry || !contacts) return 2;
     PlanInput input;
     input.root = scene->MovableMask();
-    for (const std::vector<int>& demo : scene->demonstrations) {
-      std::vector<int> indices;
-      for (int id : demo)
-        indices.push_back(scene->IndexOf(id));
-      input.demonstrations.push_back(indices);
-    }
+    input.demonstrations = scene->DemonstrationIndices();
     input.contact_graph = &*contacts;
     const std::shared_ptr<const SceneGeometry> shared = *geometry;
     const Scene& model = *scene;

@@ -17,4 +17,15 @@ uint64_t Scene::MovableMask() const {
   return mask;
 }
 
+std::vector<std::vector<int>> Scene::DemonstrationIndices() const {
+  std::vector<std::vector<int>> out;
+  for (const std::vector<int>& demo : demonstrations) {
+    std::vector<int> indices;
+    for (int id : demo)
+      indices.push_back(IndexOf(id));
+    out.push_back(std::move(indices));
+  }
+  return out;
+}
+
 }  // namespace dismantle

@@ -91,6 +91,8 @@ struct Scene {
   int IndexOf(int id) const;
   /// Mask of all non-fixed bodies (the root configuration).
   uint64_t MovableMask() const;
+  /// The demonstrations as body indices (ids a validated scene guarantees; unknown ids give -1).
+  std::vector<std::vector<int>> DemonstrationIndices() const;
 };
 
 /// Maximum number of bodies in a scene: masks are 64-bit.

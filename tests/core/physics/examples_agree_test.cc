@@ -73,12 +73,7 @@ struct Example {
     contacts = *graph;
     input.root = scene.MovableMask();
     input.contact_graph = &contacts;
-    for (const std::vector<int>& demo : scene.demonstrations) {
-      std::vector<int> indices;
-      for (int id : demo)
-        indices.push_back(scene.IndexOf(id));
-      input.demonstrations.push_back(indices);
-    }
+    input.demonstrations = scene.DemonstrationIndices();
     return true;
   }
 

@@ -32,12 +32,7 @@ struct Planner {
     geometry = *BuildSceneGeometry(scene);
     contacts = *BuildContactGraph(scene);
     input.root = scene.MovableMask();
-    for (const std::vector<int>& demo : scene.demonstrations) {
-      std::vector<int> indices;
-      for (int id : demo)
-        indices.push_back(scene.IndexOf(id));
-      input.demonstrations.push_back(indices);
-    }
+    input.demonstrations = scene.DemonstrationIndices();
     input.contact_graph = &contacts;
   }
 
