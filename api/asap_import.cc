@@ -7,6 +7,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "api/json_parse.h"
+
 namespace dismantle {
 namespace {
 
@@ -14,9 +16,6 @@ using json = nlohmann::json;
 using ojson = nlohmann::ordered_json;
 
 constexpr int kMaxParts = 64;
-constexpr int kMaxDepth = 64;
-
-struct TooDeep {};
 
 // Part names are decimal body ids.
 bool ParsePartId(const std::string& name, int* id) {
@@ -29,24 +28,13 @@ bool ParsePartId(const std::string& name, int* id) {
 
 Result<std::string> ImportAsapAssembly(std::string_view config_json,
                                        const AsapImportOptions& options) {
-  json config;
-  try {
-    // The config is flat (part -> field -> array); deep nesting is refused while parsing
-    // because copying or comparing a deep DOM recurses.
-    json::parser_callback_t limit_depth = [](int depth, json::parse_event_t event, json&) {
-      if ((event == json::parse_event_t::object_start ||
-           event == json::parse_event_t::array_start) &&
-          depth >= kMaxDepth) {
-        throw TooDeep{};
-      }
-      return true;
-    };
-    config = json::parse(config_json.begin(), config_json.end(), limit_depth);
-  } catch (const TooDeep&) {
-    return FailField("", "ASAP config nests deeper than 64 levels");
-  } catch (const json::exception& e) {
-    return FailField("", std::string("ASAP config is not valid JSON: ") + e.what());
+  Result<json> parsed = ParseJson(config_json);
+  if (!parsed) {
+    return Fail(ErrorCode::kInvalidArgument,
+                "ASAP config is not valid JSON: " + parsed.error().message,
+                parsed.error().violations);
   }
+  const json& config = *parsed;
   if (!config.is_object() || config.empty()) {
     return FailField("", "expected an object of parts");
   }

@@ -10,116 +10,25 @@
 
 #include <nlohmann/json.hpp>
 
+#include "api/json_parse.h"
+
 namespace dismantle {
 namespace {
 
 using json = nlohmann::json;
 using ojson = nlohmann::ordered_json;
 
-constexpr int kMaxDepth = 64;
 constexpr size_t kMaxNameBytes = 256;
 constexpr size_t kMaxParts = 64;
 constexpr int64_t kMaxBodyId = 1000000000;
 // Per-array cap on listed element errors, so that a broken 100k-vertex mesh gives a short answer.
 constexpr int kMaxListed = 20;
 
-std::string EscapePointerToken(const std::string& token) {
-  std::string out;
-  for (char ch : token) {
-    if (ch == '~') {
-      out += "~0";
-    } else if (ch == '/') {
-      out += "~1";
-    } else {
-      out += ch;
-    }
-  }
-  return out;
-}
-
 std::string Idx(const std::string& base, size_t i) {
   return base + "/" + std::to_string(i);
 }
 std::string Key(const std::string& base, const std::string& key) {
   return base + "/" + EscapePointerToken(key);
-}
-
-// Thrown by the parser callback and caught in ParseJson; never leaves this file.
-struct JsonRejection {
-  std::string pointer;
-  std::string detail;
-};
-
-// Tracks where the parser is, so that depth, duplicate-key and overflow errors name a pointer.
-class PathTracker {
- public:
-  bool OnEvent(int /*depth*/, json::parse_event_t event, json& parsed) {
-    switch (event) {
-      case json::parse_event_t::object_start:
-      case json::parse_event_t::array_start:
-        // Checked before pushing, so that the pointer names the container that is too deep.
-        if (frames_.size() >= static_cast<size_t>(kMaxDepth)) {
-          throw JsonRejection{Pointer(), "JSON nesting deeper than 64 levels"};
-        }
-        frames_.push_back(Frame{event == json::parse_event_t::array_start, 0, {}, {}});
-        break;
-      case json::parse_event_t::key: {
-        Frame& top = frames_.back();
-        top.key = parsed.get<std::string>();
-        if (!top.keys.insert(top.key).second) {
-          throw JsonRejection{Pointer(), "duplicate key \"" + top.key + "\""};
-        }
-        break;
-      }
-      case json::parse_event_t::object_end:
-      case json::parse_event_t::array_end:
-        frames_.pop_back();
-        CompleteElement();
-        break;
-      case json::parse_event_t::value: CompleteElement(); break;
-    }
-    return true;
-  }
-
-  /// The pointer of the value being parsed now.
-  std::string Pointer() const {
-    std::string out;
-    for (const Frame& f : frames_) {
-      out += f.is_array ? "/" + std::to_string(f.count) : "/" + EscapePointerToken(f.key);
-    }
-    return out;
-  }
-
- private:
-  struct Frame {
-    bool is_array;
-    size_t count;  // completed elements of an array
-    std::string key;
-    std::unordered_set<std::string> keys;
-  };
-  void CompleteElement() {
-    if (!frames_.empty() && frames_.back().is_array) ++frames_.back().count;
-  }
-  std::vector<Frame> frames_;
-};
-
-Result<json> ParseJson(std::string_view text) {
-  PathTracker tracker;
-  try {
-    json::parser_callback_t cb = [&tracker](int depth, json::parse_event_t event, json& parsed) {
-      return tracker.OnEvent(depth, event, parsed);
-    };
-    return json::parse(text.begin(), text.end(), cb);
-  } catch (const JsonRejection& r) {
-    return FailField(r.pointer, r.detail);
-  } catch (const json::parse_error& e) {
-    const std::string detail =
-        "JSON syntax error at byte " + std::to_string(e.byte) + ": " + e.what();
-    return FailField("", detail);
-  } catch (const json::exception& e) {
-    // out_of_range.406: a number such as 1e400 that does not fit a double.
-    return FailField(tracker.Pointer(), std::string("bad JSON value: ") + e.what());
-  }
 }
 
 // Reads typed values out of the DOM, collecting a violation for each mismatch.

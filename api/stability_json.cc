@@ -4,6 +4,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "api/json_parse.h"
+
 namespace dismantle {
 namespace {
 
@@ -87,12 +89,9 @@ std::vector<std::string> StabilityOptionNames() {
 
 Result<StabilityOptions> ParseStabilityOptions(std::string_view json_object,
                                                const std::string& prefix) {
-  Json j;
-  try {
-    j = Json::parse(json_object);
-  } catch (const Json::exception& e) {
-    return FailField(prefix, std::string("invalid JSON: ") + e.what());
-  }
+  Result<Json> parsed = ParseJson(json_object, prefix);
+  if (!parsed) return tl::unexpected(parsed.error());
+  const Json& j = *parsed;
   if (!j.is_object()) return FailField(prefix, "expected an object");
   StabilityOptions options;
   std::vector<FieldViolation> violations;

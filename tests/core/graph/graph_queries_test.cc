@@ -6,17 +6,12 @@
 
 #include <gtest/gtest.h>
 
+#include "tests/support/graph_fixtures.h"
+
 namespace dismantle {
 namespace {
 
-// Every non-empty subset of n isolated bodies is stable.
-DisassemblyGraph CompleteGraph(int n) {
-  const uint64_t root = (uint64_t{1} << n) - 1;
-  DisassemblyGraph graph(root);
-  for (uint64_t mask = root; mask != 0; --mask)
-    graph.Add(mask, Decision::kSimulated);
-  return graph;
-}
+using testing::CompleteGraph;
 
 // A 3-box tower (body 0 at the bottom): only the top box can be removed.
 DisassemblyGraph Tower() {

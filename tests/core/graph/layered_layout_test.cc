@@ -6,16 +6,12 @@
 
 #include <gtest/gtest.h>
 
+#include "tests/support/graph_fixtures.h"
+
 namespace dismantle {
 namespace {
 
-DisassemblyGraph CompleteGraph(int n) {
-  const uint64_t root = (uint64_t{1} << n) - 1;
-  DisassemblyGraph graph(root);
-  for (uint64_t mask = root; mask != 0; --mask)
-    graph.Add(mask, Decision::kSimulated);
-  return graph;
-}
+using testing::CompleteGraph;
 
 uint64_t Binomial(int n, int k) {
   uint64_t out = 1;

@@ -1,0 +1,25 @@
+#pragma once
+// The one JSON parser of api/: nlohmann with the guards untrusted input needs. Internal to the
+// api .cc files (it exposes nlohmann::json).
+
+#include <string>
+#include <string_view>
+
+#include <nlohmann/json.hpp>
+
+#include "core/common/error.h"
+
+namespace dismantle {
+
+/// Maximum nesting of accepted JSON: dump(), copy and == of nlohmann recurse.
+inline constexpr int kMaxJsonDepth = 64;
+
+/// Escapes a JSON pointer token ("~" -> "~0", "/" -> "~1").
+std::string EscapePointerToken(const std::string& token);
+
+/// Parses `text`, rejecting nesting deeper than kMaxJsonDepth, duplicate keys and numbers that
+/// overflow a double. Errors: kInvalidArgument whose pointer (prefixed by `prefix`) names the
+/// offending value; a syntax error names the byte.
+Result<nlohmann::json> ParseJson(std::string_view text, const std::string& prefix = "");
+
+}  // namespace dismantle
