@@ -1,7 +1,9 @@
 // Table I of the paper, rebuilt: for each experiment scene and each optimization, the wall time,
 // simulations started and simulations that ran to the end, then the speed-up of the best
 // optimization over None. All runs side by side in one process.
-//   table1_bench [--threads N] [SCENE.json ...]   (default: examples/experiment{1,2,3,4}.json)
+//   table1_bench [--threads N] [--opt LIST] [--trace] [SCENE.json ...]
+//   (default: examples/experiment{1,2,3,4}.json; --opt runs only those optimization sets, e.g.
+//   --opt A+B+C+D; --trace prints every stability check: mask, verdict, cost, reason)
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -21,9 +23,15 @@ int main(int argc, char** argv) {
   using namespace dismantle;  // NOLINT: a benchmark's main
   int threads = std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
   std::vector<std::string> files;
+  std::vector<std::string> opts = {"none", "A", "B", "A+B", "C", "D", "A+B+D", "A+B+C+D"};
+  bool trace = false;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--threads") && i + 1 < argc) {
       threads = std::atoi(argv[++i]);
+    } else if (!std::strcmp(argv[i], "--opt") && i + 1 < argc) {
+      opts = {argv[++i]};
+    } else if (!std::strcmp(argv[i], "--trace")) {
+      trace = true;
     } else {
       files.emplace_back(argv[i]);
     }
@@ -35,12 +43,14 @@ int main(int argc, char** argv) {
       if (std::filesystem::exists(f)) files.push_back(f);
     }
   }
-  const char* opts[] = {"none", "A", "B", "A+B", "C", "D", "A+B+D", "A+B+C+D"};
   std::printf("Time in seconds (simulations started, ran to the end); %d threads for D\n\n",
               threads);
-  std::printf(
-      "| scene | None | A | B | A+B | C | D | A+B+D | A+B+C+D | speedup | stable | sequences |\n");
-  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+  std::string header = "| scene |", rule = "|---|";
+  for (const std::string& o : opts) {
+    header += " " + std::string(o == "none" ? "None" : o) + " |";
+    rule += "---|";
+  }
+  std::printf("%s speedup | stable | sequences |\n%s---|---|---|\n", header.c_str(), rule.c_str());
   int status = 0;
   for (const std::string& file : files) {
     auto scene = testing::LoadSceneFile(file);
@@ -57,21 +67,33 @@ int main(int argc, char** argv) {
     input.contact_graph = &*contacts;
     const std::shared_ptr<const SceneGeometry> shared = *geometry;
     const Scene& model = *scene;
-    StabilityFn fn = [&model, shared](uint64_t mask, const CancelToken& token) -> Result<bool> {
+    StabilityFn fn = [&model, shared, trace](uint64_t mask,
+                                             const CancelToken& token) -> Result<bool> {
       auto report = CheckStability(model, *shared, mask, StabilityOptions{}, token);
       if (!report) return tl::unexpected(report.error());
+      if (trace) {
+        std::fprintf(stderr, "  check %#llx: %s, %lld evaluations, %.0f ms, t=%.2f s %s\n",
+                     static_cast<unsigned long long>(mask), report->stable ? "stable" : "unstable",
+                     static_cast<long long>(report->realizations), report->wall_time * 1e3,
+                     report->simulated_time, report->reason.c_str());
+      }
       return report->stable;
     };
     ThreadRunner runner(threads);
     std::string row = "| " + std::filesystem::path(file).stem().string();
     double none_time = 0, best_time = 1e300;
     std::string stable, sequences;
-    for (const char* o : opts) {
+    for (const std::string& o : opts) {
       PlanOptions options;
-      options.optimizations = *ParseOptimizations(o, "opt");
+      auto parsed = ParseOptimizations(o, "opt");
+      if (!parsed) {
+        std::fprintf(stderr, "--opt %s: %s\n", o.c_str(), parsed.error().ToString().c_str());
+        return 2;
+      }
+      options.optimizations = *parsed;
       auto plan = BuildDisassemblyGraph(input, fn, options, runner);
       if (!plan) {
-        std::fprintf(stderr, "%s %s: %s\n", file.c_str(), o, plan.error().ToString().c_str());
+        std::fprintf(stderr, "%s %s: %s\n", file.c_str(), o.c_str(), plan.error().ToString().c_str());
         return 2;
       }
       const PlanCounters& c = plan->counters;
@@ -79,12 +101,13 @@ int main(int argc, char** argv) {
       std::snprintf(cell, sizeof(cell), " | %.2f (%lld, %lld)", c.wall_seconds,
                     static_cast<long long>(c.attempts), static_cast<long long>(c.fully_simulated));
       row += cell;
-      if (std::string(o) == "none") {
+      if (&o == &opts.front()) {
         none_time = c.wall_seconds;
         stable = std::to_string(c.stable_configurations);
         sequences = c.sequences;
       } else if (std::to_string(c.stable_configurations) != stable || c.sequences != sequences) {
-        std::fprintf(stderr, "%s: %s disagrees with None\n", file.c_str(), o);
+        std::fprintf(stderr, "%s: %s disagrees with %s\n", file.c_str(), o.c_str(),
+                     opts.front().c_str());
         status = 1;
       }
       best_time = std::min(best_time, c.wall_seconds);
