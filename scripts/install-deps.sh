@@ -2,6 +2,7 @@
 # Installs every Debian package Dismantle needs to build, test and run.
 # Idempotent: packages already present are skipped by apt-get. Works on a minimal
 # Debian 12 (no compiler, cmake or git yet). Run as root or with sudo available.
+# DISMANTLE_WITH_NODE=1 adds Node.js and npm, DISMANTLE_WITH_BROWSER=1 Chromium as well.
 set -eu
 
 PACKAGES="
@@ -15,7 +16,15 @@ PACKAGES="
   libqhull-dev libbullet-extras-dev libbullet-dev
 "
 if [ "${DISMANTLE_WITH_BROWSER:-0}" = "1" ]; then
-  PACKAGES="$PACKAGES chromium nodejs npm"
+  PACKAGES="$PACKAGES chromium"
+fi
+# Node.js and npm: DISMANTLE_WITH_NODE=1 (CI: `npm ci` and scripts/lint-openapi.sh), and for the
+# browser tests. A node or npm already on PATH is kept, whatever package brought it: a Node.js
+# from another source than Debian has a nodejs package that bundles npm and conflicts with
+# Debian's npm package, so asking apt for "npm" there would fail.
+if [ "${DISMANTLE_WITH_NODE:-0}" = "1" ] || [ "${DISMANTLE_WITH_BROWSER:-0}" = "1" ]; then
+  command -v node >/dev/null 2>&1 || PACKAGES="$PACKAGES nodejs"
+  command -v npm >/dev/null 2>&1 || PACKAGES="$PACKAGES npm"
 fi
 
 SUDO=""
