@@ -39,20 +39,38 @@ target_link_libraries(dismantle_physics
   PUBLIC dismantle_core
   PRIVATE SimTKsimbody dismantle_warnings)
 
-# --- api: JSON codecs (nlohmann), no HTTP ---------------------------------------------------
+# --- api: JSON codecs, handlers and problem+json (nlohmann), HTTP as plain data -------------
+# The OpenAPI document is embedded in the binary, regenerated when api/openapi.json changes.
+set(DISMANTLE_OPENAPI_CC ${CMAKE_CURRENT_BINARY_DIR}/generated/openapi_document.cc)
+add_custom_command(
+  OUTPUT ${DISMANTLE_OPENAPI_CC}
+  COMMAND ${CMAKE_COMMAND} -DINPUT=${PROJECT_SOURCE_DIR}/api/openapi.json
+          -DOUTPUT=${DISMANTLE_OPENAPI_CC} -DFUNCTION=dismantle::api::OpenApiDocument
+          -DHEADER=api/openapi.h -P ${PROJECT_SOURCE_DIR}/cmake/EmbedText.cmake
+  DEPENDS ${PROJECT_SOURCE_DIR}/api/openapi.json ${PROJECT_SOURCE_DIR}/cmake/EmbedText.cmake
+  COMMENT "Embedding api/openapi.json")
 file(GLOB DISMANTLE_API_SOURCES CONFIGURE_DEPENDS api/*.cc)
-add_library(dismantle_api STATIC ${DISMANTLE_API_SOURCES})
+add_library(dismantle_api STATIC ${DISMANTLE_API_SOURCES} ${DISMANTLE_OPENAPI_CC})
 add_library(dismantle::api ALIAS dismantle_api)
 target_link_libraries(dismantle_api
-  PUBLIC dismantle_core dismantle_physics
+  PUBLIC dismantle_core dismantle_physics dismantle_db
   PRIVATE nlohmann_json::nlohmann_json dismantle_warnings)
+
+# --- db: the SQLite store (schema, jobs, graphs), no JSON, no HTTP ---------------------------
+file(GLOB DISMANTLE_DB_SOURCES CONFIGURE_DEPENDS db/*.cc)
+add_library(dismantle_db STATIC ${DISMANTLE_DB_SOURCES})
+add_library(dismantle::db ALIAS dismantle_db)
+target_link_libraries(dismantle_db
+  PUBLIC dismantle_core
+  PRIVATE SQLite::SQLite3 Threads::Threads dismantle_warnings)
 
 # --- server: CLI and process (CLI11); main() lives alone in server/exe ----------------------
 file(GLOB DISMANTLE_SERVER_SOURCES CONFIGURE_DEPENDS server/*.cc)
 add_library(dismantle_server STATIC ${DISMANTLE_SERVER_SOURCES})
 target_link_libraries(dismantle_server
   PUBLIC dismantle_core dismantle_physics dismantle_api
-  PRIVATE CLI11::CLI11 nlohmann_json::nlohmann_json Threads::Threads dismantle_warnings)
+  PRIVATE CLI11::CLI11 nlohmann_json::nlohmann_json PkgConfig::HTTPLIB spdlog::spdlog
+          Threads::Threads dismantle_warnings)
 add_executable(dismantle server/exe/main.cc)
 target_link_libraries(dismantle PRIVATE dismantle_server dismantle_warnings)
 

@@ -23,6 +23,10 @@ std::string EscapePointerToken(const std::string& token) {
 
 namespace {
 
+constexpr const char* kTooDeep = "JSON nesting deeper than 64 levels";
+constexpr const char* kSyntax = "JSON syntax error at byte ";
+constexpr const char* kBadValue = "bad JSON value: ";
+
 // Thrown by the parser callback and caught in ParseJson; never leaves this file.
 struct JsonRejection {
   std::string pointer;
@@ -38,7 +42,7 @@ class PathTracker {
       case json::parse_event_t::array_start:
         // Checked before pushing, so that the pointer names the container that is too deep.
         if (frames_.size() >= static_cast<size_t>(kMaxJsonDepth)) {
-          throw JsonRejection{Pointer(), "JSON nesting deeper than 64 levels"};
+          throw JsonRejection{Pointer(), kTooDeep};
         }
         frames_.push_back(Frame{event == json::parse_event_t::array_start, 0, {}, {}});
         break;
@@ -95,12 +99,18 @@ Result<json> ParseJson(std::string_view text, const std::string& prefix) {
     return FailField(prefix + r.pointer, r.detail);
   } catch (const json::parse_error& e) {
     const std::string detail =
-        "JSON syntax error at byte " + std::to_string(e.byte) + ": " + e.what();
+        kSyntax + std::to_string(e.byte) + ": " + e.what();
     return FailField(prefix, detail);
   } catch (const json::exception& e) {
     // out_of_range.406: a number such as 1e400 that does not fit a double.
-    return FailField(prefix + tracker.Pointer(), std::string("bad JSON value: ") + e.what());
+    return FailField(prefix + tracker.Pointer(), std::string(kBadValue) + e.what());
   }
+}
+
+bool IsJsonSyntaxError(const Error& error) {
+  if (error.violations.size() != 1) return false;
+  const std::string& d = error.violations[0].detail;
+  return d == kTooDeep || d.rfind(kSyntax, 0) == 0 || d.rfind(kBadValue, 0) == 0;
 }
 
 }  // namespace dismantle

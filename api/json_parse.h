@@ -22,4 +22,8 @@ std::string EscapePointerToken(const std::string& token);
 /// offending value; a syntax error names the byte.
 Result<nlohmann::json> ParseJson(std::string_view text, const std::string& prefix = "");
 
+/// True if `error` came from ParseJson rejecting the text itself (syntax, nesting depth, a
+/// number out of range) rather than a value of the document: HTTP answers those with 400.
+bool IsJsonSyntaxError(const Error& error);
+
 }  // namespace dismantle

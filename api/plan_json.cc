@@ -6,8 +6,8 @@
 
 namespace dismantle {
 
-std::string PlanSummaryToJson(const PlanResult& result, const Scene& scene,
-                              const Optimizations& optimizations) {
+std::string PlanSummaryObjectJson(const PlanResult& result, const Scene& scene,
+                                  const Optimizations& optimizations) {
   const PlanCounters& c = result.counters;
   nlohmann::json summary;
   summary["stable_configurations"] = c.stable_configurations;
@@ -31,9 +31,12 @@ std::string PlanSummaryToJson(const PlanResult& result, const Scene& scene,
     clusters.push_back(std::move(ids));
   }
   summary["clusters"] = std::move(clusters);
-  nlohmann::json out;
-  out["summary"] = std::move(summary);
-  return out.dump();
+  return summary.dump();
+}
+
+std::string PlanSummaryToJson(const PlanResult& result, const Scene& scene,
+                              const Optimizations& optimizations) {
+  return "{\"summary\":" + PlanSummaryObjectJson(result, scene, optimizations) + "}";
 }
 
 }  // namespace dismantle

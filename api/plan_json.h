@@ -11,7 +11,12 @@ namespace dismantle {
 /// The summary: stable_configurations, sequences (decimal string), attempts, fully_simulated,
 /// decided_by_A, decided_by_B, decided_by_C, evaluated, wall_seconds, truncated,
 /// truncated_reason, optimizations and clusters (the root's clusters as arrays of body ids).
+/// Returns {"summary": {...}}, as `dismantle plan --json` prints it.
 std::string PlanSummaryToJson(const PlanResult& result, const Scene& scene,
                               const Optimizations& optimizations);
+
+/// The summary object alone (a job's and a graph's `summary` field).
+std::string PlanSummaryObjectJson(const PlanResult& result, const Scene& scene,
+                                  const Optimizations& optimizations);
 
 }  // namespace dismantle

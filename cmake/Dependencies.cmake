@@ -6,6 +6,12 @@ find_package(fcl REQUIRED)
 find_package(Simbody REQUIRED)
 find_package(nlohmann_json 3.11 REQUIRED)
 find_package(CLI11 REQUIRED)
+find_package(spdlog REQUIRED)
+# cpp-httplib is a prebuilt shared library known only to pkg-config; its compile definitions
+# (OpenSSL, zlib, brotli support) must match the library's, and come with the flags.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+find_package(SQLite3 3.37 REQUIRED)  # STRICT tables
 
 # Qhull (convex hulls): the reentrant C library, wrapped in an imported target.
 find_path(QHULL_INCLUDE_DIR libqhull_r/libqhull_r.h REQUIRED)

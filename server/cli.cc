@@ -15,12 +15,14 @@
 
 #include "api/asap_import.h"
 #include "api/plan_json.h"
+#include "api/planning.h"
 #include "api/scene_json.h"
 #include "api/stability_json.h"
 #include "core/geometry/body_geometry.h"
 #include "core/geometry/contact_graph.h"
 #include "core/graph/graph_builder.h"
 #include "core/physics/stability.h"
+#include "server/serve.h"
 #include "server/thread_pool.h"
 
 namespace dismantle {
@@ -159,36 +161,7 @@ struct PlanArgs {
   std::vector<std::string> settings;
 };
 
-// Demonstrations as body ids (from DEMOS.json or the scene) to body indices.
-Result<std::vector<std::vector<int>>> DemonstrationIndices(const Scene& scene,
-                                                           const std::vector<std::vector<int>>& ids,
-                                                           const std::string& prefix) {
-  std::vector<std::vector<int>> out;
-  std::vector<FieldViolation> bad;
-  for (size_t d = 0; d < ids.size(); ++d) {
-    std::vector<int> demo;
-    uint64_t seen = 0;
-    for (size_t k = 0; k < ids[d].size(); ++k) {
-      const std::string pointer = prefix + "/" + std::to_string(d) + "/" + std::to_string(k);
-      const int index = scene.IndexOf(ids[d][k]);
-      if (index < 0) {
-        bad.push_back({pointer, "no body with id " + std::to_string(ids[d][k])});
-      } else if (scene.bodies[index].fixed) {
-        bad.push_back({pointer, "body " + std::to_string(ids[d][k]) + " is fixed"});
-      } else if (seen & (uint64_t{1} << index)) {
-        bad.push_back({pointer, "body " + std::to_string(ids[d][k]) + " is repeated"});
-      } else {
-        seen |= uint64_t{1} << index;
-        demo.push_back(index);
-      }
-    }
-    out.push_back(std::move(demo));
-  }
-  if (!bad.empty()) return Fail(ErrorCode::kInvalidArgument, "invalid demonstrations", bad);
-  return out;
-}
-
-int RunPlan(const PlanArgs& args) {
+int RunPlanCommand(const PlanArgs& args) {
   auto scene = LoadScene(args.scene_file);
   if (!scene) return ReportError(scene.error());
   StabilityOptions options;
@@ -208,29 +181,11 @@ int RunPlan(const PlanArgs& args) {
   auto demos = DemonstrationIndices(*scene, demo_ids, demo_prefix);
   if (!demos) return ReportError(demos.error());
 
-  GeometryOptions geometry_options;
-  geometry_options.cylinder_sides = options.cylinder_sides;
-  auto geometry = BuildSceneGeometry(*scene, geometry_options);
-  if (!geometry) return ReportError(geometry.error());
-  auto contacts = BuildContactGraph(*scene);
-  if (!contacts) return ReportError(contacts.error());
-
-  PlanInput input;
-  input.root = scene->MovableMask();
-  input.demonstrations = std::move(*demos);
-  input.contact_graph = &*contacts;
-  PlanOptions plan_options;
-  plan_options.optimizations = *optimizations;
-  plan_options.max_configurations = args.max_configurations;
-  plan_options.time_limit_s = args.time_limit_s;
-  const std::shared_ptr<const SceneGeometry> shared = *geometry;
-  const Scene& model = *scene;
-  StabilityFn stability = [&model, shared, options](uint64_t mask,
-                                                    const CancelToken& token) -> Result<bool> {
-    auto report = CheckStability(model, *shared, mask, options, token);
-    if (!report) return tl::unexpected(report.error());
-    return report->stable;
-  };
+  PlanRequest request;
+  request.optimizations = *optimizations;
+  request.max_configurations = args.max_configurations;
+  request.time_limit_s = args.time_limit_s;
+  request.stability = options;
   const int threads = args.threads > 0
                           ? args.threads
                           : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
@@ -249,7 +204,7 @@ int RunPlan(const PlanArgs& args) {
       std::fflush(stderr);
     };
   }
-  auto result = BuildDisassemblyGraph(input, stability, plan_options, runner, progress);
+  auto result = RunPlan(*scene, *demos, request, runner, progress);
   if (bar) std::fprintf(stderr, "\n");
   if (!result) return ReportError(result.error());
   if (args.json) {
@@ -345,14 +300,107 @@ int RunCli(int argc, char** argv) {
   import_asap->add_option("--mesh-prefix", asap.mesh_prefix,
                           "prefix written before <part>.obj (default: the folder)");
 
+  ServeConfig serve_config;
+  CLI::App* serve = app.add_subcommand(
+      "serve", "Run the HTTP server (every flag also reads DISMANTLE_<FLAG> from the environment)");
+  serve->add_option("--host", serve_config.http.host, "address to bind")
+      ->envname("DISMANTLE_HOST")
+      ->capture_default_str();
+  serve->add_option("--port", serve_config.http.port, "port; 0 picks a free one (printed)")
+      ->envname("DISMANTLE_PORT")
+      ->check(CLI::Range(0, 65535))
+      ->capture_default_str();
+  serve->add_option("--db", serve_config.db_path, "SQLite database file (created if missing)")
+      ->envname("DISMANTLE_DB")
+      ->capture_default_str();
+  serve->add_option("--workers", serve_config.workers, "plan jobs run at once")
+      ->envname("DISMANTLE_WORKERS")
+      ->check(CLI::Range(1, 256))
+      ->capture_default_str();
+  serve->add_option("--http-threads", serve_config.http.threads,
+                    "connection threads (each keep-alive client or event stream holds one)")
+      ->envname("DISMANTLE_HTTP_THREADS")
+      ->check(CLI::Range(2, 1024))
+      ->capture_default_str();
+  serve->add_option("--default-threads", serve_config.limits.default_threads,
+                    "threads of a plan that does not ask (optimization D)")
+      ->envname("DISMANTLE_DEFAULT_THREADS")
+      ->check(CLI::Range(1, 1024))
+      ->capture_default_str();
+  serve->add_option("--max-threads", serve_config.limits.plan.max_threads,
+                    "most threads a plan may ask for")
+      ->envname("DISMANTLE_MAX_THREADS")
+      ->check(CLI::Range(1, 1024))
+      ->capture_default_str();
+  serve->add_option("--max-body-bytes", serve_config.limits.max_body_bytes,
+                    "largest JSON body")
+      ->envname("DISMANTLE_MAX_BODY_BYTES")
+      ->capture_default_str();
+  serve->add_option("--max-mesh-bytes", serve_config.limits.max_mesh_bytes,
+                    "largest mesh upload")
+      ->envname("DISMANTLE_MAX_MESH_BYTES")
+      ->capture_default_str();
+  serve->add_option("--max-bodies", serve_config.limits.scene.max_bodies, "bodies per scene")
+      ->envname("DISMANTLE_MAX_BODIES")
+      ->check(CLI::Range(1, 64))
+      ->capture_default_str();
+  serve->add_option("--max-triangles-per-mesh", serve_config.limits.scene.max_triangles_per_mesh,
+                    "triangles per mesh")
+      ->envname("DISMANTLE_MAX_TRIANGLES_PER_MESH")
+      ->capture_default_str();
+  serve->add_option("--max-triangles-per-scene",
+                    serve_config.limits.scene.max_triangles_per_scene, "triangles per scene")
+      ->envname("DISMANTLE_MAX_TRIANGLES_PER_SCENE")
+      ->capture_default_str();
+  serve->add_option("--max-demonstrations", serve_config.limits.max_demonstrations,
+                    "demonstrations per scene")
+      ->envname("DISMANTLE_MAX_DEMONSTRATIONS")
+      ->check(CLI::Range(0, 1024))
+      ->capture_default_str();
+  serve->add_option("--max-live-jobs", serve_config.limits.max_live_jobs,
+                    "jobs queued or running before new plans get 429")
+      ->envname("DISMANTLE_MAX_LIVE_JOBS")
+      ->check(CLI::Range(1, 1000000))
+      ->capture_default_str();
+  serve->add_option("--max-configurations", serve_config.limits.plan.max_configurations,
+                    "largest configuration budget a plan may ask for")
+      ->envname("DISMANTLE_MAX_CONFIGURATIONS")
+      ->check(CLI::Range(int64_t{1}, int64_t{1} << 40))
+      ->capture_default_str();
+  serve->add_option("--max-time-limit", serve_config.limits.plan.max_time_limit_s,
+                    "longest time budget a plan may ask for, seconds")
+      ->envname("DISMANTLE_MAX_TIME_LIMIT")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  serve->add_option("--max-event-streams", serve_config.limits.max_event_streams,
+                    "concurrent server-sent event streams")
+      ->envname("DISMANTLE_MAX_EVENT_STREAMS")
+      ->check(CLI::Range(0, 1024))
+      ->capture_default_str();
+  serve->add_option("--log-level", serve_config.log_level,
+                    "trace, debug, info, warn, error, critical or off")
+      ->envname("DISMANTLE_LOG_LEVEL")
+      ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "critical", "off"}))
+      ->capture_default_str();
+  serve->add_flag("!--no-access-log", serve_config.http.access_log, "do not log each request");
+  serve->add_option("--load", serve_config.load_scenes,
+                    "scene files stored at start unless a scene of that name exists");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? kExitOk : kExitBadInput;
   }
   try {
+    if (*serve) {
+      if (serve_config.limits.max_event_streams >= serve_config.http.threads) {
+        // Each stream holds a connection thread: leave threads for ordinary requests.
+        serve_config.limits.max_event_streams = std::max(0, serve_config.http.threads / 2);
+      }
+      return RunServe(serve_config);
+    }
     if (*check) return RunCheck(scene_file, bodies, json, settings);
-    if (*plan) return RunPlan(plan_args);
+    if (*plan) return RunPlanCommand(plan_args);
     if (*validate) return RunValidate(validate_file);
     if (*import_asap) return RunImportAsap(asap_dir, asap);
   } catch (const std::exception& e) {

@@ -26,22 +26,33 @@ dismantle_test(physics_tests
 dismantle_test(api_tests
   SOURCES api/*_test.cc
   LIBS dismantle_api nlohmann_json::nlohmann_json)
+dismantle_test(db_tests
+  SOURCES db/*_test.cc
+  LIBS dismantle_db SQLite::SQLite3)
 dismantle_test(cli_tests
   SOURCES cli/*_test.cc
   LIBS dismantle_core nlohmann_json::nlohmann_json)
-if(TARGET cli_tests)
-  add_dependencies(cli_tests dismantle)
-endif()
+# The real server on port 0: the HTTP session, hostile input, crash and restart.
+dismantle_test(server_tests
+  SOURCES server/*_test.cc
+  LIBS dismantle_api nlohmann_json::nlohmann_json)
+foreach(t cli_tests server_tests)
+  if(TARGET ${t})
+    add_dependencies(${t} dismantle)
+  endif()
+endforeach()
 
 # Scene families with analytic truth, shared by the physics tests and the benchmarks.
-add_library(dismantle_test_support STATIC support/scene_families.cc support/scene_files.cc)
+add_library(dismantle_test_support STATIC support/scene_families.cc support/scene_files.cc
+  support/bad_scenes.cc support/http_client.cc support/server_process.cc)
 target_link_libraries(dismantle_test_support
   PUBLIC dismantle_core dismantle_api
   PRIVATE nlohmann_json::nlohmann_json dismantle_warnings)
 target_compile_definitions(dismantle_test_support PRIVATE
   DISMANTLE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
-  DISMANTLE_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
-foreach(t core_tests physics_tests)
+  DISMANTLE_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
+  DISMANTLE_BINARY="$<TARGET_FILE:dismantle>")
+foreach(t core_tests physics_tests api_tests server_tests)
   if(TARGET ${t})
     target_link_libraries(${t} PRIVATE dismantle_test_support)
   endif()

@@ -1,0 +1,178 @@
+#include "api/http.h"
+
+#include <cstdio>
+#include <cstdlib>
+
+#include <nlohmann/json.hpp>
+
+namespace dismantle::api {
+
+const std::string* HttpRequest::Query(const std::string& name) const {
+  auto it = query.find(name);
+  return it == query.end() ? nullptr : &it->second;
+}
+
+std::string HttpRequest::Header(const std::string& name) const {
+  auto it = headers.find(name);
+  return it == headers.end() ? std::string() : it->second;
+}
+
+HttpResponse Json(int status, std::string body) {
+  HttpResponse r;
+  r.status = status;
+  r.body = std::move(body);
+  return r;
+}
+
+int HttpStatus(ErrorCode code) {
+  switch (code) {
+    case ErrorCode::kInvalidArgument:
+      return 422;
+    case ErrorCode::kNotFound:
+      return 404;
+    case ErrorCode::kAlreadyExists:
+    case ErrorCode::kFailedPrecondition:
+      return 409;
+    case ErrorCode::kResourceExhausted:
+      return 429;
+    case ErrorCode::kCancelled:
+      return 409;
+    case ErrorCode::kDeadlineExceeded:
+      return 504;
+    case ErrorCode::kUnimplemented:
+      return 501;
+    case ErrorCode::kUnavailable:
+      return 503;
+    case ErrorCode::kInternal:
+      return 500;
+  }
+  return 500;
+}
+
+namespace {
+
+struct Slug {
+  const char* slug;
+  const char* title;
+};
+
+Slug SlugOf(int status) {
+  switch (status) {
+    case 400:
+      return {"bad-request", "Bad request"};
+    case 404:
+      return {"not-found", "Not found"};
+    case 405:
+      return {"method-not-allowed", "Method not allowed"};
+    case 409:
+      return {"conflict", "Conflict"};
+    case 411:
+      return {"length-required", "Length required"};
+    case 413:
+      return {"payload-too-large", "Payload too large"};
+    case 415:
+      return {"unsupported-media-type", "Unsupported media type"};
+    case 422:
+      return {"invalid-input", "Invalid input"};
+    case 429:
+      return {"too-many-requests", "Too many requests"};
+    case 501:
+      return {"not-implemented", "Not implemented"};
+    case 503:
+      return {"unavailable", "Service unavailable"};
+    case 504:
+      return {"timeout", "Timed out"};
+    default:
+      return {"internal", "Internal server error"};
+  }
+}
+
+nlohmann::json ProblemObject(int status, const std::string& slug, const std::string& title,
+                             const std::string& detail) {
+  return nlohmann::json{{"type", "urn:dismantle:problem:" + slug},
+                        {"title", title},
+                        {"status", status},
+                        {"detail", detail}};
+}
+
+nlohmann::json ErrorObject(const Error& error) {
+  const int status = HttpStatus(error.code);
+  const Slug s = SlugOf(status);
+  // Internal errors never carry library text to the client; the log has it.
+  const std::string detail =
+      status >= 500 && error.code == ErrorCode::kInternal ? "internal error" : error.message;
+  nlohmann::json j = ProblemObject(status, s.slug, s.title, detail);
+  if (!error.violations.empty()) {
+    nlohmann::json errors = nlohmann::json::array();
+    for (const FieldViolation& v : error.violations) {
+      errors.push_back({{"pointer", v.pointer}, {"detail", v.detail}});
+    }
+    j["errors"] = std::move(errors);
+  }
+  return j;
+}
+
+}  // namespace
+
+std::string ProblemJson(const Error& error) { return ErrorObject(error).dump(); }
+
+HttpResponse Problem(const Error& error) {
+  HttpResponse r;
+  r.status = HttpStatus(error.code);
+  r.content_type = "application/problem+json";
+  r.body = ErrorObject(error).dump();
+  if (r.status == 429) r.headers.emplace_back("Retry-After", "5");
+  return r;
+}
+
+HttpResponse Problem(int status, const std::string& slug, const std::string& title,
+                     const std::string& detail) {
+  HttpResponse r;
+  r.status = status;
+  r.content_type = "application/problem+json";
+  r.body = ProblemObject(status, slug, title, detail).dump();
+  return r;
+}
+
+void Router::Add(const std::string& method, const std::string& path_template, Handler handler) {
+  std::string regex = "^";
+  for (size_t i = 0; i < path_template.size();) {
+    const char c = path_template[i];
+    if (c == '{') {
+      const size_t close = path_template.find('}', i);
+      if (close == std::string::npos) {
+        std::fprintf(stderr, "malformed route template %s\n", path_template.c_str());
+        std::abort();
+      }
+      regex += "([^/:]+)";
+      i = close + 1;
+    } else {
+      if (std::string_view(".+*?()[]^$|\\").find(c) != std::string_view::npos) regex += '\\';
+      regex += c;
+      ++i;
+    }
+  }
+  regex += "$";
+  routes_.push_back(Route{method, path_template, std::move(handler), regex});
+  compiled_.emplace_back(regex);
+}
+
+const Route* Router::Match(const std::string& method, const std::string& path,
+                           std::vector<std::string>* params, bool* path_known) const {
+  *path_known = false;
+  std::smatch m;
+  for (size_t i = 0; i < routes_.size(); ++i) {
+    if (!std::regex_match(path, m, compiled_[i])) continue;
+    if (routes_[i].method != method && !(method == "HEAD" && routes_[i].method == "GET")) {
+      *path_known = true;
+      continue;
+    }
+    params->clear();
+    for (size_t g = 1; g < m.size(); ++g)
+      params->push_back(m[g].str());
+    return &routes_[i];
+  }
+  return nullptr;
+}
+
+}  // namespace dismantle::api

@@ -1,0 +1,184 @@
+#include "api/planning.h"
+
+#include <cmath>
+#include <memory>
+
+#include <nlohmann/json.hpp>
+
+#include "api/json_parse.h"
+#include "api/stability_json.h"
+#include "core/geometry/body_geometry.h"
+#include "core/geometry/contact_graph.h"
+
+namespace dismantle {
+
+using nlohmann::json;
+
+Result<PlanRequest> ParsePlanRequest(std::string_view json_text, const PlanLimits& limits) {
+  PlanRequest request;
+  if (json_text.find_first_not_of(" \t\r\n") == std::string_view::npos) return request;
+  auto parsed = ParseJson(json_text);
+  if (!parsed) return tl::unexpected(parsed.error());
+  const json& j = *parsed;
+  if (!j.is_object()) return FailField("", "a plan request is a JSON object");
+  std::vector<FieldViolation> bad;
+  for (const auto& [key, value] : j.items()) {
+    const std::string pointer = "/" + EscapePointerToken(key);
+    if (key == "optimizations") {
+      std::string text;
+      if (value.is_string()) {
+        text = value.get<std::string>();
+      } else if (value.is_array()) {
+        for (size_t i = 0; i < value.size(); ++i) {
+          if (!value[i].is_string()) {
+            bad.push_back({pointer + "/" + std::to_string(i), "must be a letter A, B, C or D"});
+            continue;
+          }
+          if (!text.empty()) text += "+";
+          text += value[i].get<std::string>();
+        }
+        if (value.empty()) text = "none";
+      } else {
+        bad.push_back({pointer, "must be a list of letters (A, B, C, D) or \"none\""});
+        continue;
+      }
+      auto o = ParseOptimizations(text, pointer);
+      if (!o) {
+        bad.insert(bad.end(), o.error().violations.begin(), o.error().violations.end());
+      } else {
+        request.optimizations = *o;
+      }
+    } else if (key == "threads") {
+      if (!value.is_number_integer() || value.get<int64_t>() < 1 ||
+          value.get<int64_t>() > limits.max_threads) {
+        bad.push_back(
+            {pointer, "must be an integer from 1 to " + std::to_string(limits.max_threads)});
+      } else {
+        request.threads = value.get<int>();
+      }
+    } else if (key == "max_configurations") {
+      if (!value.is_number_integer() || value.get<int64_t>() < 1 ||
+          value.get<int64_t>() > limits.max_configurations) {
+        bad.push_back({pointer, "must be an integer from 1 to " +
+                                    std::to_string(limits.max_configurations)});
+      } else {
+        request.max_configurations = value.get<int64_t>();
+      }
+    } else if (key == "time_limit_s") {
+      if (!value.is_number() || !(value.get<double>() > 0.0) ||
+          value.get<double>() > limits.max_time_limit_s) {
+        char range[64];
+        std::snprintf(range, sizeof(range), "%g", limits.max_time_limit_s);
+        bad.push_back({pointer, std::string("must be a number > 0 and <= ") + range});
+      } else {
+        request.time_limit_s = value.get<double>();
+      }
+    } else if (key == "stability") {
+      if (!value.is_object()) {
+        bad.push_back({pointer, "must be an object of stability options"});
+        continue;
+      }
+      auto options = ParseStabilityOptions(value.dump(), pointer);
+      if (!options) {
+        const Error& e = options.error();
+        if (e.violations.empty()) {
+          bad.push_back({pointer, e.message});
+        } else {
+          bad.insert(bad.end(), e.violations.begin(), e.violations.end());
+        }
+      } else {
+        request.stability = *options;
+      }
+    } else {
+      bad.push_back({pointer, "unknown field"});
+    }
+  }
+  if (request.max_configurations > limits.max_configurations) {
+    request.max_configurations = limits.max_configurations;
+  }
+  if (request.time_limit_s > limits.max_time_limit_s) {
+    request.time_limit_s = limits.max_time_limit_s;
+  }
+  if (!bad.empty()) return Fail(ErrorCode::kInvalidArgument, "invalid plan request", bad);
+  return request;
+}
+
+std::string PlanRequestToJson(const PlanRequest& request) {
+  json j;
+  json letters = json::array();
+  const Optimizations& o = request.optimizations;
+  if (o.a) letters.push_back("A");
+  if (o.b) letters.push_back("B");
+  if (o.c) letters.push_back("C");
+  if (o.d) letters.push_back("D");
+  j["optimizations"] = letters;
+  if (request.threads > 0) j["threads"] = request.threads;
+  j["max_configurations"] = request.max_configurations;
+  j["time_limit_s"] = request.time_limit_s;
+  j["stability"] = json::parse(StabilityOptionsToJson(request.stability));
+  return j.dump();
+}
+
+Result<std::vector<std::vector<int>>> DemonstrationIndices(
+    const Scene& scene, const std::vector<std::vector<int>>& ids, const std::string& prefix) {
+  std::vector<std::vector<int>> out;
+  std::vector<FieldViolation> bad;
+  for (size_t d = 0; d < ids.size(); ++d) {
+    std::vector<int> demo;
+    uint64_t seen = 0;
+    for (size_t k = 0; k < ids[d].size(); ++k) {
+      const std::string pointer = prefix + "/" + std::to_string(d) + "/" + std::to_string(k);
+      const int index = scene.IndexOf(ids[d][k]);
+      if (index < 0) {
+        bad.push_back({pointer, "no body with id " + std::to_string(ids[d][k])});
+      } else if (scene.bodies[index].fixed) {
+        bad.push_back({pointer, "body " + std::to_string(ids[d][k]) + " is fixed"});
+      } else if (seen & (uint64_t{1} << index)) {
+        bad.push_back({pointer, "body " + std::to_string(ids[d][k]) + " is repeated"});
+      } else {
+        seen |= uint64_t{1} << index;
+        demo.push_back(index);
+      }
+    }
+    out.push_back(std::move(demo));
+  }
+  if (!bad.empty()) return Fail(ErrorCode::kInvalidArgument, "invalid demonstrations", bad);
+  return out;
+}
+
+Result<PlanResult> RunPlan(const Scene& scene, const std::vector<std::vector<int>>& demonstrations,
+                           const PlanRequest& request, TaskRunner& runner,
+                           const ProgressFn& progress, const CancelToken& cancel) {
+  GeometryOptions geometry_options;
+  geometry_options.cylinder_sides = request.stability.cylinder_sides;
+  auto geometry = BuildSceneGeometry(scene, geometry_options);
+  if (!geometry) return tl::unexpected(geometry.error());
+  auto contacts = BuildContactGraph(scene);
+  if (!contacts) return tl::unexpected(contacts.error());
+
+  PlanInput input;
+  input.root = scene.MovableMask();
+  input.demonstrations = demonstrations;
+  input.contact_graph = &*contacts;
+  PlanOptions options;
+  options.optimizations = request.optimizations;
+  options.max_configurations = request.max_configurations;
+  options.time_limit_s = request.time_limit_s;
+  const std::shared_ptr<const SceneGeometry> shared = *geometry;
+  const StabilityOptions stability_options = request.stability;
+  StabilityFn stability = [&scene, shared, stability_options](
+                              uint64_t mask, const CancelToken& token) -> Result<bool> {
+    auto report = CheckStability(scene, *shared, mask, stability_options, token);
+    if (!report) return tl::unexpected(report.error());
+    return report->stable;
+  };
+  return BuildDisassemblyGraph(input, stability, options, runner, progress, cancel);
+}
+
+std::string PlanProgressToJson(const PlanProgress& p) {
+  return json{{"level", p.level},         {"levels", p.levels},     {"evaluated", p.evaluated},
+              {"stable", p.stable},       {"attempts", p.attempts}, {"elapsed_s", p.elapsed_s}}
+      .dump();
+}
+
+}  // namespace dismantle

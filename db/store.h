@@ -1,0 +1,233 @@
+#pragma once
+// The SQLite store of the server: meshes, scenes, demonstrations, jobs and graphs in one file.
+// Documents (scenes, job requests, summaries) are stored as the JSON text the api/ layer made;
+// graphs are stored compactly as packed masks. No JSON parsing and no HTTP here.
+//
+// Durability: WAL, every write in BEGIN IMMEDIATE, synchronous=FULL on the commits that accept
+// a job. One process per database: Open() takes an exclusive lock on "<path>.lock" and fails
+// with kFailedPrecondition if another process holds it. Thread-safe: any method may be called
+// from any thread (writes are serialised; reads use their own connections and do not wait for
+// writes).
+//
+// Conventions of every method: a record's `created_at_ms` of 0 means "now"; an empty `id` of a
+// job or graph means "make one" (NewId); listings take `page_size` <= 0 as 50 and cap it at
+// 1000; errors are Result values, never exceptions.
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "core/common/error.h"
+#include "core/graph/disassembly_graph.h"
+
+namespace dismantle::db {
+
+/// A mesh as uploaded: content-addressed by the SHA-256 of its bytes (lower-case hex).
+struct MeshRecord {
+  std::string id;      ///< sha256 hex of `data`
+  std::string format;  ///< "obj" or "stl"
+  std::string data;    ///< the uploaded bytes
+  int64_t triangles = 0;
+  double volume = 0.0;
+  bool watertight = false;
+  int64_t created_at_ms = 0;
+};
+
+/// A scene: the normalised JSON the server returns (with "id" inside).
+struct SceneRecord {
+  std::string id;
+  std::string name;
+  int bodies = 0;
+  std::string json;  ///< the normalised scene document, as returned to clients
+  int64_t created_at_ms = 0;
+};
+
+/// A demonstration: body ids in assembly order.
+struct DemonstrationRecord {
+  std::string id;
+  std::string scene_id;
+  std::vector<int> order;
+  int64_t created_at_ms = 0;
+};
+
+/// Job states. kQueued and kRunning are live; the others are final.
+enum class JobState { kQueued, kRunning, kSucceeded, kFailed, kCancelled, kTruncated };
+/// "queued", "running", "succeeded", "failed", "cancelled", "truncated".
+const char* JobStateName(JobState state);
+/// Parses a JobStateName; nullopt for anything else.
+std::optional<JobState> ParseJobState(const std::string& name);
+inline bool IsFinal(JobState s) {
+  return s != JobState::kQueued && s != JobState::kRunning;
+}
+
+/// A job (a plan today, motions later). The JSON fields are documents made by api/.
+struct JobRecord {
+  std::string id;
+  std::string kind = "plan";  ///< "plan" or "motion"
+  std::string scene_id;
+  std::string graph_id;  ///< for a motion job: its graph; for a finished plan: the graph made
+  JobState state = JobState::kQueued;
+  std::string request_json;     ///< the validated request, normalised
+  std::string progress_json;    ///< last progress reported ("" if none)
+  std::string summary_json;     ///< the summary when known ("" if none)
+  std::string result_json;      ///< a job's result document other than a graph ("" if none)
+  std::string error_json;       ///< a problem object when failed ("" if none)
+  std::string idempotency_key;  ///< "" if none
+  std::string request_hash;     ///< hash of the request body, to detect key reuse
+  int attempts = 0;             ///< times a worker started it
+  int64_t created_at_ms = 0;
+  int64_t started_at_ms = 0;   ///< 0 if never started
+  int64_t finished_at_ms = 0;  ///< 0 if not final
+  bool cancel_requested = false;
+};
+
+/// A stored graph: its nodes (mask + how decided) in insertion order, compactly.
+struct GraphRecord {
+  std::string id;
+  std::string scene_id;
+  std::string job_id;
+  uint64_t root = 0;
+  std::vector<GraphNode> nodes;
+  std::string summary_json;
+  int64_t created_at_ms = 0;
+  /// Number of nodes: nodes.size() when the nodes are loaded, the stored count for a summary.
+  int64_t node_count = 0;
+};
+
+/// A page of a listing; `next_page_token` is "" on the last page.
+template <class T>
+struct Page {
+  std::vector<T> items;
+  std::string next_page_token;
+};
+
+/// What recovery did at start-up.
+struct RecoveryReport {
+  int requeued = 0;   ///< running jobs put back in the queue
+  int failed = 0;     ///< running jobs that had used every attempt, marked failed
+  int cancelled = 0;  ///< running jobs whose cancel had been requested, marked cancelled
+};
+
+struct StoreOptions {
+  int max_attempts = 3;        ///< a job started this many times and lost again is failed
+  int busy_timeout_ms = 5000;  ///< SQLite busy timeout
+  int reader_connections = 4;  ///< read-only connections for concurrent reads (1..64)
+  /// The clock for timestamps the store sets itself (claims, finishes); NowMs when empty.
+  std::function<int64_t()> now_ms;
+};
+
+class Store {
+ public:
+  virtual ~Store() = default;
+
+  /// Opens (creating if needed) the database at `path`, creates its folder, locks
+  /// "<path>.lock", applies migrations (PRAGMA user_version) and the pragmas.
+  /// Errors: kFailedPrecondition if another process (or another Store of this process) holds
+  /// the lock (the message says so and names the lock file) or if the schema is newer than this
+  /// binary; kInvalidArgument for bad options; kInternal/kUnavailable for SQLite or file-system
+  /// failures.
+  static Result<std::unique_ptr<Store>> Open(const std::string& path,
+                                             const StoreOptions& options = {});
+
+  /// Schema version after migrations.
+  virtual int schema_version() const = 0;
+  /// "ok", or the messages of PRAGMA integrity_check.
+  virtual Result<std::string> IntegrityCheck() = 0;
+  /// At start-up: running jobs go back to queued (attempts kept), or to failed with the error
+  /// document `lost_error_json` once attempts >= max_attempts; a running job whose cancel was
+  /// requested becomes cancelled. One transaction.
+  virtual Result<RecoveryReport> RecoverJobs(const std::string& lost_error_json) = 0;
+
+  // Meshes. PutMesh is idempotent: the same id again keeps the first record; returns true if
+  // it was new.
+  virtual Result<bool> PutMesh(const MeshRecord& mesh) = 0;
+  /// Errors: kNotFound.
+  virtual Result<MeshRecord> GetMesh(const std::string& id) = 0;
+
+  // Scenes. Ids are made by the caller (random, unique).
+  /// Inserts a scene; returns true. Errors: kAlreadyExists if the id is taken.
+  virtual Result<bool> PutScene(const SceneRecord& scene) = 0;
+  /// Errors: kNotFound.
+  virtual Result<SceneRecord> GetScene(const std::string& id) = 0;
+  /// Newest first; `page_token` "" for the first page. Items carry no `json` (summary only).
+  /// Errors: kInvalidArgument for a malformed token.
+  virtual Result<Page<SceneRecord>> ListScenes(int page_size, const std::string& page_token) = 0;
+  /// Deletes a scene and, in the same transaction, its demonstrations, final jobs and graphs.
+  /// Errors: kNotFound; kFailedPrecondition if one of its jobs is queued or running.
+  virtual Result<bool> DeleteScene(const std::string& id) = 0;
+
+  // Demonstrations. Errors: kNotFound when the scene does not exist; kAlreadyExists if the id
+  // is taken.
+  virtual Result<bool> PutDemonstration(const DemonstrationRecord& demo) = 0;
+  /// Oldest first (assembly demonstrations keep the order they were added).
+  virtual Result<std::vector<DemonstrationRecord>> ListDemonstrations(
+      const std::string& scene_id) = 0;
+
+  // Jobs.
+  /// Inserts a queued job, durably (synchronous=FULL) before returning; state, attempts,
+  /// progress, summary, result, error, start/finish times and the cancel flag of `job` are
+  /// ignored. If `idempotency_key` is set and a job with that key exists, nothing is inserted:
+  /// returns the existing job (its id differs from a proposed `job.id`; the caller compares
+  /// request_hash). Errors: kNotFound (scene, or `graph_id` when set), kResourceExhausted when
+  /// `max_live` jobs are already queued or running (0 = no limit), kAlreadyExists if `job.id`
+  /// is taken.
+  virtual Result<JobRecord> EnqueueJob(const JobRecord& job, int max_live = 0) = 0;
+  /// Errors: kNotFound.
+  virtual Result<JobRecord> GetJob(const std::string& id) = 0;
+  /// Newest first, optionally of one scene ("" = all). Errors: kInvalidArgument (token).
+  virtual Result<Page<JobRecord>> ListJobs(const std::string& scene_id, int page_size,
+                                           const std::string& page_token) = 0;
+  /// The oldest queued job becomes running (attempts + 1, started_at set); nullopt if none.
+  /// Durable (synchronous=FULL), so a job lost in a crash is counted as an attempt.
+  virtual Result<std::optional<JobRecord>> ClaimNextJob() = 0;
+  /// Stores the last progress of a running job (cheap; synchronous=NORMAL: survives a process
+  /// crash, may be lost on power loss). Returns false, storing nothing, if the job is not
+  /// running. Errors: kNotFound.
+  virtual Result<bool> UpdateJobProgress(const std::string& id,
+                                         const std::string& progress_json) = 0;
+  /// Whether a cancel was requested (a worker polls this from a read connection; it never waits
+  /// for a write). Errors: kNotFound.
+  virtual Result<bool> IsCancelRequested(const std::string& id) = 0;
+  /// Marks cancel requested. A queued job becomes cancelled at once (returns it so); a running
+  /// one keeps running until its worker stops. Final jobs are unchanged.
+  /// Errors: kNotFound.
+  virtual Result<JobRecord> RequestCancel(const std::string& id) = 0;
+  /// Ends a running job: state (final), summary, result, error and, if `graph` is given, the
+  /// graph inserted in the same transaction (job.graph_id = graph->id; the graph's empty
+  /// scene_id, job_id and id default to the job's scene, the job and a new id).
+  /// Errors: kInvalidArgument if `state` is not final; kNotFound; kFailedPrecondition if the
+  /// job is not running; kAlreadyExists if the graph id is taken.
+  virtual Result<bool> FinishJob(const std::string& id, JobState state,
+                                 const std::string& summary_json, const std::string& result_json,
+                                 const std::string& error_json,
+                                 const std::optional<GraphRecord>& graph) = 0;
+  /// Puts a running job back in the queue (graceful shutdown); attempts are kept. Returns true
+  /// if requeued, false if it became cancelled instead because its cancel had been requested.
+  /// Errors: kNotFound; kFailedPrecondition if the job is not running.
+  virtual Result<bool> RequeueJob(const std::string& id) = 0;
+  /// Number of queued and of running jobs.
+  virtual Result<std::pair<int64_t, int64_t>> CountLiveJobs() = 0;
+
+  // Graphs.
+  /// Errors: kNotFound.
+  virtual Result<GraphRecord> GetGraph(const std::string& id) = 0;
+  /// The summary only (no nodes; node_count set). Errors: kNotFound.
+  virtual Result<GraphRecord> GetGraphSummary(const std::string& id) = 0;
+
+  // Maintenance.
+  /// Checkpoints the WAL into the database and truncates it (call when idle). Returns false if
+  /// readers kept it from completing (try again later).
+  virtual Result<bool> CheckpointWal() = 0;
+};
+
+/// A new random id: 128 bits, 32 lower-case hex characters (not sequential, not guessable).
+std::string NewId();
+/// SHA-256 of `bytes`, lower-case hex.
+std::string Sha256Hex(const std::string& bytes);
+/// Milliseconds since the Unix epoch.
+int64_t NowMs();
+
+}  // namespace dismantle::db

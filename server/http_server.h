@@ -1,0 +1,50 @@
+#pragma once
+// The HTTP adapter: cpp-httplib (the only file that includes it is http_server.cc) in front of
+// the api::Router, with the guards the Debian 0.11.4 build needs (body limits before the body is
+// read, no chunked or compressed bodies, a real listen backlog, no SO_REUSEPORT, TCP_NODELAY).
+
+#include <memory>
+#include <string>
+
+#include "api/http.h"
+#include "api/metrics.h"
+#include "core/common/error.h"
+
+namespace dismantle {
+
+struct HttpServerOptions {
+  std::string host = "127.0.0.1";
+  int port = 8080;            ///< 0 picks a free port
+  int threads = 32;           ///< connection threads (each keep-alive client holds one)
+  size_t max_body_bytes = 8u << 20;
+  size_t max_mesh_bytes = 32u << 20;  ///< for POST /v1/meshes
+  int read_timeout_s = 5;
+  int write_timeout_s = 10;
+  int keep_alive_timeout_s = 5;
+  int keep_alive_max_count = 100;
+  int listen_backlog = 1024;
+  bool access_log = true;
+  std::string static_dir;  ///< served at / when set (the viewer)
+};
+
+class HttpServer {
+ public:
+  HttpServer(const api::Router& router, api::Metrics& metrics, HttpServerOptions options);
+  ~HttpServer();
+  HttpServer(const HttpServer&) = delete;
+  HttpServer& operator=(const HttpServer&) = delete;
+
+  /// Binds the listening socket; returns the port (the chosen one when options.port is 0).
+  /// Errors: kUnavailable when the address is taken or cannot be bound.
+  Result<int> Bind();
+  /// Serves until Stop(); call after Bind().
+  void Run();
+  /// Stops accepting and returns Run() once open requests end. Safe from any thread.
+  void Stop();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace dismantle

@@ -1,0 +1,189 @@
+#include "server/job_runner.h"
+
+#include <chrono>
+
+#include <spdlog/spdlog.h>
+
+#include "api/plan_json.h"
+#include "api/planning.h"
+#include "server/thread_pool.h"
+
+namespace dismantle {
+
+JobRunner::JobRunner(db::Store& store, api::Metrics& metrics, JobRunnerOptions options)
+    : store_(store), metrics_(metrics), options_(options) {}
+
+JobRunner::~JobRunner() { Stop(); }
+
+void JobRunner::Start() {
+  std::lock_guard<std::mutex> lock(mu_);
+  stopping_ = false;
+  for (int i = 0; i < options_.workers; ++i)
+    threads_.emplace_back([this] { WorkerLoop(); });
+}
+
+void JobRunner::Stop() {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (threads_.empty()) return;
+    stopping_ = true;
+    for (auto& [id, run] : running_)
+      run.cancel.Cancel();
+  }
+  wake_.notify_all();
+  for (std::thread& t : threads_)
+    t.join();
+  threads_.clear();
+}
+
+void JobRunner::Wake() {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    ++wakes_;
+  }
+  wake_.notify_one();
+}
+
+void JobRunner::Cancel(const std::string& job_id) {
+  std::lock_guard<std::mutex> lock(mu_);
+  auto it = running_.find(job_id);
+  if (it == running_.end()) return;
+  it->second.user_cancel = true;
+  it->second.cancel.Cancel();
+}
+
+std::optional<std::string> JobRunner::LiveProgress(const std::string& job_id) {
+  std::lock_guard<std::mutex> lock(mu_);
+  auto it = running_.find(job_id);
+  if (it == running_.end() || it->second.progress_json.empty()) return std::nullopt;
+  return it->second.progress_json;
+}
+
+void JobRunner::WorkerLoop() {
+  for (;;) {
+    {
+      std::unique_lock<std::mutex> lock(mu_);
+      if (stopping_) return;
+    }
+    auto claimed = store_.ClaimNextJob();
+    if (!claimed) {
+      spdlog::error("claiming a job failed: {}", claimed.error().ToString());
+    } else if (*claimed) {
+      RunJob(**claimed);
+      continue;
+    }
+    // Nothing queued: sleep until woken (a new job) or the poll interval passes.
+    std::unique_lock<std::mutex> lock(mu_);
+    if (stopping_) return;
+    if (wakes_ == 0) {
+      wake_.wait_for(lock, std::chrono::duration<double>(options_.poll_interval_s),
+                     [this] { return stopping_ || wakes_ > 0; });
+    }
+    if (wakes_ > 0) --wakes_;
+  }
+}
+
+void JobRunner::RunJob(const db::JobRecord& job) {
+  using Clock = std::chrono::steady_clock;
+  CancelToken cancel;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    Running& run = running_[job.id];
+    run.cancel = cancel;
+    // A cancel that arrived between the claim and now.
+    if (job.cancel_requested || stopping_) {
+      run.user_cancel = job.cancel_requested;
+      cancel.Cancel();
+    }
+  }
+  spdlog::info("job {} started (attempt {})", job.id, job.attempts);
+  auto finish = [&](db::JobState state, const std::string& summary, const std::string& error,
+                    const std::optional<db::GraphRecord>& graph) {
+    std::string last_progress;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      last_progress = running_[job.id].progress_json;
+    }
+    if (!last_progress.empty()) (void)store_.UpdateJobProgress(job.id, last_progress);
+    auto done = store_.FinishJob(job.id, state, summary, "", error, graph);
+    if (!done) spdlog::error("job {}: storing the result failed: {}", job.id, done.error().ToString());
+    metrics_.JobFinished(db::JobStateName(state));
+    spdlog::info("job {} {}", job.id, db::JobStateName(state));
+  };
+  auto fail = [&](const Error& error) {
+    finish(db::JobState::kFailed, "", api::ProblemJson(error), std::nullopt);
+  };
+
+  auto work = [&]() {
+    // The request was validated when it was accepted; the limits here only guard a stored row.
+    PlanLimits generous;
+    generous.max_threads = 1024;
+    generous.max_configurations = INT64_MAX;
+    generous.max_time_limit_s = 1e9;
+    auto request = ParsePlanRequest(job.request_json, generous);
+    if (!request) return fail(request.error());
+    auto record = store_.GetScene(job.scene_id);
+    if (!record) return fail(record.error());
+    auto scene = api::ParseStoredScene(store_, record->json);
+    if (!scene) return fail(scene.error());
+    auto demos = store_.ListDemonstrations(job.scene_id);
+    if (!demos) return fail(demos.error());
+    std::vector<std::vector<int>> ids;
+    for (const db::DemonstrationRecord& d : *demos)
+      ids.push_back(d.order);
+    auto indices = DemonstrationIndices(*scene, ids, "/demonstrations");
+    if (!indices) return fail(indices.error());
+
+    ThreadRunner runner(std::max(1, request->threads));
+    auto last_store = Clock::now();
+    ProgressFn progress = [&](const PlanProgress& p) {
+      const std::string text = PlanProgressToJson(p);
+      {
+        std::lock_guard<std::mutex> lock(mu_);
+        running_[job.id].progress_json = text;
+      }
+      if (Clock::now() - last_store >
+          std::chrono::duration<double>(options_.progress_store_interval_s)) {
+        last_store = Clock::now();
+        (void)store_.UpdateJobProgress(job.id, text);
+      }
+    };
+    auto result = RunPlan(*scene, *indices, *request, runner, progress, cancel);
+    if (!result) return fail(result.error());
+    metrics_.AddSimulations(result->counters.attempts);
+    bool user_cancel = false, shutdown = false;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      user_cancel = running_[job.id].user_cancel;
+      shutdown = stopping_ && !user_cancel;
+    }
+    if (shutdown && result->counters.truncated) {
+      // Stopped by a graceful shutdown: the job runs again from the start next time.
+      auto requeued = store_.RequeueJob(job.id);
+      if (!requeued) spdlog::error("job {}: requeue failed: {}", job.id, requeued.error().ToString());
+      spdlog::info("job {} requeued (shutdown)", job.id);
+      return;
+    }
+    const std::string summary =
+        PlanSummaryObjectJson(*result, *scene, request->optimizations);
+    if (user_cancel && result->counters.truncated) {
+      finish(db::JobState::kCancelled, summary, "", std::nullopt);
+      return;
+    }
+    db::GraphRecord graph;
+    graph.id = db::NewId();
+    graph.scene_id = job.scene_id;
+    graph.job_id = job.id;
+    graph.root = result->graph.root();
+    graph.nodes = result->graph.nodes();
+    graph.summary_json = summary;
+    graph.created_at_ms = db::NowMs();
+    finish(result->counters.truncated ? db::JobState::kTruncated : db::JobState::kSucceeded,
+           summary, "", graph);
+  };
+  work();
+  std::lock_guard<std::mutex> lock(mu_);
+  running_.erase(job.id);
+}
+
+}  // namespace dismantle

@@ -1,0 +1,28 @@
+#pragma once
+// `dismantle serve`: the store, the job workers and the HTTP server in one process, with
+// recovery at start-up and a graceful stop on SIGTERM or SIGINT.
+
+#include <string>
+#include <vector>
+
+#include "api/service.h"
+#include "server/http_server.h"
+
+namespace dismantle {
+
+struct ServeConfig {
+  HttpServerOptions http;
+  std::string db_path = "data/dismantle.db";
+  int workers = 1;  ///< plan jobs run at once
+  api::ServiceLimits limits;
+  std::string log_level = "info";
+  /// Scene files stored at start-up unless a scene of the same name exists (the examples).
+  std::vector<std::string> load_scenes;
+};
+
+/// Runs the server until SIGTERM/SIGINT. Returns the process exit code: 0 after a graceful
+/// stop, 1 when the store or the socket cannot be opened (another server holds the database,
+/// the port is taken).
+int RunServe(const ServeConfig& config);
+
+}  // namespace dismantle
