@@ -1,0 +1,130 @@
+#include "db/schema.h"
+
+#include <array>
+#include <string>
+
+#include "db/sqlite_handle.h"
+
+namespace dismantle::db {
+namespace {
+
+// Migration N (1-based) takes user_version from N-1 to N. Never edit a released migration:
+// append a new one (ALTER TABLE, new index, data fix) to kMigrations.
+//
+// STRICT tables reject values of the wrong type. Listings page on (created_at_ms, id) newest
+// first; the queue is read oldest first by (state, created_at_ms, rowid). Graph nodes are a
+// BLOB of 9 bytes per node, kept as the last column so that reading a summary never touches
+// the blob's overflow pages. jobs.graph_id and graphs.job_id point at each other; both are
+// ON DELETE SET NULL so that deleting a scene cascades in one statement.
+constexpr const char* kMigration1 = R"sql(
+CREATE TABLE meshes (
+  id TEXT PRIMARY KEY,
+  format TEXT NOT NULL CHECK (format IN ('obj', 'stl')),
+  triangles INTEGER NOT NULL,
+  volume REAL NOT NULL,
+  watertight INTEGER NOT NULL CHECK (watertight IN (0, 1)),
+  created_at_ms INTEGER NOT NULL,
+  data BLOB NOT NULL
+) STRICT;
+
+CREATE TABLE scenes (
+  id TEXT PRIMARY KEY,
+  name TEXT NOT NULL,
+  bodies INTEGER NOT NULL,
+  created_at_ms INTEGER NOT NULL,
+  json TEXT NOT NULL
+) STRICT;
+CREATE INDEX scenes_by_time ON scenes (created_at_ms, id);
+
+CREATE TABLE demonstrations (
+  id TEXT PRIMARY KEY,
+  scene_id TEXT NOT NULL REFERENCES scenes (id) ON DELETE CASCADE,
+  created_at_ms INTEGER NOT NULL,
+  body_order BLOB NOT NULL
+) STRICT;
+CREATE INDEX demonstrations_by_scene ON demonstrations (scene_id, created_at_ms);
+
+CREATE TABLE graphs (
+  id TEXT PRIMARY KEY,
+  scene_id TEXT NOT NULL REFERENCES scenes (id) ON DELETE CASCADE,
+  job_id TEXT REFERENCES jobs (id) ON DELETE SET NULL,
+  root INTEGER NOT NULL,
+  node_count INTEGER NOT NULL,
+  created_at_ms INTEGER NOT NULL,
+  summary_json TEXT NOT NULL,
+  nodes BLOB NOT NULL CHECK (length(nodes) = 9 * node_count)
+) STRICT;
+CREATE INDEX graphs_by_scene ON graphs (scene_id);
+CREATE INDEX graphs_by_job ON graphs (job_id);
+
+CREATE TABLE jobs (
+  id TEXT PRIMARY KEY,
+  kind TEXT NOT NULL,
+  scene_id TEXT NOT NULL REFERENCES scenes (id) ON DELETE CASCADE,
+  graph_id TEXT REFERENCES graphs (id) ON DELETE SET NULL,
+  state TEXT NOT NULL CHECK (state IN
+    ('queued', 'running', 'succeeded', 'failed', 'cancelled', 'truncated')),
+  request_json TEXT NOT NULL,
+  progress_json TEXT NOT NULL DEFAULT '',
+  summary_json TEXT NOT NULL DEFAULT '',
+  result_json TEXT NOT NULL DEFAULT '',
+  error_json TEXT NOT NULL DEFAULT '',
+  idempotency_key TEXT UNIQUE,
+  request_hash TEXT NOT NULL DEFAULT '',
+  attempts INTEGER NOT NULL DEFAULT 0,
+  cancel_requested INTEGER NOT NULL DEFAULT 0 CHECK (cancel_requested IN (0, 1)),
+  created_at_ms INTEGER NOT NULL,
+  started_at_ms INTEGER NOT NULL DEFAULT 0,
+  finished_at_ms INTEGER NOT NULL DEFAULT 0
+) STRICT;
+CREATE INDEX jobs_by_time ON jobs (created_at_ms, id);
+CREATE INDEX jobs_by_scene ON jobs (scene_id, created_at_ms, id);
+CREATE INDEX jobs_by_state ON jobs (state, created_at_ms);
+CREATE INDEX jobs_by_graph ON jobs (graph_id);
+)sql";
+
+constexpr std::array<const char*, 1> kMigrations = {kMigration1};
+
+Result<int> UserVersion(sqlite3* db) {
+  Result<Statement> stmt = Statement::Prepare(db, "PRAGMA user_version");
+  if (!stmt) return tl::unexpected(stmt.error());
+  Result<bool> row = stmt->Step();
+  if (!row) return tl::unexpected(row.error());
+  if (!*row) return Fail(ErrorCode::kInternal, "PRAGMA user_version returned no row");
+  return stmt->Int(0);
+}
+
+}  // namespace
+
+int LatestSchemaVersion() {
+  return static_cast<int>(kMigrations.size());
+}
+
+Result<int> Migrate(sqlite3* db) {
+  Result<int> version = UserVersion(db);
+  if (!version) return version;
+  if (*version > LatestSchemaVersion()) {
+    return Fail(ErrorCode::kFailedPrecondition,
+                "database schema version " + std::to_string(*version) +
+                    " is newer than this binary's " + std::to_string(LatestSchemaVersion()));
+  }
+  // The caller holds the store's exclusive lock, so no other connection migrates meanwhile.
+  while (*version < LatestSchemaVersion()) {
+    const int next = *version + 1;
+    if (Result<void> r = Exec(db, "BEGIN IMMEDIATE"); !r) return tl::unexpected(r.error());
+    Result<void> step = Exec(db, kMigrations[next - 1]);
+    // user_version cannot be a bound parameter; `next` is our own integer.
+    const std::string set_version = "PRAGMA user_version = " + std::to_string(next);
+    if (step) step = Exec(db, set_version.c_str());
+    if (step) step = Exec(db, "COMMIT");
+    if (!step) {
+      (void)Exec(db, "ROLLBACK");
+      return Fail(step.error().code,
+                  "migration " + std::to_string(next) + " failed: " + step.error().message);
+    }
+    version = next;
+  }
+  return version;
+}
+
+}  // namespace dismantle::db

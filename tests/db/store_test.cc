@@ -1,0 +1,636 @@
+#include "db/store.h"
+
+#include <atomic>
+#include <set>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <sqlite3.h>
+
+#include "tests/db/store_test_util.h"
+#include "tests/db/temp_dir.h"
+
+namespace dismantle::db {
+namespace {
+
+using testing::MakeJob;
+using testing::MakeScene;
+using testing::TempDir;
+
+// Reads one value of `sql` through a separate raw connection (what an operator would see).
+std::string RawQuery(const std::string& path, const std::string& sql) {
+  sqlite3* db = nullptr;
+  std::string out;
+  if (sqlite3_open_v2(path.c_str(), &db, SQLITE_OPEN_READONLY, nullptr) == SQLITE_OK) {
+    sqlite3_stmt* stmt = nullptr;
+    if (sqlite3_prepare_v2(db, sql.c_str(), -1, &stmt, nullptr) == SQLITE_OK &&
+        sqlite3_step(stmt) == SQLITE_ROW) {
+      const unsigned char* text = sqlite3_column_text(stmt, 0);
+      if (text != nullptr) out = reinterpret_cast<const char*>(text);
+    }
+    sqlite3_finalize(stmt);
+  }
+  sqlite3_close(db);
+  return out;
+}
+
+class StoreTest : public ::testing::Test {
+ protected:
+  void SetUp() override { Reopen(); }
+
+  StoreOptions Options() {
+    StoreOptions options;
+    options.max_attempts = 2;
+    options.now_ms = [this] {
+      return clock_.load();
+    };
+    return options;
+  }
+
+  // Closes the store (as a crash or restart would) and opens it again.
+  void Reopen() {
+    dut_.reset();
+    Result<std::unique_ptr<Store>> store = Store::Open(path(), Options());
+    ASSERT_TRUE(store) << store.error().ToString();
+    dut_ = std::move(*store);
+  }
+
+  std::string path() const { return dir_.File("data/dismantle.db"); }
+
+  // Puts a scene and returns its id.
+  std::string AddScene(const std::string& id, int64_t created_at_ms = 0) {
+    Result<bool> put = dut_->PutScene(MakeScene(id, created_at_ms));
+    EXPECT_TRUE(put) << put.error().ToString();
+    return id;
+  }
+
+  // Enqueues a job and claims it; returns the running job.
+  JobRecord StartJob(const std::string& scene_id) {
+    Result<JobRecord> job = dut_->EnqueueJob(MakeJob(scene_id));
+    EXPECT_TRUE(job) << job.error().ToString();
+    Result<std::optional<JobRecord>> claimed = dut_->ClaimNextJob();
+    EXPECT_TRUE(claimed && claimed->has_value());
+    EXPECT_EQ((*claimed)->id, job->id);
+    return **claimed;
+  }
+
+  TempDir dir_;
+  std::atomic<int64_t> clock_{1'700'000'000'000};
+  std::unique_ptr<Store> dut_;
+};
+
+// Open creates the folder, enables WAL and applies migration 1; reopening keeps the version.
+TEST_F(StoreTest, OpenAppliesSchemaAndWal) {
+  EXPECT_EQ(dut_->schema_version(), 1);
+  EXPECT_EQ(RawQuery(path(), "PRAGMA journal_mode"), "wal");
+  EXPECT_EQ(RawQuery(path(), "PRAGMA user_version"), "1");
+  Reopen();
+  EXPECT_EQ(dut_->schema_version(), 1);
+  DB_ASSERT_OK_AND_ASSIGN(check, dut_->IntegrityCheck());
+  EXPECT_EQ(check, "ok");
+  DB_ASSERT_OK_AND_ASSIGN(checkpointed, dut_->CheckpointWal());
+  EXPECT_TRUE(checkpointed);
+}
+
+// A database from a newer binary is refused rather than misread.
+TEST_F(StoreTest, NewerSchemaIsRefused) {
+  dut_.reset();
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open(path().c_str(), &db), SQLITE_OK);
+  ASSERT_EQ(sqlite3_exec(db, "PRAGMA user_version = 99", nullptr, nullptr, nullptr), SQLITE_OK);
+  sqlite3_close(db);
+  Result<std::unique_ptr<Store>> store = Store::Open(path(), Options());
+  ASSERT_FALSE(store);
+  EXPECT_EQ(store.error().code, ErrorCode::kFailedPrecondition);
+  EXPECT_NE(store.error().message.find("99"), std::string::npos);
+}
+
+// Bad options and paths are kInvalidArgument.
+TEST_F(StoreTest, BadOptions) {
+  StoreOptions options;
+  options.reader_connections = 0;
+  EXPECT_EQ(Store::Open(dir_.File("x.db"), options).error().code, ErrorCode::kInvalidArgument);
+  EXPECT_EQ(Store::Open(":memory:").error().code, ErrorCode::kInvalidArgument);
+  EXPECT_EQ(Store::Open("").error().code, ErrorCode::kInvalidArgument);
+}
+
+// A second Store on the same file in this process fails while the first lives, then works.
+TEST_F(StoreTest, SecondOpenInProcessFails) {
+  Result<std::unique_ptr<Store>> second = Store::Open(path(), Options());
+  ASSERT_FALSE(second);
+  EXPECT_EQ(second.error().code, ErrorCode::kFailedPrecondition);
+  EXPECT_NE(second.error().message.find(path() + ".lock"), std::string::npos)
+      << second.error().message;
+  dut_.reset();
+  Result<std::unique_ptr<Store>> third = Store::Open(path(), Options());
+  EXPECT_TRUE(third) << third.error().ToString();
+}
+
+// Meshes are content-addressed: the same id again keeps the first record.
+TEST_F(StoreTest, MeshRoundTrip) {
+  MeshRecord mesh;
+  mesh.data = std::string("solid \0\x01\xff binary", 17);
+  mesh.id = Sha256Hex(mesh.data);
+  mesh.format = "stl";
+  mesh.triangles = 12;
+  mesh.volume = 0.125;
+  mesh.watertight = true;
+  mesh.created_at_ms = 42;
+  DB_ASSERT_OK_AND_ASSIGN(fresh, dut_->PutMesh(mesh));
+  EXPECT_TRUE(fresh);
+  MeshRecord again = mesh;
+  again.triangles = 99;
+  DB_ASSERT_OK_AND_ASSIGN(fresh_again, dut_->PutMesh(again));
+  EXPECT_FALSE(fresh_again);
+  DB_ASSERT_OK_AND_ASSIGN(got, dut_->GetMesh(mesh.id));
+  EXPECT_EQ(got.id, mesh.id);
+  EXPECT_EQ(got.format, "stl");
+  EXPECT_EQ(got.data, mesh.data);
+  EXPECT_EQ(got.triangles, 12);
+  EXPECT_DOUBLE_EQ(got.volume, 0.125);
+  EXPECT_TRUE(got.watertight);
+  EXPECT_EQ(got.created_at_ms, 42);
+  EXPECT_EQ(dut_->GetMesh("nope").error().code, ErrorCode::kNotFound);
+  // A format the schema does not know is refused by its CHECK constraint.
+  MeshRecord bad = mesh;
+  bad.id = "other";
+  bad.format = "ply";
+  EXPECT_FALSE(dut_->PutMesh(bad));
+}
+
+// Scenes come back as stored; an id cannot be reused; a missing one is kNotFound.
+TEST_F(StoreTest, SceneRoundTrip) {
+  const SceneRecord scene = MakeScene("s1", 1234);
+  DB_ASSERT_OK(dut_->PutScene(scene));
+  DB_ASSERT_OK_AND_ASSIGN(got, dut_->GetScene("s1"));
+  EXPECT_EQ(got.id, "s1");
+  EXPECT_EQ(got.name, scene.name);
+  EXPECT_EQ(got.bodies, 3);
+  EXPECT_EQ(got.json, scene.json);
+  EXPECT_EQ(got.created_at_ms, 1234);
+  EXPECT_EQ(dut_->PutScene(scene).error().code, ErrorCode::kAlreadyExists);
+  EXPECT_EQ(dut_->GetScene("s2").error().code, ErrorCode::kNotFound);
+  // created_at_ms 0 is "now" from the injected clock.
+  DB_ASSERT_OK(dut_->PutScene(MakeScene("s2")));
+  EXPECT_EQ(dut_->GetScene("s2")->created_at_ms, clock_.load());
+}
+
+// Demonstrations keep their order and come back oldest first.
+TEST_F(StoreTest, DemonstrationRoundTrip) {
+  AddScene("s1");
+  DB_ASSERT_OK(dut_->PutDemonstration({"d2", "s1", {2, 1, 0}, 20}));
+  DB_ASSERT_OK(dut_->PutDemonstration({"d1", "s1", {0, 1, 2}, 10}));
+  DB_ASSERT_OK(dut_->PutDemonstration({"d3", "s1", {}, 20}));
+  DB_ASSERT_OK_AND_ASSIGN(demos, dut_->ListDemonstrations("s1"));
+  ASSERT_EQ(demos.size(), 3u);
+  EXPECT_EQ(demos[0].id, "d1");
+  EXPECT_EQ(demos[0].order, (std::vector<int>{0, 1, 2}));
+  EXPECT_EQ(demos[1].id, "d2");
+  EXPECT_EQ(demos[1].order, (std::vector<int>{2, 1, 0}));
+  EXPECT_EQ(demos[2].id, "d3");
+  EXPECT_TRUE(demos[2].order.empty());
+  EXPECT_EQ(demos[0].scene_id, "s1");
+  EXPECT_EQ(demos[0].created_at_ms, 10);
+  EXPECT_EQ(dut_->PutDemonstration({"d4", "nope", {0}, 0}).error().code, ErrorCode::kNotFound);
+  EXPECT_EQ(dut_->ListDemonstrations("nope").error().code, ErrorCode::kNotFound);
+}
+
+// Every field of a job survives the store; the store sets state and counters itself.
+TEST_F(StoreTest, JobRoundTrip) {
+  AddScene("s1");
+  JobRecord job = MakeJob("s1", 555, "j1");
+  job.kind = "plan";
+  job.idempotency_key = "key-1";
+  job.state = JobState::kSucceeded;  // ignored: a new job is queued
+  job.attempts = 7;                  // ignored
+  DB_ASSERT_OK_AND_ASSIGN(queued, dut_->EnqueueJob(job));
+  EXPECT_EQ(queued.id, "j1");
+  EXPECT_EQ(queued.state, JobState::kQueued);
+  EXPECT_EQ(queued.attempts, 0);
+  DB_ASSERT_OK_AND_ASSIGN(got, dut_->GetJob("j1"));
+  EXPECT_EQ(got.id, "j1");
+  EXPECT_EQ(got.kind, "plan");
+  EXPECT_EQ(got.scene_id, "s1");
+  EXPECT_EQ(got.graph_id, "");
+  EXPECT_EQ(got.state, JobState::kQueued);
+  EXPECT_EQ(got.request_json, job.request_json);
+  EXPECT_EQ(got.request_hash, job.request_hash);
+  EXPECT_EQ(got.idempotency_key, "key-1");
+  EXPECT_EQ(got.progress_json, "");
+  EXPECT_EQ(got.summary_json, "");
+  EXPECT_EQ(got.attempts, 0);
+  EXPECT_EQ(got.created_at_ms, 555);
+  EXPECT_EQ(got.started_at_ms, 0);
+  EXPECT_EQ(got.finished_at_ms, 0);
+  EXPECT_FALSE(got.cancel_requested);
+  EXPECT_EQ(dut_->GetJob("nope").error().code, ErrorCode::kNotFound);
+  EXPECT_EQ(dut_->EnqueueJob(MakeJob("nope")).error().code, ErrorCode::kNotFound);
+  EXPECT_EQ(dut_->EnqueueJob(MakeJob("s1", 0, "j1")).error().code, ErrorCode::kAlreadyExists);
+  // An empty id gets a fresh one.
+  DB_ASSERT_OK_AND_ASSIGN(generated, dut_->EnqueueJob(MakeJob("s1")));
+  EXPECT_EQ(generated.id.size(), 32u);
+  EXPECT_EQ(generated.created_at_ms, clock_.load());
+}
+
+// Scenes page newest first in three pages; an insert between pages neither repeats nor skips
+// an item; items carry no document.
+TEST_F(StoreTest, ListScenesPaging) {
+  std::vector<std::string> expected;
+  for (int i = 0; i < 8; ++i) {
+    // Two scenes share each timestamp, so the id breaks ties.
+    const std::string id = "scene-" + std::to_string(i);
+    AddScene(id, 1000 + i / 2);
+  }
+  DB_ASSERT_OK_AND_ASSIGN(page1, dut_->ListScenes(3, ""));
+  ASSERT_EQ(page1.items.size(), 3u);
+  ASSERT_FALSE(page1.next_page_token.empty());
+  AddScene("newest", 5000);
+  AddScene("also-old", 1000);  // older than the first page's last item: appears later
+  DB_ASSERT_OK_AND_ASSIGN(page2, dut_->ListScenes(3, page1.next_page_token));
+  ASSERT_EQ(page2.items.size(), 3u);
+  DB_ASSERT_OK_AND_ASSIGN(page3, dut_->ListScenes(3, page2.next_page_token));
+  ASSERT_EQ(page3.items.size(), 3u);
+  EXPECT_TRUE(page3.next_page_token.empty());  // a full last page has no token
+
+  std::vector<std::string> seen;
+  for (const auto* page : {&page1, &page2, &page3}) {
+    for (const SceneRecord& scene : page->items) {
+      seen.push_back(scene.id);
+      EXPECT_TRUE(scene.json.empty());
+      EXPECT_EQ(scene.bodies, 3);
+    }
+  }
+  const std::vector<std::string> want = {"scene-7", "scene-6", "scene-5", "scene-4", "scene-3",
+                                         "scene-2", "scene-1", "scene-0", "also-old"};
+  EXPECT_EQ(seen, want);
+
+  EXPECT_EQ(dut_->ListScenes(3, "not-a-token").error().code, ErrorCode::kInvalidArgument);
+  DB_ASSERT_OK_AND_ASSIGN(jobs, dut_->ListJobs("", 1, ""));
+  EXPECT_TRUE(jobs.items.empty());
+  DB_ASSERT_OK_AND_ASSIGN(all, dut_->ListScenes(10, ""));
+  EXPECT_EQ(all.items.size(), 10u);
+  EXPECT_TRUE(all.next_page_token.empty());
+  DB_ASSERT_OK_AND_ASSIGN(defaults, dut_->ListScenes(0, ""));
+  EXPECT_EQ(defaults.items.size(), 10u);
+}
+
+// Jobs page newest first, over all scenes or one; tokens are per listing.
+TEST_F(StoreTest, ListJobsPaging) {
+  AddScene("a");
+  AddScene("b");
+  for (int i = 0; i < 7; ++i) {
+    DB_ASSERT_OK(
+        dut_->EnqueueJob(MakeJob(i % 2 == 0 ? "a" : "b", 100 + i, "j" + std::to_string(i))));
+  }
+  std::vector<std::string> seen;
+  std::string token;
+  int pages = 0;
+  do {
+    DB_ASSERT_OK_AND_ASSIGN(page, dut_->ListJobs("a", 2, token));
+    for (const JobRecord& job : page.items)
+      seen.push_back(job.id);
+    token = page.next_page_token;
+    ++pages;
+  } while (!token.empty() && pages < 10);
+  EXPECT_EQ(seen, (std::vector<std::string>{"j6", "j4", "j2", "j0"}));
+  EXPECT_EQ(pages, 2);
+
+  DB_ASSERT_OK_AND_ASSIGN(first, dut_->ListJobs("", 3, ""));
+  ASSERT_EQ(first.items.size(), 3u);
+  EXPECT_EQ(first.items[0].id, "j6");
+  EXPECT_EQ(first.items[0].request_json, MakeJob("a").request_json);
+  DB_ASSERT_OK_AND_ASSIGN(second, dut_->ListJobs("", 3, first.next_page_token));
+  EXPECT_EQ(second.items[0].id, "j3");
+  // A jobs token is not a scenes token.
+  EXPECT_EQ(dut_->ListScenes(3, first.next_page_token).error().code, ErrorCode::kInvalidArgument);
+}
+
+// The same idempotency key returns the first job and inserts nothing.
+TEST_F(StoreTest, IdempotencyKey) {
+  AddScene("s1");
+  JobRecord job = MakeJob("s1");
+  job.idempotency_key = "client-key";
+  DB_ASSERT_OK_AND_ASSIGN(first, dut_->EnqueueJob(job));
+  JobRecord retry = MakeJob("s1");
+  retry.idempotency_key = "client-key";
+  retry.request_hash = "different";
+  DB_ASSERT_OK_AND_ASSIGN(second, dut_->EnqueueJob(retry, /*max_live=*/1));
+  EXPECT_EQ(second.id, first.id);
+  EXPECT_EQ(second.request_hash, job.request_hash);  // the caller sees the mismatch
+  DB_ASSERT_OK_AND_ASSIGN(counts, dut_->CountLiveJobs());
+  EXPECT_EQ(counts.first, 1);
+  // Jobs without a key never collide (NULL is not unique-constrained).
+  DB_ASSERT_OK(dut_->EnqueueJob(MakeJob("s1")));
+  DB_ASSERT_OK(dut_->EnqueueJob(MakeJob("s1")));
+  EXPECT_EQ(dut_->CountLiveJobs()->first, 3);
+}
+
+// Past max_live queued or running jobs, EnqueueJob is kResourceExhausted; a final job frees room.
+TEST_F(StoreTest, LiveLimit) {
+  AddScene("s1");
+  DB_ASSERT_OK(dut_->EnqueueJob(MakeJob("s1"), 2));
+  DB_ASSERT_OK(dut_->EnqueueJob(MakeJob("s1"), 2));
+  Result<JobRecord> third = dut_->EnqueueJob(MakeJob("s1"), 2);
+  ASSERT_FALSE(third);
+  EXPECT_EQ(third.error().code, ErrorCode::kResourceExhausted);
+  DB_ASSERT_OK_AND_ASSIGN(claimed, dut_->ClaimNextJob());
+  ASSERT_TRUE(claimed);
+  EXPECT_EQ(dut_->EnqueueJob(MakeJob("s1"), 2).error().code, ErrorCode::kResourceExhausted);
+  DB_ASSERT_OK(dut_->FinishJob(claimed->id, JobState::kSucceeded, "{}", "", "", std::nullopt));
+  DB_ASSERT_OK(dut_->EnqueueJob(MakeJob("s1"), 2));
+  DB_ASSERT_OK(dut_->EnqueueJob(MakeJob("s1"), 0));  // 0 = no limit
+  DB_ASSERT_OK_AND_ASSIGN(counts, dut_->CountLiveJobs());
+  EXPECT_EQ(counts, (std::pair<int64_t, int64_t>(3, 0)));
+}
+
+// Claims take the oldest queued job first, count the attempt and stamp the start.
+TEST_F(StoreTest, ClaimOrder) {
+  AddScene("s1");
+  DB_ASSERT_OK(dut_->EnqueueJob(MakeJob("s1", 300, "late")));
+  DB_ASSERT_OK(dut_->EnqueueJob(MakeJob("s1", 100, "early")));
+  DB_ASSERT_OK(dut_->EnqueueJob(MakeJob("s1", 200, "middle")));
+  DB_ASSERT_OK(dut_->EnqueueJob(MakeJob("s1", 200, "middle-2")));  // same time: insertion order
+  std::vector<std::string> order;
+  for (;;) {
+    DB_ASSERT_OK_AND_ASSIGN(job, dut_->ClaimNextJob());
+    if (!job) break;
+    EXPECT_EQ(job->state, JobState::kRunning);
+    EXPECT_EQ(job->attempts, 1);
+    EXPECT_EQ(job->started_at_ms, clock_.load());
+    order.push_back(job->id);
+  }
+  EXPECT_EQ(order, (std::vector<std::string>{"early", "middle", "middle-2", "late"}));
+  EXPECT_EQ(dut_->CountLiveJobs().value(), (std::pair<int64_t, int64_t>(0, 4)));
+}
+
+// Cancelling a queued job ends it at once; a running one only gets the flag; a final one is
+// unchanged.
+TEST_F(StoreTest, CancelQueuedAndRunning) {
+  AddScene("s1");
+  const JobRecord running = StartJob("s1");
+  DB_ASSERT_OK_AND_ASSIGN(queued, dut_->EnqueueJob(MakeJob("s1")));
+  clock_ += 10;
+  DB_ASSERT_OK_AND_ASSIGN(cancelled, dut_->RequestCancel(queued.id));
+  EXPECT_EQ(cancelled.state, JobState::kCancelled);
+  EXPECT_TRUE(cancelled.cancel_requested);
+  EXPECT_EQ(cancelled.finished_at_ms, clock_.load());
+  DB_ASSERT_OK_AND_ASSIGN(none, dut_->ClaimNextJob());
+  EXPECT_FALSE(none);  // a cancelled job is never claimed
+
+  DB_ASSERT_OK_AND_ASSIGN(flagged, dut_->RequestCancel(running.id));
+  EXPECT_EQ(flagged.state, JobState::kRunning);
+  EXPECT_TRUE(flagged.cancel_requested);
+  EXPECT_EQ(flagged.finished_at_ms, 0);
+  EXPECT_TRUE(dut_->IsCancelRequested(running.id).value());
+  DB_ASSERT_OK(dut_->FinishJob(running.id, JobState::kCancelled, "{}", "", "", std::nullopt));
+  DB_ASSERT_OK_AND_ASSIGN(final_job, dut_->RequestCancel(running.id));
+  EXPECT_EQ(final_job.state, JobState::kCancelled);
+
+  DB_ASSERT_OK_AND_ASSIGN(done, dut_->EnqueueJob(MakeJob("s1")));
+  DB_ASSERT_OK(dut_->ClaimNextJob());
+  DB_ASSERT_OK(dut_->FinishJob(done.id, JobState::kSucceeded, "{}", "", "", std::nullopt));
+  DB_ASSERT_OK_AND_ASSIGN(unchanged, dut_->RequestCancel(done.id));
+  EXPECT_EQ(unchanged.state, JobState::kSucceeded);
+  EXPECT_FALSE(unchanged.cancel_requested);
+  EXPECT_EQ(dut_->RequestCancel("nope").error().code, ErrorCode::kNotFound);
+  EXPECT_EQ(dut_->IsCancelRequested("nope").error().code, ErrorCode::kNotFound);
+}
+
+// A finished plan stores its graph in the same transaction: 100k nodes round-trip at 9 bytes
+// per node, and the summary reads without the nodes.
+TEST_F(StoreTest, FinishWithLargeGraph) {
+  AddScene("s1");
+  const JobRecord job = StartJob("s1");
+  GraphRecord graph;
+  graph.id = "g1";
+  graph.root = ~uint64_t{0};
+  graph.summary_json = R"({"nodes":100000})";
+  for (uint64_t i = 0; i < 100000; ++i) {
+    graph.nodes.push_back({i * 0x9e3779b97f4a7c15ull, static_cast<Decision>(i % 4)});
+  }
+  DB_ASSERT_OK(dut_->UpdateJobProgress(job.id, R"({"nodes":99999})"));
+  DB_ASSERT_OK(
+      dut_->FinishJob(job.id, JobState::kSucceeded, R"({"stable":100000})", "", "", graph));
+
+  DB_ASSERT_OK_AND_ASSIGN(finished, dut_->GetJob(job.id));
+  EXPECT_EQ(finished.state, JobState::kSucceeded);
+  EXPECT_EQ(finished.graph_id, "g1");
+  EXPECT_EQ(finished.summary_json, R"({"stable":100000})");
+  EXPECT_EQ(finished.progress_json, R"({"nodes":99999})");
+  EXPECT_EQ(finished.finished_at_ms, clock_.load());
+
+  DB_ASSERT_OK_AND_ASSIGN(got, dut_->GetGraph("g1"));
+  EXPECT_EQ(got.scene_id, "s1");
+  EXPECT_EQ(got.job_id, job.id);
+  EXPECT_EQ(got.root, ~uint64_t{0});
+  EXPECT_EQ(got.summary_json, graph.summary_json);
+  EXPECT_EQ(got.node_count, 100000);
+  ASSERT_EQ(got.nodes.size(), graph.nodes.size());
+  for (size_t i = 0; i < graph.nodes.size(); ++i) {
+    ASSERT_EQ(got.nodes[i].mask, graph.nodes[i].mask) << i;
+    ASSERT_EQ(got.nodes[i].decided_by, graph.nodes[i].decided_by) << i;
+  }
+  EXPECT_EQ(RawQuery(path(), "SELECT length(nodes) FROM graphs WHERE id = 'g1'"), "900000");
+
+  DB_ASSERT_OK_AND_ASSIGN(summary, dut_->GetGraphSummary("g1"));
+  EXPECT_TRUE(summary.nodes.empty());
+  EXPECT_EQ(summary.node_count, 100000);
+  EXPECT_EQ(summary.summary_json, graph.summary_json);
+  EXPECT_EQ(dut_->GetGraph("nope").error().code, ErrorCode::kNotFound);
+  EXPECT_EQ(dut_->GetGraphSummary("nope").error().code, ErrorCode::kNotFound);
+}
+
+// FinishJob checks its contract, and a failed graph insert leaves the job running (one
+// transaction).
+TEST_F(StoreTest, FinishJobContract) {
+  AddScene("s1");
+  DB_ASSERT_OK_AND_ASSIGN(queued, dut_->EnqueueJob(MakeJob("s1", 1)));
+  EXPECT_EQ(dut_->FinishJob(queued.id, JobState::kSucceeded, "", "", "", std::nullopt).error().code,
+            ErrorCode::kFailedPrecondition);
+  EXPECT_EQ(dut_->FinishJob("nope", JobState::kFailed, "", "", "", std::nullopt).error().code,
+            ErrorCode::kNotFound);
+  DB_ASSERT_OK_AND_ASSIGN(claimed, dut_->ClaimNextJob());
+  ASSERT_TRUE(claimed);
+  const JobRecord job = *claimed;
+  EXPECT_EQ(dut_->FinishJob(job.id, JobState::kRunning, "", "", "", std::nullopt).error().code,
+            ErrorCode::kInvalidArgument);
+
+  GraphRecord graph;
+  graph.id = "g1";
+  graph.nodes = {{1, Decision::kSimulated}};
+  DB_ASSERT_OK(dut_->FinishJob(job.id, JobState::kTruncated, "{}", "", "", graph));
+  const JobRecord other = StartJob("s1");  // the queue is empty again
+  Result<bool> clash = dut_->FinishJob(other.id, JobState::kSucceeded, R"({"x":1})", "", "", graph);
+  ASSERT_FALSE(clash);
+  EXPECT_EQ(clash.error().code, ErrorCode::kAlreadyExists);
+  DB_ASSERT_OK_AND_ASSIGN(still, dut_->GetJob(other.id));
+  EXPECT_EQ(still.state, JobState::kRunning);
+  EXPECT_EQ(still.summary_json, "");
+  // Without an id the graph gets one; the error document of a failure is kept.
+  graph.id = "";
+  DB_ASSERT_OK(dut_->FinishJob(other.id, JobState::kFailed, "", "", R"({"title":"x"})", graph));
+  DB_ASSERT_OK_AND_ASSIGN(failed, dut_->GetJob(other.id));
+  EXPECT_EQ(failed.error_json, R"({"title":"x"})");
+  EXPECT_EQ(failed.graph_id.size(), 32u);
+  EXPECT_EQ(dut_->GetGraph(failed.graph_id)->job_id, other.id);
+}
+
+// A motion job names its input graph; an unknown graph is kNotFound; finishing keeps it.
+TEST_F(StoreTest, MotionJobKeepsItsGraph) {
+  AddScene("s1");
+  const JobRecord plan = StartJob("s1");
+  GraphRecord graph;
+  graph.id = "g1";
+  DB_ASSERT_OK(dut_->FinishJob(plan.id, JobState::kSucceeded, "{}", "", "", graph));
+  JobRecord motion = MakeJob("s1");
+  motion.kind = "motion";
+  motion.graph_id = "nope";
+  EXPECT_EQ(dut_->EnqueueJob(motion).error().code, ErrorCode::kNotFound);
+  motion.graph_id = "g1";
+  DB_ASSERT_OK_AND_ASSIGN(queued, dut_->EnqueueJob(motion));
+  DB_ASSERT_OK(dut_->ClaimNextJob());
+  DB_ASSERT_OK(
+      dut_->FinishJob(queued.id, JobState::kSucceeded, "{}", R"({"steps":[]})", "", std::nullopt));
+  DB_ASSERT_OK_AND_ASSIGN(done, dut_->GetJob(queued.id));
+  EXPECT_EQ(done.kind, "motion");
+  EXPECT_EQ(done.graph_id, "g1");
+  EXPECT_EQ(done.result_json, R"({"steps":[]})");
+}
+
+// Progress is stored only for running jobs.
+TEST_F(StoreTest, Progress) {
+  AddScene("s1");
+  DB_ASSERT_OK_AND_ASSIGN(queued, dut_->EnqueueJob(MakeJob("s1", 5)));
+  DB_ASSERT_OK_AND_ASSIGN(stored_queued, dut_->UpdateJobProgress(queued.id, "{}"));
+  EXPECT_FALSE(stored_queued);
+  DB_ASSERT_OK(dut_->ClaimNextJob());
+  DB_ASSERT_OK_AND_ASSIGN(stored, dut_->UpdateJobProgress(queued.id, R"({"level":2})"));
+  EXPECT_TRUE(stored);
+  EXPECT_EQ(dut_->GetJob(queued.id)->progress_json, R"({"level":2})");
+  EXPECT_EQ(dut_->UpdateJobProgress("nope", "{}").error().code, ErrorCode::kNotFound);
+  // The durable path still works after the NORMAL one.
+  DB_ASSERT_OK(dut_->EnqueueJob(MakeJob("s1")));
+}
+
+// A graceful shutdown puts running jobs back with their attempts, or ends cancelled ones.
+TEST_F(StoreTest, Requeue) {
+  AddScene("s1");
+  const JobRecord job = StartJob("s1");
+  DB_ASSERT_OK_AND_ASSIGN(requeued, dut_->RequeueJob(job.id));
+  EXPECT_TRUE(requeued);
+  DB_ASSERT_OK_AND_ASSIGN(back, dut_->GetJob(job.id));
+  EXPECT_EQ(back.state, JobState::kQueued);
+  EXPECT_EQ(back.attempts, 1);
+  EXPECT_EQ(dut_->RequeueJob(job.id).error().code, ErrorCode::kFailedPrecondition);
+  DB_ASSERT_OK_AND_ASSIGN(again, dut_->ClaimNextJob());
+  EXPECT_EQ((*again).attempts, 2);
+  DB_ASSERT_OK(dut_->RequestCancel(job.id));
+  DB_ASSERT_OK_AND_ASSIGN(requeued_cancelled, dut_->RequeueJob(job.id));
+  EXPECT_FALSE(requeued_cancelled);
+  EXPECT_EQ(dut_->GetJob(job.id)->state, JobState::kCancelled);
+  EXPECT_EQ(dut_->RequeueJob("nope").error().code, ErrorCode::kNotFound);
+}
+
+// After a crash, running jobs are requeued until they used max_attempts (2 here), then failed
+// with the given problem document; queued and final jobs are untouched.
+TEST_F(StoreTest, Recovery) {
+  AddScene("s1");
+  const JobRecord job = StartJob("s1");
+  DB_ASSERT_OK_AND_ASSIGN(waiting, dut_->EnqueueJob(MakeJob("s1")));
+  const std::string lost = R"({"title":"worker lost"})";
+
+  Reopen();  // the "crash": nothing told the store the job stopped
+  DB_ASSERT_OK_AND_ASSIGN(first, dut_->RecoverJobs(lost));
+  EXPECT_EQ(first.requeued, 1);
+  EXPECT_EQ(first.failed, 0);
+  DB_ASSERT_OK_AND_ASSIGN(requeued, dut_->GetJob(job.id));
+  EXPECT_EQ(requeued.state, JobState::kQueued);
+  EXPECT_EQ(requeued.attempts, 1);
+  EXPECT_EQ(dut_->GetJob(waiting.id)->state, JobState::kQueued);
+
+  DB_ASSERT_OK_AND_ASSIGN(second_run, dut_->ClaimNextJob());
+  ASSERT_TRUE(second_run);
+  EXPECT_EQ(second_run->id, job.id);  // it kept its place at the head of the queue
+  EXPECT_EQ(second_run->attempts, 2);
+  Reopen();
+  DB_ASSERT_OK_AND_ASSIGN(second, dut_->RecoverJobs(lost));
+  EXPECT_EQ(second.requeued, 0);
+  EXPECT_EQ(second.failed, 1);
+  DB_ASSERT_OK_AND_ASSIGN(failed, dut_->GetJob(job.id));
+  EXPECT_EQ(failed.state, JobState::kFailed);
+  EXPECT_EQ(failed.error_json, lost);
+  EXPECT_EQ(failed.finished_at_ms, clock_.load());
+
+  // A running job whose cancel was requested is not run again.
+  DB_ASSERT_OK_AND_ASSIGN(third_run, dut_->ClaimNextJob());
+  ASSERT_TRUE(third_run);
+  EXPECT_EQ(third_run->id, waiting.id);
+  DB_ASSERT_OK(dut_->RequestCancel(waiting.id));
+  Reopen();
+  DB_ASSERT_OK_AND_ASSIGN(third, dut_->RecoverJobs(lost));
+  EXPECT_EQ(third.cancelled, 1);
+  EXPECT_EQ(dut_->GetJob(waiting.id)->state, JobState::kCancelled);
+  DB_ASSERT_OK_AND_ASSIGN(nothing, dut_->RecoverJobs(lost));
+  EXPECT_EQ(nothing.requeued + nothing.failed + nothing.cancelled, 0);
+}
+
+// Deleting a scene removes its demonstrations, jobs and graphs, and is refused while one of its
+// jobs is live.
+TEST_F(StoreTest, DeleteSceneCascade) {
+  AddScene("s1");
+  AddScene("s2");
+  DB_ASSERT_OK(dut_->PutDemonstration({"d1", "s1", {0, 1}, 0}));
+  const JobRecord plan = StartJob("s1");
+  GraphRecord graph;
+  graph.id = "g1";
+  graph.nodes = {{3, Decision::kSimulated}};
+  DB_ASSERT_OK(dut_->FinishJob(plan.id, JobState::kSucceeded, "{}", "", "", graph));
+  DB_ASSERT_OK_AND_ASSIGN(live, dut_->EnqueueJob(MakeJob("s1")));
+  DB_ASSERT_OK_AND_ASSIGN(other, dut_->EnqueueJob(MakeJob("s2")));
+
+  Result<bool> refused = dut_->DeleteScene("s1");
+  ASSERT_FALSE(refused);
+  EXPECT_EQ(refused.error().code, ErrorCode::kFailedPrecondition);
+  EXPECT_TRUE(dut_->GetScene("s1"));
+  DB_ASSERT_OK(dut_->RequestCancel(live.id));
+
+  DB_ASSERT_OK(dut_->DeleteScene("s1"));
+  EXPECT_EQ(dut_->GetScene("s1").error().code, ErrorCode::kNotFound);
+  EXPECT_EQ(dut_->GetJob(plan.id).error().code, ErrorCode::kNotFound);
+  EXPECT_EQ(dut_->GetJob(live.id).error().code, ErrorCode::kNotFound);
+  EXPECT_EQ(dut_->GetGraph("g1").error().code, ErrorCode::kNotFound);
+  EXPECT_EQ(dut_->ListDemonstrations("s1").error().code, ErrorCode::kNotFound);
+  EXPECT_EQ(RawQuery(path(), "SELECT count(*) FROM demonstrations"), "0");
+  EXPECT_TRUE(dut_->GetJob(other.id));
+  EXPECT_EQ(dut_->DeleteScene("s1").error().code, ErrorCode::kNotFound);
+  EXPECT_EQ(dut_->IntegrityCheck().value(), "ok");
+  EXPECT_EQ(RawQuery(path(), "SELECT count(*) FROM pragma_foreign_key_check"), "0");
+}
+
+// Ids are 32 lower-case hex characters and do not repeat.
+TEST(NewId, RandomHex) {
+  std::set<std::string> ids;
+  for (int i = 0; i < 1000; ++i) {
+    const std::string id = NewId();
+    ASSERT_EQ(id.size(), 32u);
+    EXPECT_EQ(id.find_first_not_of("0123456789abcdef"), std::string::npos) << id;
+    ids.insert(id);
+  }
+  EXPECT_EQ(ids.size(), 1000u);
+  EXPECT_GT(NowMs(), int64_t{1'600'000'000'000});
+}
+
+// Job state names round-trip; anything else is nullopt.
+TEST(JobStateName, RoundTrip) {
+  for (JobState state : {JobState::kQueued, JobState::kRunning, JobState::kSucceeded,
+                         JobState::kFailed, JobState::kCancelled, JobState::kTruncated}) {
+    EXPECT_EQ(ParseJobState(JobStateName(state)), state);
+  }
+  EXPECT_FALSE(ParseJobState("done"));
+  EXPECT_FALSE(IsFinal(JobState::kRunning));
+  EXPECT_TRUE(IsFinal(JobState::kTruncated));
+}
+
+}  // namespace
+}  // namespace dismantle::db
