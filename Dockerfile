@@ -1,7 +1,7 @@
 # Dismantle server image: Debian 12 packages, Release build, `dismantle` as the entry point.
 #   docker build -t dismantle .
-#   docker run --rm dismantle                                  # checks the example tower
-#   docker run --rm -v "$PWD:/data" dismantle check /data/scene.json --json
+#   docker run --rm -p 8080:8080 -v dismantle-data:/data dismantle   # the server, examples loaded
+#   docker run --rm -v "$PWD:/work" dismantle check /work/scene.json --json
 FROM debian:12
 
 WORKDIR /src
@@ -16,5 +16,12 @@ RUN rm -rf /src/build /src/build-* \
        -DDISMANTLE_BUILD_TESTS=OFF -DDISMANTLE_BUILD_BENCH=OFF \
     && cmake --build /src/build -j2 --target dismantle
 
+# The asap_beam examples name meshes in ../shared/data, which is not in the image, so they are
+# not loaded here.
+VOLUME /data
+EXPOSE 8080
 ENTRYPOINT ["/src/build/dismantle"]
-CMD ["check", "/src/examples/tower.json"]
+CMD ["serve", "--host", "0.0.0.0", "--port", "8080", "--db", "/data/dismantle.db", \
+     "--load", "/src/examples/experiment1.json", "/src/examples/experiment2.json", \
+     "/src/examples/experiment3.json", "/src/examples/experiment4.json", \
+     "/src/examples/overhang.json", "/src/examples/six_stacks.json", "/src/examples/tower.json"]

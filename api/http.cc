@@ -26,25 +26,16 @@ HttpResponse Json(int status, std::string body) {
 
 int HttpStatus(ErrorCode code) {
   switch (code) {
-    case ErrorCode::kInvalidArgument:
-      return 422;
-    case ErrorCode::kNotFound:
-      return 404;
+    case ErrorCode::kInvalidArgument: return 422;
+    case ErrorCode::kNotFound: return 404;
     case ErrorCode::kAlreadyExists:
-    case ErrorCode::kFailedPrecondition:
-      return 409;
-    case ErrorCode::kResourceExhausted:
-      return 429;
-    case ErrorCode::kCancelled:
-      return 409;
-    case ErrorCode::kDeadlineExceeded:
-      return 504;
-    case ErrorCode::kUnimplemented:
-      return 501;
-    case ErrorCode::kUnavailable:
-      return 503;
-    case ErrorCode::kInternal:
-      return 500;
+    case ErrorCode::kFailedPrecondition: return 409;
+    case ErrorCode::kResourceExhausted: return 429;
+    case ErrorCode::kCancelled: return 409;
+    case ErrorCode::kDeadlineExceeded: return 504;
+    case ErrorCode::kUnimplemented: return 501;
+    case ErrorCode::kUnavailable: return 503;
+    case ErrorCode::kInternal: return 500;
   }
   return 500;
 }
@@ -58,32 +49,19 @@ struct Slug {
 
 Slug SlugOf(int status) {
   switch (status) {
-    case 400:
-      return {"bad-request", "Bad request"};
-    case 404:
-      return {"not-found", "Not found"};
-    case 405:
-      return {"method-not-allowed", "Method not allowed"};
-    case 409:
-      return {"conflict", "Conflict"};
-    case 411:
-      return {"length-required", "Length required"};
-    case 413:
-      return {"payload-too-large", "Payload too large"};
-    case 415:
-      return {"unsupported-media-type", "Unsupported media type"};
-    case 422:
-      return {"invalid-input", "Invalid input"};
-    case 429:
-      return {"too-many-requests", "Too many requests"};
-    case 501:
-      return {"not-implemented", "Not implemented"};
-    case 503:
-      return {"unavailable", "Service unavailable"};
-    case 504:
-      return {"timeout", "Timed out"};
-    default:
-      return {"internal", "Internal server error"};
+    case 400: return {"bad-request", "Bad request"};
+    case 404: return {"not-found", "Not found"};
+    case 405: return {"method-not-allowed", "Method not allowed"};
+    case 409: return {"conflict", "Conflict"};
+    case 411: return {"length-required", "Length required"};
+    case 413: return {"payload-too-large", "Payload too large"};
+    case 415: return {"unsupported-media-type", "Unsupported media type"};
+    case 422: return {"invalid-input", "Invalid input"};
+    case 429: return {"too-many-requests", "Too many requests"};
+    case 501: return {"not-implemented", "Not implemented"};
+    case 503: return {"unavailable", "Service unavailable"};
+    case 504: return {"timeout", "Timed out"};
+    default: return {"internal", "Internal server error"};
   }
 }
 
@@ -114,7 +92,9 @@ nlohmann::json ErrorObject(const Error& error) {
 
 }  // namespace
 
-std::string ProblemJson(const Error& error) { return ErrorObject(error).dump(); }
+std::string ProblemJson(const Error& error) {
+  return ErrorObject(error).dump();
+}
 
 HttpResponse Problem(const Error& error) {
   HttpResponse r;

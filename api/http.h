@@ -16,9 +16,9 @@ namespace dismantle::api {
 
 /// A request after routing.
 struct HttpRequest {
-  std::string method;                         ///< "GET", "POST", ...
-  std::string path;                           ///< without the query
-  std::vector<std::string> params;            ///< path parameters, in pattern order
+  std::string method;               ///< "GET", "POST", ...
+  std::string path;                 ///< without the query
+  std::vector<std::string> params;  ///< path parameters, in pattern order
   std::multimap<std::string, std::string> query;
   std::multimap<std::string, std::string> headers;  ///< names lower-case
   std::string body;

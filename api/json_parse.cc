@@ -98,8 +98,7 @@ Result<json> ParseJson(std::string_view text, const std::string& prefix) {
   } catch (const JsonRejection& r) {
     return FailField(prefix + r.pointer, r.detail);
   } catch (const json::parse_error& e) {
-    const std::string detail =
-        kSyntax + std::to_string(e.byte) + ": " + e.what();
+    const std::string detail = kSyntax + std::to_string(e.byte) + ": " + e.what();
     return FailField(prefix, detail);
   } catch (const json::exception& e) {
     // out_of_range.406: a number such as 1e400 that does not fit a double.

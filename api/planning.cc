@@ -59,8 +59,8 @@ Result<PlanRequest> ParsePlanRequest(std::string_view json_text, const PlanLimit
     } else if (key == "max_configurations") {
       if (!value.is_number_integer() || value.get<int64_t>() < 1 ||
           value.get<int64_t>() > limits.max_configurations) {
-        bad.push_back({pointer, "must be an integer from 1 to " +
-                                    std::to_string(limits.max_configurations)});
+        bad.push_back(
+            {pointer, "must be an integer from 1 to " + std::to_string(limits.max_configurations)});
       } else {
         request.max_configurations = value.get<int64_t>();
       }
@@ -119,8 +119,9 @@ std::string PlanRequestToJson(const PlanRequest& request) {
   return j.dump();
 }
 
-Result<std::vector<std::vector<int>>> DemonstrationIndices(
-    const Scene& scene, const std::vector<std::vector<int>>& ids, const std::string& prefix) {
+Result<std::vector<std::vector<int>>> DemonstrationIndices(const Scene& scene,
+                                                           const std::vector<std::vector<int>>& ids,
+                                                           const std::string& prefix) {
   std::vector<std::vector<int>> out;
   std::vector<FieldViolation> bad;
   for (size_t d = 0; d < ids.size(); ++d) {
@@ -176,8 +177,8 @@ Result<PlanResult> RunPlan(const Scene& scene, const std::vector<std::vector<int
 }
 
 std::string PlanProgressToJson(const PlanProgress& p) {
-  return json{{"level", p.level},         {"levels", p.levels},     {"evaluated", p.evaluated},
-              {"stable", p.stable},       {"attempts", p.attempts}, {"elapsed_s", p.elapsed_s}}
+  return json{{"level", p.level},   {"levels", p.levels},     {"evaluated", p.evaluated},
+              {"stable", p.stable}, {"attempts", p.attempts}, {"elapsed_s", p.elapsed_s}}
       .dump();
 }
 

@@ -42,8 +42,9 @@ std::string PlanRequestToJson(const PlanRequest& request);
 
 /// Demonstrations given as body ids to body indices. Every id must name a movable body, at most
 /// once per demonstration. Errors: kInvalidArgument at "<prefix>/<d>/<k>".
-Result<std::vector<std::vector<int>>> DemonstrationIndices(
-    const Scene& scene, const std::vector<std::vector<int>>& ids, const std::string& prefix);
+Result<std::vector<std::vector<int>>> DemonstrationIndices(const Scene& scene,
+                                                           const std::vector<std::vector<int>>& ids,
+                                                           const std::string& prefix);
 
 /// Builds the geometry and contact graph of `scene` and runs Algorithm 1 with `request`.
 /// `demonstrations` are body indices. Errors: those of BuildDisassemblyGraph and of the

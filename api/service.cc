@@ -39,7 +39,9 @@ std::string Rfc3339(int64_t ms) {
   return buf;
 }
 
-json TimeOrNull(int64_t ms) { return ms > 0 ? json(Rfc3339(ms)) : json(nullptr); }
+json TimeOrNull(int64_t ms) {
+  return ms > 0 ? json(Rfc3339(ms)) : json(nullptr);
+}
 
 std::string MaskString(uint64_t mask) {
   char buf[24];
@@ -226,7 +228,9 @@ Service::~Service() = default;
 
 void Service::Register(Router& router) {
   auto bind = [this](HttpResponse (Service::*fn)(const HttpRequest&)) {
-    return [this, fn](const HttpRequest& req) { return (this->*fn)(req); };
+    return [this, fn](const HttpRequest& req) {
+      return (this->*fn)(req);
+    };
   };
   router.Add("POST", "/v1/meshes", bind(&Service::PostMesh));
   router.Add("GET", "/v1/meshes/{id}", bind(&Service::GetMesh));
@@ -422,7 +426,8 @@ HttpResponse Service::PostDemonstration(const HttpRequest& req) {
   } else if (!order->is_array() || order->empty()) {
     bad.push_back({"/order", "must be a non-empty array of body ids"});
   }
-  if (!bad.empty()) return Problem(Error{ErrorCode::kInvalidArgument, "invalid demonstration", bad});
+  if (!bad.empty())
+    return Problem(Error{ErrorCode::kInvalidArgument, "invalid demonstration", bad});
   auto scene = ParseStoredScene(store_, record->json);
   if (!scene) return Problem(scene.error());
   std::vector<int> ids;
@@ -449,7 +454,8 @@ HttpResponse Service::PostDemonstration(const HttpRequest& req) {
       }
     }
   }
-  if (!bad.empty()) return Problem(Error{ErrorCode::kInvalidArgument, "invalid demonstration", bad});
+  if (!bad.empty())
+    return Problem(Error{ErrorCode::kInvalidArgument, "invalid demonstration", bad});
   auto existing = store_.ListDemonstrations(record->id);
   if (!existing) return Problem(existing.error());
   if (static_cast<int>(existing->size()) >= limits_.max_demonstrations) {
@@ -577,7 +583,9 @@ HttpResponse Service::JobEvents(const HttpRequest& req) {
     return r;
   }
   // Releases the stream slot when the response (and so this guard) is destroyed.
-  auto slot = std::shared_ptr<void>(nullptr, [this](void*) { streams_.fetch_sub(1); });
+  auto slot = std::shared_ptr<void>(nullptr, [this](void*) {
+    streams_.fetch_sub(1);
+  });
   HttpResponse r;
   r.content_type = "text/event-stream";
   r.headers.emplace_back("Cache-Control", "no-cache");
@@ -712,11 +720,15 @@ HttpResponse Service::ListNodes(const HttpRequest& req) {
   // Nodes are kept sorted by layer: a level is a contiguous range.
   auto begin = lg.in_layers.begin(), end = lg.in_layers.end();
   if (level) {
-    auto layer_of = [&](uint64_t m) { return lg.layout.at(m).layer; };
-    begin = std::partition_point(lg.in_layers.begin(), lg.in_layers.end(),
-                                 [&](uint64_t m) { return layer_of(m) < *level; });
-    end = std::partition_point(begin, lg.in_layers.end(),
-                               [&](uint64_t m) { return layer_of(m) <= *level; });
+    auto layer_of = [&](uint64_t m) {
+      return lg.layout.at(m).layer;
+    };
+    begin = std::partition_point(lg.in_layers.begin(), lg.in_layers.end(), [&](uint64_t m) {
+      return layer_of(m) < *level;
+    });
+    end = std::partition_point(begin, lg.in_layers.end(), [&](uint64_t m) {
+      return layer_of(m) <= *level;
+    });
   }
   const uint64_t total = static_cast<uint64_t>(end - begin);
   json items = json::array();
@@ -759,8 +771,9 @@ HttpResponse Service::GetNode(const HttpRequest& req) {
 namespace {
 
 // Parses "a:b,c:d" (body ids) into index pairs.
-std::optional<std::vector<std::pair<int, int>>> ParseBefore(
-    const std::string& text, const std::function<int(int)>& index_of, std::string* why) {
+std::optional<std::vector<std::pair<int, int>>> ParseBefore(const std::string& text,
+                                                            const std::function<int(int)>& index_of,
+                                                            std::string* why) {
   std::vector<std::pair<int, int>> pairs;
   size_t start = 0;
   while (start <= text.size()) {
@@ -824,7 +837,12 @@ HttpResponse Service::ListSequences(const HttpRequest& req) {
   std::vector<std::pair<int, int>> before;
   if (const std::string* b = req.Query("before"); b && !b->empty()) {
     std::string why;
-    auto pairs = ParseBefore(*b, [&](int id) { return lg.IndexOfId(id); }, &why);
+    auto pairs = ParseBefore(
+        *b,
+        [&](int id) {
+          return lg.IndexOfId(id);
+        },
+        &why);
     if (!pairs) return BadParameter("before", why);
     before = std::move(*pairs);
   }
@@ -872,8 +890,8 @@ HttpResponse Service::PostQuery(const HttpRequest& req) {
   if (!parsed) return JsonError(parsed.error());
   const json& j = *parsed;
   if (!j.is_object()) return FieldError("", "a query is an object with a \"type\"");
-  const std::string type = j.contains("type") && j["type"].is_string() ? j["type"].get<std::string>()
-                                                                       : std::string();
+  const std::string type =
+      j.contains("type") && j["type"].is_string() ? j["type"].get<std::string>() : std::string();
   static const std::map<std::string, std::vector<std::string>> kFields = {
       {"extract", {"type", "body"}},
       {"constrained", {"type", "before", "from"}},
@@ -1014,8 +1032,8 @@ HttpResponse Service::Readyz(const HttpRequest&) {
     return Problem(503, "unavailable", "Service unavailable",
                    ready_ ? "the store does not answer" : "starting or stopping");
   }
-  return Json(200, json{{"status", "ready"}, {"queued", live->first}, {"running", live->second}}
-                       .dump());
+  return Json(200,
+              json{{"status", "ready"}, {"queued", live->first}, {"running", live->second}}.dump());
 }
 
 HttpResponse Service::MetricsText(const HttpRequest&) {

@@ -37,10 +37,10 @@ struct ServiceLimits {
   size_t max_mesh_bytes = 32u << 20;  ///< mesh uploads
   SceneLimits scene;
   PlanLimits plan;
-  int default_threads = 2;          ///< threads of a plan that does not ask
-  int max_live_jobs = 100;          ///< queued + running; beyond: 429
-  int max_demonstrations = 64;      ///< per scene
-  int max_event_streams = 16;       ///< concurrent server-sent event streams
+  int default_threads = 2;      ///< threads of a plan that does not ask
+  int max_live_jobs = 100;      ///< queued + running; beyond: 429
+  int max_demonstrations = 64;  ///< per scene
+  int max_event_streams = 16;   ///< concurrent server-sent event streams
   double event_poll_interval_s = 0.1;
   double event_keepalive_s = 15.0;
 };

@@ -1,13 +1,16 @@
 #!/usr/bin/env bash
-# The main job: installs the packages, builds the `dismantle` binary (Release, build/) and checks
-# the example tower twice, once readable and once as JSON.
+# The main job: installs the packages, builds the `dismantle` binary (Release, build/) and runs
+# the server on http://127.0.0.1:8080/ with the example scenes loaded (data/dismantle.db keeps
+# them between runs). Extra arguments go to `dismantle serve` (e.g. --port 0, --workers 2).
 set -euo pipefail
 
 cd "$(dirname "$0")/.."
 
-scripts/install-deps.sh
+if [[ "${SKIP_DEPS:-0}" != 1 ]]; then
+  scripts/install-deps.sh
+fi
 cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release
 cmake --build build -j2 --target dismantle
 
-build/dismantle check examples/tower.json
-build/dismantle check examples/tower.json --json
+mkdir -p data
+exec build/dismantle serve --db data/dismantle.db --load examples/*.json "$@"

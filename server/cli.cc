@@ -297,6 +297,7 @@ int RunCli(int argc, char** argv) {
   import_asap->add_option("--friction", asap.friction, "Coulomb friction coefficient");
   import_asap->add_option("--fixed", asap.fixed_ids, "ids of parts welded to the world")
       ->delimiter(',');
+  import_asap->add_option("--name", asap.name, "scene name");
   import_asap->add_option("--mesh-prefix", asap.mesh_prefix,
                           "prefix written before <part>.obj (default: the folder)");
 
@@ -317,68 +318,77 @@ int RunCli(int argc, char** argv) {
       ->envname("DISMANTLE_WORKERS")
       ->check(CLI::Range(1, 256))
       ->capture_default_str();
-  serve->add_option("--http-threads", serve_config.http.threads,
-                    "connection threads (each keep-alive client or event stream holds one)")
+  serve
+      ->add_option("--http-threads", serve_config.http.threads,
+                   "connection threads (each keep-alive client or event stream holds one)")
       ->envname("DISMANTLE_HTTP_THREADS")
       ->check(CLI::Range(2, 1024))
       ->capture_default_str();
-  serve->add_option("--default-threads", serve_config.limits.default_threads,
-                    "threads of a plan that does not ask (optimization D)")
+  serve
+      ->add_option("--default-threads", serve_config.limits.default_threads,
+                   "threads of a plan that does not ask (optimization D)")
       ->envname("DISMANTLE_DEFAULT_THREADS")
       ->check(CLI::Range(1, 1024))
       ->capture_default_str();
-  serve->add_option("--max-threads", serve_config.limits.plan.max_threads,
-                    "most threads a plan may ask for")
+  serve
+      ->add_option("--max-threads", serve_config.limits.plan.max_threads,
+                   "most threads a plan may ask for")
       ->envname("DISMANTLE_MAX_THREADS")
       ->check(CLI::Range(1, 1024))
       ->capture_default_str();
-  serve->add_option("--max-body-bytes", serve_config.limits.max_body_bytes,
-                    "largest JSON body")
+  serve->add_option("--max-body-bytes", serve_config.limits.max_body_bytes, "largest JSON body")
       ->envname("DISMANTLE_MAX_BODY_BYTES")
       ->capture_default_str();
-  serve->add_option("--max-mesh-bytes", serve_config.limits.max_mesh_bytes,
-                    "largest mesh upload")
+  serve->add_option("--max-mesh-bytes", serve_config.limits.max_mesh_bytes, "largest mesh upload")
       ->envname("DISMANTLE_MAX_MESH_BYTES")
       ->capture_default_str();
   serve->add_option("--max-bodies", serve_config.limits.scene.max_bodies, "bodies per scene")
       ->envname("DISMANTLE_MAX_BODIES")
       ->check(CLI::Range(1, 64))
       ->capture_default_str();
-  serve->add_option("--max-triangles-per-mesh", serve_config.limits.scene.max_triangles_per_mesh,
-                    "triangles per mesh")
+  serve
+      ->add_option("--max-triangles-per-mesh", serve_config.limits.scene.max_triangles_per_mesh,
+                   "triangles per mesh")
       ->envname("DISMANTLE_MAX_TRIANGLES_PER_MESH")
       ->capture_default_str();
-  serve->add_option("--max-triangles-per-scene",
-                    serve_config.limits.scene.max_triangles_per_scene, "triangles per scene")
+  serve
+      ->add_option("--max-triangles-per-scene", serve_config.limits.scene.max_triangles_per_scene,
+                   "triangles per scene")
       ->envname("DISMANTLE_MAX_TRIANGLES_PER_SCENE")
       ->capture_default_str();
-  serve->add_option("--max-demonstrations", serve_config.limits.max_demonstrations,
-                    "demonstrations per scene")
+  serve
+      ->add_option("--max-demonstrations", serve_config.limits.max_demonstrations,
+                   "demonstrations per scene")
       ->envname("DISMANTLE_MAX_DEMONSTRATIONS")
       ->check(CLI::Range(0, 1024))
       ->capture_default_str();
-  serve->add_option("--max-live-jobs", serve_config.limits.max_live_jobs,
-                    "jobs queued or running before new plans get 429")
+  serve
+      ->add_option("--max-live-jobs", serve_config.limits.max_live_jobs,
+                   "jobs queued or running before new plans get 429")
       ->envname("DISMANTLE_MAX_LIVE_JOBS")
       ->check(CLI::Range(1, 1000000))
       ->capture_default_str();
-  serve->add_option("--max-configurations", serve_config.limits.plan.max_configurations,
-                    "largest configuration budget a plan may ask for")
+  serve
+      ->add_option("--max-configurations", serve_config.limits.plan.max_configurations,
+                   "largest configuration budget a plan may ask for")
       ->envname("DISMANTLE_MAX_CONFIGURATIONS")
       ->check(CLI::Range(int64_t{1}, int64_t{1} << 40))
       ->capture_default_str();
-  serve->add_option("--max-time-limit", serve_config.limits.plan.max_time_limit_s,
-                    "longest time budget a plan may ask for, seconds")
+  serve
+      ->add_option("--max-time-limit", serve_config.limits.plan.max_time_limit_s,
+                   "longest time budget a plan may ask for, seconds")
       ->envname("DISMANTLE_MAX_TIME_LIMIT")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
-  serve->add_option("--max-event-streams", serve_config.limits.max_event_streams,
-                    "concurrent server-sent event streams")
+  serve
+      ->add_option("--max-event-streams", serve_config.limits.max_event_streams,
+                   "concurrent server-sent event streams")
       ->envname("DISMANTLE_MAX_EVENT_STREAMS")
       ->check(CLI::Range(0, 1024))
       ->capture_default_str();
-  serve->add_option("--log-level", serve_config.log_level,
-                    "trace, debug, info, warn, error, critical or off")
+  serve
+      ->add_option("--log-level", serve_config.log_level,
+                   "trace, debug, info, warn, error, critical or off")
       ->envname("DISMANTLE_LOG_LEVEL")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "critical", "off"}))
       ->capture_default_str();

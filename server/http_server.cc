@@ -1,24 +1,24 @@
 #include "server/http_server.h"
 
-#include <netinet/in.h>
-#include <netinet/tcp.h>
-#include <sys/socket.h>
-
 #include <algorithm>
 #include <atomic>
-#include <chrono>
 #include <cctype>
+#include <chrono>
 
 #include <httplib.h>
+#include <netinet/in.h>
+#include <netinet/tcp.h>
 #include <spdlog/spdlog.h>
+#include <sys/socket.h>
 
 namespace dismantle {
 
 namespace {
 
 std::string Lower(std::string s) {
-  std::transform(s.begin(), s.end(), s.begin(),
-                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) {
+    return static_cast<char>(std::tolower(c));
+  });
   return s;
 }
 
@@ -34,8 +34,8 @@ std::string DecodeComponent(const std::string& s) {
   for (size_t i = 0; i < s.size(); ++i) {
     if (s[i] == '+') {
       out += ' ';
-    } else if (s[i] == '%' && i + 2 < s.size() &&
-               HexValue(s[i + 1]) >= 0 && HexValue(s[i + 2]) >= 0) {
+    } else if (s[i] == '%' && i + 2 < s.size() && HexValue(s[i + 1]) >= 0 &&
+               HexValue(s[i + 2]) >= 0) {
       out += static_cast<char>(HexValue(s[i + 1]) * 16 + HexValue(s[i + 2]));
       i += 2;
     } else {
@@ -75,19 +75,18 @@ void Write(const api::HttpResponse& from, httplib::Response& to) {
     to.set_header(name, value);
   if (from.stream) {
     auto stream = from.stream;
-    to.set_chunked_content_provider(
-        from.content_type, [stream](size_t, httplib::DataSink& sink) {
-          stream([&sink](std::string_view chunk) {
-            return sink.is_writable() && sink.write(chunk.data(), chunk.size());
-          });
-          sink.done();
-          return true;
-        });
+    to.set_chunked_content_provider(from.content_type, [stream](size_t, httplib::DataSink& sink) {
+      stream([&sink](std::string_view chunk) {
+        return sink.is_writable() && sink.write(chunk.data(), chunk.size());
+      });
+      sink.done();
+      return true;
+    });
     return;
   }
   if (!from.content_type.empty() || !from.body.empty()) {
-    to.set_content(from.body, from.content_type.empty() ? "application/octet-stream"
-                                                        : from.content_type);
+    to.set_content(from.body,
+                   from.content_type.empty() ? "application/octet-stream" : from.content_type);
   }
 }
 
@@ -147,8 +146,8 @@ struct HttpServer::Impl {
       WriteProblem(status, slug, title, detail, res);
       metrics.ObserveRequest(req.method, "rejected", status, 0.0);
       if (options.access_log) {
-        spdlog::info("{} \"{} {}\" {} rejected: {}", req.remote_addr, req.method, req.path,
-                     status, detail);
+        spdlog::info("{} \"{} {}\" {} rejected: {}", req.remote_addr, req.method, req.path, status,
+                     detail);
       }
       return httplib::Server::HandlerResponse::Handled;
     };
@@ -163,8 +162,8 @@ struct HttpServer::Impl {
                       "compressed bodies (Content-Encoding: " + enc + ") are not accepted");
       }
     }
-    const bool has_body_method = req.method == "POST" || req.method == "PUT" ||
-                                 req.method == "PATCH";
+    const bool has_body_method =
+        req.method == "POST" || req.method == "PUT" || req.method == "PATCH";
     if (has_body_method && !req.has_header("Content-Length")) {
       return reject(411, "length-required", "Length required",
                     "a " + req.method + " needs a Content-Length header");
@@ -172,8 +171,9 @@ struct HttpServer::Impl {
     if (req.has_header("Content-Length")) {
       const std::string text = req.get_header_value("Content-Length");
       const bool digits = !text.empty() && text.size() <= 18 &&
-                          std::all_of(text.begin(), text.end(),
-                                      [](unsigned char c) { return std::isdigit(c) != 0; });
+                          std::all_of(text.begin(), text.end(), [](unsigned char c) {
+                            return std::isdigit(c) != 0;
+                          });
       if (!digits) {
         return reject(400, "bad-request", "Bad request", "Content-Length is not a number");
       }
@@ -198,13 +198,14 @@ struct HttpServer::Impl {
   }
 };
 
-HttpServer::HttpServer(const api::Router& router, api::Metrics& metrics,
-                       HttpServerOptions options)
+HttpServer::HttpServer(const api::Router& router, api::Metrics& metrics, HttpServerOptions options)
     : impl_(std::make_unique<Impl>(router, metrics, std::move(options))) {
   httplib::Server& svr = impl_->server;
   Impl* impl = impl_.get();
   const int threads = std::max(1, impl->options.threads);
-  svr.new_task_queue = [threads] { return new httplib::ThreadPool(static_cast<size_t>(threads)); };
+  svr.new_task_queue = [threads] {
+    return new httplib::ThreadPool(static_cast<size_t>(threads));
+  };
   svr.set_tcp_nodelay(true);
   svr.set_keep_alive_max_count(static_cast<size_t>(impl->options.keep_alive_max_count));
   svr.set_keep_alive_timeout(impl->options.keep_alive_timeout_s);
@@ -217,8 +218,9 @@ HttpServer::HttpServer(const api::Router& router, api::Metrics& metrics,
     setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof(yes));
     impl->listen_fd = sock;
   });
-  svr.set_pre_routing_handler(
-      [impl](const httplib::Request& req, httplib::Response& res) { return impl->Guard(req, res); });
+  svr.set_pre_routing_handler([impl](const httplib::Request& req, httplib::Response& res) {
+    return impl->Guard(req, res);
+  });
   auto dispatch = [impl](const httplib::Request& req, httplib::Response& res) {
     impl->Dispatch(req, res);
   };
@@ -228,37 +230,39 @@ HttpServer::HttpServer(const api::Router& router, api::Metrics& metrics,
   svr.Patch(".*", dispatch);
   svr.Delete(".*", dispatch);
   svr.Options(".*", dispatch);
-  svr.set_exception_handler([](const httplib::Request& req, httplib::Response& res,
-                               std::exception_ptr ep) {
-    std::string what = "unknown exception";
-    try {
-      if (ep) std::rethrow_exception(ep);
-    } catch (const std::exception& e) {
-      what = e.what();
-    } catch (...) {
-    }
-    // The text goes to the log, never to the client.
-    spdlog::error("unhandled exception in {} {}: {}", req.method, req.path, what);
-    res.headers.clear();
-    WriteProblem(500, "internal", "Internal server error", "internal error", res);
-  });
+  svr.set_exception_handler(
+      [](const httplib::Request& req, httplib::Response& res, std::exception_ptr ep) {
+        std::string what = "unknown exception";
+        try {
+          if (ep) std::rethrow_exception(ep);
+        } catch (const std::exception& e) {
+          what = e.what();
+        } catch (...) {
+        }
+        // The text goes to the log, never to the client.
+        spdlog::error("unhandled exception in {} {}: {}", req.method, req.path, what);
+        res.headers.clear();
+        WriteProblem(500, "internal", "Internal server error", "internal error", res);
+      });
   // Errors httplib answers by itself (bad request line, 413 without our guard, 414...).
-  svr.set_error_handler(httplib::Server::HandlerWithResponse(
-      [](const httplib::Request&, httplib::Response& res) {
-    if (!res.body.empty()) return httplib::Server::HandlerResponse::Unhandled;
-    const int status = res.status;
-    const char* detail = status == 414   ? "the request line is too long"
-                         : status == 413 ? "the body is too large"
-                         : status == 400 ? "malformed request"
-                                         : "request refused";
-    WriteProblem(status, status == 413 ? "payload-too-large" : "bad-request",
-                 status == 413 ? "Payload too large" : "Bad request", detail, res);
-    res.status = status;
-    return httplib::Server::HandlerResponse::Handled;
-  }));
+  svr.set_error_handler(
+      httplib::Server::HandlerWithResponse([](const httplib::Request&, httplib::Response& res) {
+        if (!res.body.empty()) return httplib::Server::HandlerResponse::Unhandled;
+        const int status = res.status;
+        const char* detail = status == 414   ? "the request line is too long"
+                             : status == 413 ? "the body is too large"
+                             : status == 400 ? "malformed request"
+                                             : "request refused";
+        WriteProblem(status, status == 413 ? "payload-too-large" : "bad-request",
+                     status == 413 ? "Payload too large" : "Bad request", detail, res);
+        res.status = status;
+        return httplib::Server::HandlerResponse::Handled;
+      }));
 }
 
-HttpServer::~HttpServer() { Stop(); }
+HttpServer::~HttpServer() {
+  Stop();
+}
 
 Result<int> HttpServer::Bind() {
   httplib::Server& svr = impl_->server;
@@ -269,15 +273,17 @@ Result<int> HttpServer::Bind() {
       return Fail(ErrorCode::kUnavailable, "cannot bind " + impl_->options.host + ":0");
     }
   } else if (!svr.bind_to_port(impl_->options.host, port)) {
-    return Fail(ErrorCode::kUnavailable, "cannot bind " + impl_->options.host + ":" +
-                                             std::to_string(port) + " (in use?)");
+    return Fail(ErrorCode::kUnavailable,
+                "cannot bind " + impl_->options.host + ":" + std::to_string(port) + " (in use?)");
   }
   // httplib listens with a backlog of 5; bursts of connects then stall for seconds.
   if (impl_->listen_fd >= 0) ::listen(impl_->listen_fd, impl_->options.listen_backlog);
   return port;
 }
 
-void HttpServer::Run() { impl_->server.listen_after_bind(); }
+void HttpServer::Run() {
+  impl_->server.listen_after_bind();
+}
 
 void HttpServer::Stop() {
   if (impl_ && impl_->server.is_running()) impl_->server.stop();

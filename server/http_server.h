@@ -14,8 +14,8 @@ namespace dismantle {
 
 struct HttpServerOptions {
   std::string host = "127.0.0.1";
-  int port = 8080;            ///< 0 picks a free port
-  int threads = 32;           ///< connection threads (each keep-alive client holds one)
+  int port = 8080;   ///< 0 picks a free port
+  int threads = 32;  ///< connection threads (each keep-alive client holds one)
   size_t max_body_bytes = 8u << 20;
   size_t max_mesh_bytes = 32u << 20;  ///< for POST /v1/meshes
   int read_timeout_s = 5;

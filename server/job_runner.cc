@@ -13,13 +13,17 @@ namespace dismantle {
 JobRunner::JobRunner(db::Store& store, api::Metrics& metrics, JobRunnerOptions options)
     : store_(store), metrics_(metrics), options_(options) {}
 
-JobRunner::~JobRunner() { Stop(); }
+JobRunner::~JobRunner() {
+  Stop();
+}
 
 void JobRunner::Start() {
   std::lock_guard<std::mutex> lock(mu_);
   stopping_ = false;
   for (int i = 0; i < options_.workers; ++i)
-    threads_.emplace_back([this] { WorkerLoop(); });
+    threads_.emplace_back([this] {
+      WorkerLoop();
+    });
 }
 
 void JobRunner::Stop() {
@@ -76,8 +80,9 @@ void JobRunner::WorkerLoop() {
     std::unique_lock<std::mutex> lock(mu_);
     if (stopping_) return;
     if (wakes_ == 0) {
-      wake_.wait_for(lock, std::chrono::duration<double>(options_.poll_interval_s),
-                     [this] { return stopping_ || wakes_ > 0; });
+      wake_.wait_for(lock, std::chrono::duration<double>(options_.poll_interval_s), [this] {
+        return stopping_ || wakes_ > 0;
+      });
     }
     if (wakes_ > 0) --wakes_;
   }
@@ -106,7 +111,8 @@ void JobRunner::RunJob(const db::JobRecord& job) {
     }
     if (!last_progress.empty()) (void)store_.UpdateJobProgress(job.id, last_progress);
     auto done = store_.FinishJob(job.id, state, summary, "", error, graph);
-    if (!done) spdlog::error("job {}: storing the result failed: {}", job.id, done.error().ToString());
+    if (!done)
+      spdlog::error("job {}: storing the result failed: {}", job.id, done.error().ToString());
     metrics_.JobFinished(db::JobStateName(state));
     spdlog::info("job {} {}", job.id, db::JobStateName(state));
   };
@@ -160,12 +166,12 @@ void JobRunner::RunJob(const db::JobRecord& job) {
     if (shutdown && result->counters.truncated) {
       // Stopped by a graceful shutdown: the job runs again from the start next time.
       auto requeued = store_.RequeueJob(job.id);
-      if (!requeued) spdlog::error("job {}: requeue failed: {}", job.id, requeued.error().ToString());
+      if (!requeued)
+        spdlog::error("job {}: requeue failed: {}", job.id, requeued.error().ToString());
       spdlog::info("job {} requeued (shutdown)", job.id);
       return;
     }
-    const std::string summary =
-        PlanSummaryObjectJson(*result, *scene, request->optimizations);
+    const std::string summary = PlanSummaryObjectJson(*result, *scene, request->optimizations);
     if (user_cancel && result->counters.truncated) {
       finish(db::JobState::kCancelled, summary, "", std::nullopt);
       return;

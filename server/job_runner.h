@@ -19,9 +19,9 @@
 namespace dismantle {
 
 struct JobRunnerOptions {
-  int workers = 1;                     ///< jobs run at once
+  int workers = 1;                         ///< jobs run at once
   double progress_store_interval_s = 1.0;  ///< how often progress is written to the store
-  double poll_interval_s = 1.0;        ///< look for queued jobs this often even without Wake()
+  double poll_interval_s = 1.0;            ///< look for queued jobs this often even without Wake()
 };
 
 class JobRunner final : public api::JobControl {

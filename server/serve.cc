@@ -11,10 +11,10 @@
 #include <sstream>
 #include <thread>
 
+#include <nlohmann/json.hpp>
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
-#include "api/scene_json.h"
 #include "db/store.h"
 #include "server/job_runner.h"
 
@@ -22,9 +22,53 @@ namespace dismantle {
 
 namespace {
 
+// Replaces every {"type": "mesh", "file": ...} of `shape` (or of a compound's parts) by the id
+// of the uploaded file, posted through the API so that it is validated like a client's upload.
+bool UploadMeshFiles(nlohmann::json& shape, const std::filesystem::path& base,
+                     const api::Router& router, const std::string& scene_file) {
+  if (shape.is_object() && shape.value("type", "") == "compound" && shape.contains("parts")) {
+    for (nlohmann::json& part : shape["parts"]) {
+      if (part.contains("shape") && !UploadMeshFiles(part["shape"], base, router, scene_file)) {
+        return false;
+      }
+    }
+    return true;
+  }
+  if (!shape.is_object() || !shape.contains("file") || !shape["file"].is_string()) return true;
+  std::filesystem::path path = shape["file"].get<std::string>();
+  if (path.is_relative()) path = base / path;
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    spdlog::warn("scene {}: cannot read mesh {}", scene_file, path.string());
+    return false;
+  }
+  std::ostringstream bytes;
+  bytes << in.rdbuf();
+  api::HttpRequest req;
+  req.method = "POST";
+  req.path = "/v1/meshes";
+  req.body = bytes.str();
+  std::string ext = path.extension().string();
+  if (ext == ".obj" || ext == ".OBJ") req.query.emplace("format", "obj");
+  if (ext == ".stl" || ext == ".STL") req.query.emplace("format", "stl");
+  std::vector<std::string> params;
+  bool known = false;
+  const api::Route* route = router.Match(req.method, req.path, &params, &known);
+  const api::HttpResponse res = route->handler(req);
+  if (res.status != 201 && res.status != 200) {
+    spdlog::warn("scene {}: mesh {} refused: {}", scene_file, path.string(), res.body);
+    return false;
+  }
+  shape.erase("file");
+  shape["mesh"] = nlohmann::json::parse(res.body)["id"];
+  return true;
+}
+
 // Stores the scene files not yet in the store (matched by name), through the API's own handler
-// so that they are validated and normalised exactly as a client's upload.
-void LoadScenes(const std::vector<std::string>& files, db::Store& store, const api::Router& router) {
+// so that they are validated and normalised exactly as a client's upload. Mesh files they name
+// are uploaded first.
+void LoadScenes(const std::vector<std::string>& files, db::Store& store,
+                const api::Router& router) {
   std::set<std::string> names;
   std::string token;
   do {
@@ -42,12 +86,26 @@ void LoadScenes(const std::vector<std::string>& files, db::Store& store, const a
     }
     std::ostringstream text;
     text << in.rdbuf();
-    auto scene = ParseScene(text.str(), MeshResolver());
-    if (scene && names.count(scene->name)) continue;  // loaded at an earlier start
+    nlohmann::json doc = nlohmann::json::parse(text.str(), nullptr, false);
+    if (!doc.is_object()) {
+      spdlog::warn("scene {} is not a JSON object", file);
+      continue;
+    }
+    if (names.count(doc.value("name", ""))) continue;  // loaded at an earlier start
+    bool meshes_ok = true;
+    if (doc.contains("bodies") && doc["bodies"].is_array()) {
+      const std::filesystem::path base = std::filesystem::path(file).parent_path();
+      for (nlohmann::json& body : doc["bodies"]) {
+        if (body.is_object() && body.contains("shape")) {
+          meshes_ok = meshes_ok && UploadMeshFiles(body["shape"], base, router, file);
+        }
+      }
+    }
+    if (!meshes_ok) continue;
     api::HttpRequest req;
     req.method = "POST";
     req.path = "/v1/scenes";
-    req.body = text.str();
+    req.body = doc.dump();
     std::vector<std::string> params;
     bool known = false;
     const api::Route* route = router.Match(req.method, req.path, &params, &known);
@@ -57,6 +115,7 @@ void LoadScenes(const std::vector<std::string>& files, db::Store& store, const a
       spdlog::warn("scene {} not loaded: {}", file, res.body);
       continue;
     }
+    names.insert(doc.value("name", ""));
     spdlog::info("loaded scene {}", file);
   }
 }
@@ -122,8 +181,8 @@ int RunServe(const ServeConfig& config) {
   });
   runner.Start();
   service.set_ready(true);
-  std::printf("dismantle serving on http://%s:%d/ (database %s)\n", config.http.host.c_str(),
-              *port, std::filesystem::absolute(config.db_path).c_str());
+  std::printf("dismantle serving on http://%s:%d/ (database %s)\n", config.http.host.c_str(), *port,
+              std::filesystem::absolute(config.db_path).c_str());
   std::fflush(stdout);
   server.Run();
   // Running jobs are cancelled and put back in the queue; they run again at the next start.

@@ -101,6 +101,8 @@ TEST(AsapBeamTest, ExamplesMatchImporter) {
     SCOPED_TRACE(fixed_base);
     AsapImportOptions options;
     options.mesh_prefix = "../../shared/data/asap_beam_assembly/";
+    options.name =
+        fixed_base ? "ASAP beam assembly, base fixed" : "ASAP beam assembly (CAD, 5 parts)";
     if (fixed_base) options.fixed_ids = {6};
     Result<std::string> text = ImportAsapAssembly(ReadFile(kAsapDir + "config.json"), options);
     ASSERT_TRUE(text);

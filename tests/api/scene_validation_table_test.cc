@@ -60,8 +60,7 @@ TEST(SceneValidationTableTest, CasesAreDistinct) {
 
 // The valid building blocks of the table parse, so each case fails for its own reason.
 TEST(SceneValidationTableTest, BaselinesAreValid) {
-  for (const std::string& ok :
-       BadSceneBaselines()) {
+  for (const std::string& ok : BadSceneBaselines()) {
     Result<Scene> dut = ParseScene(ok, Resolver);
     EXPECT_TRUE(dut) << ok << "\n" << (dut ? "" : dut.error().ToString());
   }

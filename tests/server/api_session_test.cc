@@ -21,10 +21,10 @@ namespace dismantle {
 namespace {
 
 using nlohmann::json;
+using ::testing::HasSubstr;
 using testing::HttpClient;
 using testing::HttpReply;
 using testing::ServerProcess;
-using ::testing::HasSubstr;
 
 std::string ReadFile(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
@@ -42,12 +42,13 @@ const char* kCubeObj =
     "v 0.1 0.1 0.1\nf 1 3 4\nf 1 4 2\nf 5 6 8\nf 5 8 7\nf 1 2 6\nf 1 6 5\nf 3 7 8\nf 3 8 4\n"
     "f 1 5 7\nf 1 7 3\nf 2 4 8\nf 2 8 6\n";
 
-json Body(const HttpReply& r) { return json::parse(r.body, nullptr, false); }
+json Body(const HttpReply& r) {
+  return json::parse(r.body, nullptr, false);
+}
 
 // Polls a job until it is final or `timeout_s` passes.
 json WaitForJob(HttpClient& http, const std::string& id, double timeout_s) {
-  const auto deadline =
-      std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
   json job;
   while (std::chrono::steady_clock::now() < deadline) {
     job = Body(http.Get("/v1/jobs/" + id));
@@ -81,11 +82,10 @@ TEST_F(ApiSessionTest, MeshUploadIsContentAddressed) {
   EXPECT_EQ(http.Get("/v1/meshes/" + mesh["id"].get<std::string>() + "/data").body, kCubeObj);
 
   // A scene can use it by id; the stored scene keeps the reference and computes the mass.
-  const json scene = {{"name", "mesh cube"},
-                      {"bodies",
-                       {{{"id", 1},
-                         {"shape", {{"type", "mesh"}, {"mesh", mesh["id"]}}},
-                         {"density", 1000.0}}}}};
+  const json scene = {
+      {"name", "mesh cube"},
+      {"bodies",
+       {{{"id", 1}, {"shape", {{"type", "mesh"}, {"mesh", mesh["id"]}}}, {"density", 1000.0}}}}};
   HttpReply created = http.Post("/v1/scenes", scene.dump());
   ASSERT_EQ(created.status, 201) << created.body;
   EXPECT_NEAR(Body(created)["bodies"][0]["mass_properties"]["mass"].get<double>(), 1.0, 1e-9);
@@ -109,15 +109,15 @@ TEST_F(ApiSessionTest, SceneDemonstrationsPlanEventsGraphQueries) {
   EXPECT_EQ(Body(http.Get("/v1/scenes/" + scene_id)), scene);
 
   // Demonstrations: one good, two bad ones named by pointer.
-  HttpReply demo = http.Post("/v1/scenes/" + scene_id + "/demonstrations",
-                             R"({"order": [1, 2, 3, 4]})");
+  HttpReply demo =
+      http.Post("/v1/scenes/" + scene_id + "/demonstrations", R"({"order": [1, 2, 3, 4]})");
   ASSERT_EQ(demo.status, 201) << demo.body;
-  HttpReply unknown = http.Post("/v1/scenes/" + scene_id + "/demonstrations",
-                                R"({"order": [1, 9]})");
+  HttpReply unknown =
+      http.Post("/v1/scenes/" + scene_id + "/demonstrations", R"({"order": [1, 9]})");
   ASSERT_EQ(unknown.status, 422);
   EXPECT_EQ(Body(unknown)["errors"][0]["pointer"], "/order/1");
-  HttpReply repeated = http.Post("/v1/scenes/" + scene_id + "/demonstrations",
-                                 R"({"order": [1, 2, 1]})");
+  HttpReply repeated =
+      http.Post("/v1/scenes/" + scene_id + "/demonstrations", R"({"order": [1, 2, 1]})");
   ASSERT_EQ(repeated.status, 422);
   EXPECT_EQ(Body(repeated)["errors"][0]["pointer"], "/order/2");
   EXPECT_EQ(Body(http.Get("/v1/scenes/" + scene_id + "/demonstrations"))["items"].size(), 1u);
@@ -143,12 +143,11 @@ TEST_F(ApiSessionTest, SceneDemonstrationsPlanEventsGraphQueries) {
   {
     std::ofstream(server_.dir() + "/demos.json") << "[[1, 2, 3, 4]]";
     std::string err;
-    ASSERT_EQ(server_.RunOnce({"plan",
-                               std::string(DISMANTLE_SOURCE_DIR) + "/examples/tower.json",
-                               "--demos", server_.dir() + "/demos.json", "--json", "--threads",
-                               "2"},
-                              120, &err),
-              0)
+    ASSERT_EQ(
+        server_.RunOnce({"plan", std::string(DISMANTLE_SOURCE_DIR) + "/examples/tower.json",
+                         "--demos", server_.dir() + "/demos.json", "--json", "--threads", "2"},
+                        120, &err),
+        0)
         << err;
     json cli = json::parse(ReadFile(server_.dir() + "/once.stdout"))["summary"];
     json served = job["summary"];
@@ -191,8 +190,8 @@ TEST_F(ApiSessionTest, SceneDemonstrationsPlanEventsGraphQueries) {
   EXPECT_TRUE(root["parents"].empty());
   ASSERT_FALSE(root["children"].empty());
   const json child = root["children"][0];
-  const json back = Body(http.Get("/v1/graphs/" + graph_id + "/nodes/" +
-                                  child["mask"].get<std::string>()));
+  const json back =
+      Body(http.Get("/v1/graphs/" + graph_id + "/nodes/" + child["mask"].get<std::string>()));
   ASSERT_FALSE(back["parents"].empty());
   EXPECT_EQ(back["parents"][0]["mask"], "0xf");
   EXPECT_EQ(back["parents"][0]["added"], child["removed"]);
@@ -238,8 +237,7 @@ TEST_F(ApiSessionTest, SceneDemonstrationsPlanEventsGraphQueries) {
   EXPECT_TRUE(path["found"].get<bool>()) << path.dump();
   EXPECT_EQ(path["path"].back(), "0x1");
   EXPECT_EQ(path["removed"].size(), 3u);
-  const json ordered =
-      Body(http.Post(queries, R"({"type": "constrained", "before": [[4, 3]]})"));
+  const json ordered = Body(http.Post(queries, R"({"type": "constrained", "before": [[4, 3]]})"));
   ASSERT_TRUE(ordered["found"].get<bool>()) << ordered.dump();
   const auto seq = ordered["sequence"].get<std::vector<int>>();
   EXPECT_LT(std::find(seq.begin(), seq.end(), 4), std::find(seq.begin(), seq.end(), 3));
@@ -253,8 +251,8 @@ TEST_F(ApiSessionTest, SceneDemonstrationsPlanEventsGraphQueries) {
   ASSERT_EQ(http.Post("/v1/scenes", Example("overhang.json")).status, 201);
   const json page1 = Body(http.Get("/v1/scenes?page_size=1"));
   ASSERT_EQ(page1["items"].size(), 1u);
-  const json page2 = Body(http.Get("/v1/scenes?page_size=1&page_token=" +
-                                   page1["next_page_token"].get<std::string>()));
+  const json page2 = Body(
+      http.Get("/v1/scenes?page_size=1&page_token=" + page1["next_page_token"].get<std::string>()));
   ASSERT_EQ(page2["items"].size(), 1u);
   EXPECT_NE(page1["items"][0]["id"], page2["items"][0]["id"]);
   EXPECT_FALSE(page2.contains("next_page_token"));
@@ -269,8 +267,8 @@ TEST_F(ApiSessionTest, CancelStopsARunningPlanWithinASecond) {
   HttpReply created = http.Post("/v1/scenes", Example("experiment3.json"));
   ASSERT_EQ(created.status, 201) << created.body;
   const std::string scene_id = Body(created)["id"];
-  HttpReply accepted = http.Post("/v1/scenes/" + scene_id + "/plans",
-                                 R"({"optimizations": "none", "threads": 1})");
+  HttpReply accepted =
+      http.Post("/v1/scenes/" + scene_id + "/plans", R"({"optimizations": "none", "threads": 1})");
   ASSERT_EQ(accepted.status, 202);
   const std::string job_id = Body(accepted)["id"];
   // Wait until it runs and has made progress.
@@ -318,8 +316,7 @@ TEST(ApiLimitsTest, QueueLimitIdempotencyAndQueuedCancel) {
   const std::string b_id = Body(b)["id"];
   HttpReply cancel = http.Post("/v1/jobs/" + b_id + ":cancel", "");
   EXPECT_EQ(Body(cancel)["state"], "cancelled") << cancel.body;
-  EXPECT_EQ(http.Post("/v1/jobs/" + Body(a)["id"].get<std::string>() + ":cancel", "").status,
-            202);
+  EXPECT_EQ(http.Post("/v1/jobs/" + Body(a)["id"].get<std::string>() + ":cancel", "").status, 202);
   EXPECT_EQ(WaitForJob(http, Body(a)["id"], 10)["state"], "cancelled");
   // Room again.
   EXPECT_EQ(http.Post(plans, R"({"optimizations": "C"})").status, 202);

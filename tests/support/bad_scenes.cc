@@ -215,11 +215,15 @@ std::vector<BadScene> BadSceneTable() {
 }
 
 std::vector<std::string> BadSceneBaselines() {
-  return {Box(R"("friction": 0.5)"), Mesh(kTetraVertices, kTetraTriangles), Demos("[[1, 2]]"),
-        ManyBodies(64), ManyParts(64), One(R"("shape": {"type": "mesh", "mesh": "cube"})"),
-        One(R"("shape": {"type": "mesh", "mesh": "open"}, "mass": 1,
+  return {Box(R"("friction": 0.5)"),
+          Mesh(kTetraVertices, kTetraTriangles),
+          Demos("[[1, 2]]"),
+          ManyBodies(64),
+          ManyParts(64),
+          One(R"("shape": {"type": "mesh", "mesh": "cube"})"),
+          One(R"("shape": {"type": "mesh", "mesh": "open"}, "mass": 1,
                "inertia": [0.01, 0.01, 0.01, 0, 0, 0])"),
-        Top(R"("ground": {"height": 0, "friction": 0.6})")};
+          Top(R"("ground": {"height": 0, "friction": 0.6})")};
 }
 
 }  // namespace dismantle::testing

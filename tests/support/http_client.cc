@@ -1,23 +1,25 @@
 #include "tests/support/http_client.h"
 
-#include <arpa/inet.h>
-#include <netinet/in.h>
-#include <netinet/tcp.h>
 #include <poll.h>
-#include <sys/socket.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <cctype>
 #include <cstdlib>
 
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <netinet/tcp.h>
+#include <sys/socket.h>
+
 namespace dismantle::testing {
 
 namespace {
 
 std::string Lower(std::string s) {
-  std::transform(s.begin(), s.end(), s.begin(),
-                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) {
+    return static_cast<char>(std::tolower(c));
+  });
   return s;
 }
 
@@ -30,7 +32,9 @@ std::string HttpReply::Header(const std::string& name) const {
 
 HttpClient::HttpClient(int port, double timeout_s) : port_(port), timeout_s_(timeout_s) {}
 
-HttpClient::~HttpClient() { Close(); }
+HttpClient::~HttpClient() {
+  Close();
+}
 
 bool HttpClient::Connect() {
   Close();
@@ -173,12 +177,12 @@ std::vector<std::pair<std::string, std::string>> HttpClient::Events(const std::s
                                                                     double timeout_s) {
   std::vector<std::pair<std::string, std::string>> events;
   if (!Connect()) return events;
-  if (!SendAll("GET " + target + " HTTP/1.1\r\nHost: 127.0.0.1\r\nAccept: text/event-stream\r\n\r\n")) {
+  if (!SendAll("GET " + target +
+               " HTTP/1.1\r\nHost: 127.0.0.1\r\nAccept: text/event-stream\r\n\r\n")) {
     Close();
     return events;
   }
-  const auto deadline =
-      std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
   // Headers first.
   size_t end;
   while ((end = buffer_.find("\r\n\r\n")) == std::string::npos) {

@@ -1,7 +1,6 @@
 #include "tests/support/server_process.h"
 
 #include <fcntl.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -13,6 +12,8 @@
 #include <fstream>
 #include <sstream>
 #include <thread>
+
+#include <sys/wait.h>
 
 namespace dismantle::testing {
 
@@ -43,8 +44,7 @@ pid_t Spawn(const std::vector<std::string>& argv, const std::string& out, const 
 }
 
 int WaitFor(pid_t pid, double timeout_s) {
-  const auto deadline =
-      std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
   for (;;) {
     int status = 0;
     const pid_t r = ::waitpid(pid, &status, WNOHANG);
@@ -73,13 +73,12 @@ ServerProcess::~ServerProcess() {
 }
 
 bool ServerProcess::Start(const std::vector<std::string>& args, double timeout_s) {
-  std::vector<std::string> argv = {DISMANTLE_BINARY, "serve", "--port", "0", "--db", db_path(),
-                                   "--log-level", "warn"};
+  std::vector<std::string> argv = {DISMANTLE_BINARY, "serve",   "--port",      "0",
+                                   "--db",           db_path(), "--log-level", "warn"};
   argv.insert(argv.end(), args.begin(), args.end());
   const std::string out = dir_ + "/stdout." + std::to_string(++starts_);
   pid_ = Spawn(argv, out, dir_ + "/stderr");
-  const auto deadline =
-      std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
   while (std::chrono::steady_clock::now() < deadline) {
     const std::string text = ReadAll(out);
     const size_t at = text.find("127.0.0.1:");
@@ -119,6 +118,8 @@ int ServerProcess::RunOnce(const std::vector<std::string>& args, double timeout_
   return code;
 }
 
-std::string ServerProcess::log() const { return ReadAll(dir_ + "/stderr"); }
+std::string ServerProcess::log() const {
+  return ReadAll(dir_ + "/stderr");
+}
 
 }  // namespace dismantle::testing

@@ -2,10 +2,10 @@
 // The real `dismantle serve` as a child process on port 0 with a database in a temporary
 // folder, for end-to-end tests and benchmarks.
 
-#include <sys/types.h>
-
 #include <string>
 #include <vector>
+
+#include <sys/types.h>
 
 namespace dismantle::testing {
 
