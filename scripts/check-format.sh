@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Checks that every C++ file under core api server tests bench matches .clang-format.
+# Checks that every C++ file under core api db server tests bench matches .clang-format.
 # Read-only: it never rewrites a file. Exits 1 and lists the offending files, 0 when all are clean.
 # To fix one file: clang-format -i path/to/file.cc
 set -euo pipefail
@@ -22,7 +22,7 @@ fi
 
 # Build trees (build/, build-*/) may hold generated sources; they are not ours to format.
 mapfile -d '' files < <(
-  find core api server tests bench \
+  find core api db server tests bench \
     -type d \( -name 'build' -o -name 'build-*' -o -name '_deps' \) -prune -o \
     -type f \( -name '*.h' -o -name '*.cc' \) -print0 2>/dev/null | sort -z)
 
