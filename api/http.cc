@@ -100,7 +100,7 @@ HttpResponse Problem(const Error& error) {
   HttpResponse r;
   r.status = HttpStatus(error.code);
   r.content_type = "application/problem+json";
-  r.body = ErrorObject(error).dump();
+  r.body = Dump(ErrorObject(error));
   if (r.status == 429) r.headers.emplace_back("Retry-After", "5");
   return r;
 }
@@ -110,7 +110,7 @@ HttpResponse Problem(int status, const std::string& slug, const std::string& tit
   HttpResponse r;
   r.status = status;
   r.content_type = "application/problem+json";
-  r.body = ProblemObject(status, slug, title, detail).dump();
+  r.body = Dump(ProblemObject(status, slug, title, detail));
   return r;
 }
 

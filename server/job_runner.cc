@@ -76,7 +76,12 @@ void JobRunner::WorkerLoop() {
       RunJob(**claimed);
       continue;
     }
-    // Nothing queued: sleep until woken (a new job) or the poll interval passes.
+    // Nothing queued: a good moment to fold the WAL back into the database (bounded WAL).
+    if (std::chrono::steady_clock::now() - last_checkpoint_.load() > std::chrono::seconds(30)) {
+      last_checkpoint_ = std::chrono::steady_clock::now();
+      (void)store_.CheckpointWal();
+    }
+    // Then sleep until woken (a new job) or the poll interval passes.
     std::unique_lock<std::mutex> lock(mu_);
     if (stopping_) return;
     if (wakes_ == 0) {

@@ -3,6 +3,8 @@
 // with its own thread runner (optimization D), reports progress, honours cancellation and
 // writes the result. Simulations never run on HTTP threads.
 
+#include <atomic>
+#include <chrono>
 #include <condition_variable>
 #include <map>
 #include <mutex>
@@ -57,6 +59,8 @@ class JobRunner final : public api::JobControl {
   int wakes_ = 0;
   std::map<std::string, Running> running_;
   std::vector<std::thread> threads_;
+  std::atomic<std::chrono::steady_clock::time_point> last_checkpoint_{
+      std::chrono::steady_clock::now()};
 };
 
 }  // namespace dismantle
