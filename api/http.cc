@@ -92,9 +92,13 @@ nlohmann::json ErrorObject(const Error& error) {
 
 }  // namespace
 
-std::string ProblemJson(const Error& error) {
-  return ErrorObject(error).dump();
+// Problem details may echo client bytes (a path, a syntax error's excerpt) that are not UTF-8:
+// replace them instead of letting dump() throw.
+std::string Dump(const nlohmann::json& j) {
+  return j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
 }
+
+std::string ProblemJson(const Error& error) { return Dump(ErrorObject(error)); }
 
 HttpResponse Problem(const Error& error) {
   HttpResponse r;
