@@ -9,3 +9,11 @@ foreach(src ${bench_sources})
   endif()
 endforeach()
 target_compile_definitions(table1_bench PRIVATE DISMANTLE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# T1 load: the real `dismantle serve` under closed-loop keep-alive clients while workers simulate.
+if(TARGET load_bench)
+  target_link_libraries(load_bench PRIVATE dismantle_test_support nlohmann_json::nlohmann_json
+    Threads::Threads)
+  target_compile_definitions(load_bench PRIVATE DISMANTLE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    DISMANTLE_BINARY="$<TARGET_FILE:dismantle>")
+  add_dependencies(load_bench dismantle)
+endif()
