@@ -634,7 +634,7 @@ HttpResponse Service::JobEvents(const HttpRequest& req) {
 // --- graphs ---------------------------------------------------------------------------------
 
 Result<std::shared_ptr<const Service::LoadedGraph>> Service::Graph(const std::string& id) {
-  {
+  auto cached = [&]() -> std::shared_ptr<const LoadedGraph> {
     std::lock_guard<std::mutex> lock(cache_mu_);
     for (auto it = cache_.begin(); it != cache_.end(); ++it) {
       if ((*it)->record.id == id) {
@@ -643,7 +643,13 @@ Result<std::shared_ptr<const Service::LoadedGraph>> Service::Graph(const std::st
         return found;
       }
     }
-  }
+    return nullptr;
+  };
+  if (auto found = cached()) return found;
+  // One load at a time: concurrent misses on a large graph would each rebuild it (32 clients
+  // took 15 s on a 46,655-node graph); the ones that waited find it cached.
+  std::lock_guard<std::mutex> loading(load_mu_);
+  if (auto found = cached()) return found;
   auto record = store_.GetGraph(id);
   if (!record) return tl::unexpected(record.error());
   auto scene = store_.GetScene(record->scene_id);
