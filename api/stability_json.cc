@@ -26,6 +26,8 @@ constexpr DoubleField kDoubleFields[] = {
     {"settle_damping", &StabilityOptions::settle_damping},
     {"settle_angular_damping", &StabilityOptions::settle_angular_damping},
     {"check_interval", &StabilityOptions::check_interval},
+    {"settle_hunt_crossley", &StabilityOptions::settle_hunt_crossley},
+    {"settle_drive_accel", &StabilityOptions::settle_drive_accel},
     {"lin_vel_threshold", &StabilityOptions::lin_vel_threshold},
     {"ang_vel_threshold", &StabilityOptions::ang_vel_threshold},
     {"rest_lin_vel", &StabilityOptions::rest_lin_vel},
@@ -45,6 +47,7 @@ constexpr DoubleField kDoubleFields[] = {
 };
 constexpr IntField kIntFields[] = {
     {"cylinder_sides", &StabilityOptions::cylinder_sides},
+    {"bdf_max_order", &StabilityOptions::bdf_max_order},
 };
 
 }  // namespace

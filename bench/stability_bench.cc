@@ -1,6 +1,9 @@
 // Stability-check benchmark: for every family of analytic cases, how many verdicts are right and
 // how long a check takes (mean and max wall time, one thread).
-//   stability_bench [--random N] [--seed S] [--family NAME] [--verbose]
+//   stability_bench [--random N] [--large N] [--seed S] [--family NAME] [--verbose]
+//                   [--option NAME=VALUE ...] [--before]
+// --before also runs every case with the protocol as it was before the settle shortcuts (plain
+// Hunt-Crossley in the settle, no drive test, BDF order 5) and prints both, side by side.
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
@@ -9,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "api/stability_json.h"
 #include "core/geometry/body_geometry.h"
 #include "core/physics/stability.h"
 #include "tests/support/scene_families.h"
@@ -19,6 +23,7 @@ int main(int argc, char** argv) {
   uint32_t seed = 1;
   std::string only;
   bool verbose = false;
+  bool before = false;
   dismantle::StabilityOptions options;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--random") && i + 1 < argc)
@@ -51,7 +56,18 @@ int main(int argc, char** argv) {
       options.initial_preload = std::atof(argv[++i]);
     else if (!std::strcmp(argv[i], "--hc") && i + 1 < argc)
       options.hunt_crossley = std::atof(argv[++i]);
-    else {
+    else if (!std::strcmp(argv[i], "--before"))
+      before = true;
+    else if (!std::strcmp(argv[i], "--option") && i + 1 < argc) {
+      const std::string arg = argv[++i];
+      const size_t eq = arg.find('=');
+      if (eq == std::string::npos ||
+          !dismantle::SetStabilityOption(options, arg.substr(0, eq),
+                                         std::atof(arg.c_str() + eq + 1), "--option")) {
+        std::fprintf(stderr, "--option %s: expected a known NAME=VALUE\n", arg.c_str());
+        return 2;
+      }
+    } else {
       std::fprintf(stderr, "usage: %s [--random N] [--seed S] [--family NAME] [--verbose]\n",
                    argv[0]);
       return 2;
@@ -61,7 +77,13 @@ int main(int argc, char** argv) {
     int cases = 0, correct = 0, false_stable = 0, false_unstable = 0;
     double sum = 0, max = 0, realizations = 0;
   };
-  std::map<std::string, Row> rows;
+  // Column 0: the options given; column 1 (with --before): the same without the shortcuts.
+  dismantle::StabilityOptions old_options = options;
+  old_options.settle_hunt_crossley = options.hunt_crossley;
+  old_options.settle_drive_accel = 0.0;
+  old_options.bdf_max_order = 5;
+  const int columns = before ? 2 : 1;
+  std::map<std::string, Row> rows[2];
   std::vector<std::string> order;
   int wrong_total = 0;
   for (const dismantle::testing::Case& c : dismantle::testing::AllCases(random, seed, large)) {
@@ -72,36 +94,55 @@ int main(int argc, char** argv) {
                    geometry.error().ToString().c_str());
       return 1;
     }
-    auto report = dismantle::CheckStability(c.scene, **geometry, c.mask, options);
-    if (!report) {
-      std::fprintf(stderr, "%s: %s\n", c.name.c_str(), report.error().ToString().c_str());
-      return 1;
+    if (!rows[0].count(c.family)) order.push_back(c.family);
+    for (int col = 0; col < columns; ++col) {
+      auto report =
+          dismantle::CheckStability(c.scene, **geometry, c.mask, col == 0 ? options : old_options);
+      if (!report) {
+        std::fprintf(stderr, "%s: %s\n", c.name.c_str(), report.error().ToString().c_str());
+        return 1;
+      }
+      Row& r = rows[col][c.family];
+      ++r.cases;
+      const bool ok = report->stable == c.expected_stable;
+      r.correct += ok;
+      if (!ok) {
+        ++wrong_total;
+        (report->stable ? r.false_stable : r.false_unstable)++;
+      }
+      r.sum += report->wall_time;
+      r.max = std::max(r.max, report->wall_time);
+      r.realizations += report->realizations;
+      if (verbose || !ok) {
+        std::printf(
+            "%-6s %-16s %-22s expect %-8s got %-8s margin %+8.4f  %7.1f ms %6ld steps  %s\n",
+            col == 0 ? "" : "before", c.family.c_str(), c.name.c_str(),
+            c.expected_stable ? "stable" : "unstable", report->stable ? "stable" : "unstable",
+            c.margin, report->wall_time * 1e3, static_cast<long>(report->steps),
+            report->reason.c_str());
+      }
     }
-    if (!rows.count(c.family)) order.push_back(c.family);
-    Row& r = rows[c.family];
-    ++r.cases;
-    const bool ok = report->stable == c.expected_stable;
-    r.correct += ok;
-    if (!ok) {
-      ++wrong_total;
-      (report->stable ? r.false_stable : r.false_unstable)++;
+  }
+  if (before) {
+    std::printf(
+        "\n| family | cases | correct before / now | mean ms before / now | max ms before / now | "
+        "mean realizations before / now |\n");
+    std::printf("|---|---|---|---|---|---|\n");
+    for (const std::string& f : order) {
+      const Row& r = rows[0][f];
+      const Row& b = rows[1][f];
+      std::printf("| %s | %d | %d / %d | %.1f / %.1f | %.1f / %.1f | %.0f / %.0f |\n", f.c_str(),
+                  r.cases, b.correct, r.correct, 1e3 * b.sum / b.cases, 1e3 * r.sum / r.cases,
+                  1e3 * b.max, 1e3 * r.max, b.realizations / b.cases, r.realizations / r.cases);
     }
-    r.sum += report->wall_time;
-    r.max = std::max(r.max, report->wall_time);
-    r.realizations += report->realizations;
-    if (verbose || !ok) {
-      std::printf("%-16s %-22s expect %-8s got %-8s margin %+8.4f  %7.1f ms %6ld steps  %s\n",
-                  c.family.c_str(), c.name.c_str(), c.expected_stable ? "stable" : "unstable",
-                  report->stable ? "stable" : "unstable", c.margin, report->wall_time * 1e3,
-                  static_cast<long>(report->steps), report->reason.c_str());
-    }
+    return wrong_total == 0 ? 0 : 1;
   }
   std::printf(
       "\n| family | cases | correct | false stable | false unstable | mean ms | max ms | mean "
       "realizations |\n");
   std::printf("|---|---|---|---|---|---|---|---|\n");
   for (const std::string& f : order) {
-    const Row& r = rows[f];
+    const Row& r = rows[0][f];
     std::printf("| %s | %d | %d | %d | %d | %.1f | %.1f | %.0f |\n", f.c_str(), r.cases, r.correct,
                 r.false_stable, r.false_unstable, 1e3 * r.sum / r.cases, 1e3 * r.max,
                 r.realizations / r.cases);

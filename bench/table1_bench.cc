@@ -1,9 +1,10 @@
 // Table I of the paper, rebuilt: for each experiment scene and each optimization, the wall time,
 // simulations started and simulations that ran to the end, then the speed-up of the best
 // optimization over None. All runs side by side in one process.
-//   table1_bench [--threads N] [--opt LIST] [--trace] [SCENE.json ...]
+//   table1_bench [--threads N] [--opt LIST] [--trace] [--option NAME=VALUE ...] [SCENE.json ...]
 //   (default: examples/experiment{1,2,3,4}.json; --opt runs only those optimization sets, e.g.
-//   --opt A+B+C+D; --trace prints every stability check: mask, verdict, cost, reason)
+//   --opt A+B+C+D; --trace prints every stability check: mask, verdict, cost, reason; --option
+//   sets a stability option, as in `dismantle check`)
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -12,6 +13,7 @@
 #include <thread>
 #include <vector>
 
+#include "api/stability_json.h"
 #include "core/geometry/body_geometry.h"
 #include "core/geometry/contact_graph.h"
 #include "core/graph/graph_builder.h"
@@ -25,6 +27,7 @@ int main(int argc, char** argv) {
   std::vector<std::string> files;
   std::vector<std::string> opts = {"none", "A", "B", "A+B", "C", "D", "A+B+D", "A+B+C+D"};
   bool trace = false;
+  StabilityOptions stability;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--threads") && i + 1 < argc) {
       threads = std::atoi(argv[++i]);
@@ -32,6 +35,17 @@ int main(int argc, char** argv) {
       opts = {argv[++i]};
     } else if (!std::strcmp(argv[i], "--trace")) {
       trace = true;
+    } else if (!std::strcmp(argv[i], "--option") && i + 1 < argc) {
+      const std::string arg = argv[++i];
+      const size_t eq = arg.find('=');
+      auto set = eq == std::string::npos
+                     ? Result<bool>(Fail(ErrorCode::kInvalidArgument, "expected NAME=VALUE"))
+                     : SetStabilityOption(stability, arg.substr(0, eq),
+                                          std::atof(arg.c_str() + eq + 1), "--option");
+      if (!set) {
+        std::fprintf(stderr, "--option %s: %s\n", arg.c_str(), set.error().ToString().c_str());
+        return 2;
+      }
     } else {
       files.emplace_back(argv[i]);
     }
@@ -67,9 +81,9 @@ int main(int argc, char** argv) {
     input.contact_graph = &*contacts;
     const std::shared_ptr<const SceneGeometry> shared = *geometry;
     const Scene& model = *scene;
-    StabilityFn fn = [&model, shared, trace](uint64_t mask,
-                                             const CancelToken& token) -> Result<bool> {
-      auto report = CheckStability(model, *shared, mask, StabilityOptions{}, token);
+    StabilityFn fn = [&model, shared, trace, stability](uint64_t mask,
+                                                        const CancelToken& token) -> Result<bool> {
+      auto report = CheckStability(model, *shared, mask, stability, token);
       if (!report) return tl::unexpected(report.error());
       if (trace) {
         std::fprintf(stderr, "  check %#llx: %s, %lld evaluations, %.0f ms, t=%.2f s %s\n",
@@ -93,7 +107,8 @@ int main(int argc, char** argv) {
       options.optimizations = *parsed;
       auto plan = BuildDisassemblyGraph(input, fn, options, runner);
       if (!plan) {
-        std::fprintf(stderr, "%s %s: %s\n", file.c_str(), o.c_str(), plan.error().ToString().c_str());
+        std::fprintf(stderr, "%s %s: %s\n", file.c_str(), o.c_str(),
+                     plan.error().ToString().c_str());
         return 2;
       }
       const PlanCounters& c = plan->counters;

@@ -5,11 +5,12 @@
 #include <Simbody.h>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
-#include <map>
+#include <limits>
 #include <memory>
 #include <string>
 #include <utility>
@@ -116,52 +117,76 @@ class ContactForce : public SimTK::Force::Custom::Implementation {
  public:
   ContactForce(const SimTK::SimbodyMatterSubsystem& matter, std::vector<SimBody>* bodies,
                ContactParams params, const Watchdog* watchdog)
-      : matter_(matter), bodies_(bodies), params_(params), watchdog_(watchdog) {}
+      : matter_(matter),
+        bodies_(bodies),
+        params_(params),
+        watchdog_(watchdog),
+        hunt_crossley_(params.hunt_crossley) {}
+
+  /// Contact dissipation from now on (the settle uses its own); the caller reinitialises the
+  /// integrator after a change.
+  void SetHuntCrossley(double c) { hunt_crossley_ = c; }
 
   void calcForce(const SimTK::State& state, SimTK::Vector_<SimTK::SpatialVec>& body_forces,
                  SimTK::Vector_<SimTK::Vec3>&, SimTK::Vector&) const override {
     // A single integrator step can stall; the budget and the cancel token are checked here too.
     if ((++evaluations_ & 63) == 0) watchdog_->Check();
     std::vector<SimBody>& bodies = *bodies_;
+    const size_t n = bodies.size();
+    if (pairs_.size() != n * n) pairs_.assign(n * n, PairCache());
     for (SimBody& b : bodies) {
       if (!b.fixed) {
         const SimTK::MobilizedBody& mb = matter_.getMobilizedBody(b.mobod);
         const SimTK::Transform& X = mb.getBodyTransform(state);
         const SimTK::SpatialVec& V = mb.getBodyVelocity(state);
-        b.R = ToEigen(X.R());
-        b.p = ToEigen(X.p());
+        const Matrix3d R = ToEigen(X.R());
+        const Vector3d p = ToEigen(X.p());
         b.w = ToEigen(V[0]);
         b.v = ToEigen(V[1]);
-        PoseBody(&b);
+        // The finite-difference Jacobian moves one coordinate at a time: most bodies keep
+        // their pose from the previous evaluation, and velocity columns move none.
+        if (R != b.R || p != b.p) {
+          b.R = R;
+          b.p = p;
+          PoseBody(&b);
+        }
       }
     }
-    const size_t n = bodies.size();
     for (size_t i = 0; i < n; ++i) {
       SimBody& a = bodies[i];
       for (size_t j = i + 1; j < n; ++j) {
         SimBody& b = bodies[j];
         if (a.fixed && b.fixed) continue;
-        const double reach = a.geometry->radius + b.geometry->radius + params_.reference_length;
-        if ((a.center - b.center).squaredNorm() > reach * reach) continue;
-        points_.clear();
-        Collide(a, b, i * n + j);
-        if (points_.empty()) continue;
+        // Contact geometry depends on the poses only, so a pair whose two poses are bitwise
+        // those of its last evaluation reuses its points (the result is identical).
+        PairCache& cache = pairs_[i * n + j];
+        if (!cache.Matches(a, b)) {
+          cache.Store(a, b);
+          const double reach = a.geometry->radius + b.geometry->radius + params_.reference_length;
+          if ((a.center - b.center).squaredNorm() <= reach * reach) {
+            Collide(a, b, &cache);
+          }
+        }
+        if (cache.points.empty()) continue;
         const double k = std::max(a.stiffness, b.stiffness);
         const double mu = std::sqrt(a.friction * b.friction);
-        for (const ContactPoint& c : points_)
+        for (const ContactPoint& c : cache.points)
           ApplyPoint(c, k, mu, &a, &b, body_forces);
       }
       if (params_.ground && !a.fixed) {
-        points_.clear();
-        for (const WorldPolytope& piece : a.world) {
-          CollideGroundPolytope(params_.ground_height, piece, params_.tolerance, &points_);
-        }
-        for (size_t s = 0; s < a.sphere_centers.size(); ++s) {
-          CollideGroundSphere(params_.ground_height, a.sphere_centers[s],
-                              a.geometry->spheres[s].radius, params_.tolerance, &points_);
+        PairCache& cache = pairs_[i * n + i];  // the diagonal holds the ground pairs
+        if (!cache.Matches(a, a)) {
+          cache.Store(a, a);
+          for (const WorldPolytope& piece : a.world) {
+            CollideGroundPolytope(params_.ground_height, piece, params_.tolerance, &cache.points);
+          }
+          for (size_t s = 0; s < a.sphere_centers.size(); ++s) {
+            CollideGroundSphere(params_.ground_height, a.sphere_centers[s],
+                                a.geometry->spheres[s].radius, params_.tolerance, &cache.points);
+          }
         }
         const double mu = std::sqrt(a.friction * params_.ground_friction);
-        for (const ContactPoint& c : points_) {
+        for (const ContactPoint& c : cache.points) {
           ApplyPoint(c, a.stiffness, mu, nullptr, &a, body_forces);
         }
       }
@@ -185,9 +210,31 @@ class ContactForce : public SimTK::Force::Custom::Implementation {
   }
 
  private:
-  void Collide(const SimBody& a, const SimBody& b, size_t pair_key) const {
+  // The contact points of one body pair, and the poses they were computed at.
+  struct PairCache {
+    bool valid = false;
+    Matrix3d Ra = Matrix3d::Zero(), Rb = Matrix3d::Zero();
+    Vector3d pa = Vector3d::Zero(), pb = Vector3d::Zero();
+    std::vector<ContactPoint> points;
+    std::vector<SatHint> hints;  // per piece pair
+
+    bool Matches(const SimBody& a, const SimBody& b) const {
+      return valid && a.R == Ra && a.p == pa && b.R == Rb && b.p == pb;
+    }
+    void Store(const SimBody& a, const SimBody& b) {
+      valid = true;
+      Ra = a.R;
+      pa = a.p;
+      Rb = b.R;
+      pb = b.p;
+      points.clear();
+    }
+  };
+
+  void Collide(const SimBody& a, const SimBody& b, PairCache* cache) const {
     const double tol = params_.tolerance;
-    std::vector<SatHint>& hints = hints_[pair_key];
+    std::vector<ContactPoint>* points = &cache->points;
+    std::vector<SatHint>& hints = cache->hints;
     hints.resize(a.world.size() * b.world.size());
     for (size_t ia = 0; ia < a.world.size(); ++ia) {
       const WorldPolytope& pa = a.world[ia];
@@ -195,26 +242,24 @@ class ContactForce : public SimTK::Force::Custom::Implementation {
         const WorldPolytope& pb = b.world[ib];
         const double reach = pa.radius + pb.radius;
         if ((pa.center - pb.center).squaredNorm() > reach * reach) continue;
-        CollidePolytopes(pa, pb, tol, params_.reference_length, params_.edge_slop, &points_,
+        CollidePolytopes(pa, pb, tol, params_.reference_length, params_.edge_slop, points,
                          &hints[ia * b.world.size() + ib]);
       }
       for (size_t s = 0; s < b.sphere_centers.size(); ++s) {
-        CollidePolytopeSphere(pa, b.sphere_centers[s], b.geometry->spheres[s].radius, tol,
-                              &points_);
+        CollidePolytopeSphere(pa, b.sphere_centers[s], b.geometry->spheres[s].radius, tol, points);
       }
     }
     for (size_t s = 0; s < a.sphere_centers.size(); ++s) {
-      const size_t first = points_.size();
+      const size_t first = points->size();
       for (const WorldPolytope& pb : b.world) {
-        CollidePolytopeSphere(pb, a.sphere_centers[s], a.geometry->spheres[s].radius, tol,
-                              &points_);
+        CollidePolytopeSphere(pb, a.sphere_centers[s], a.geometry->spheres[s].radius, tol, points);
       }
       // Those points have the polytope (B) first: flip them to run from A to B.
-      for (size_t k = first; k < points_.size(); ++k)
-        points_[k].normal = -points_[k].normal;
+      for (size_t k = first; k < points->size(); ++k)
+        (*points)[k].normal = -(*points)[k].normal;
       for (size_t t = 0; t < b.sphere_centers.size(); ++t) {
         CollideSpheres(a.sphere_centers[s], a.geometry->spheres[s].radius, b.sphere_centers[t],
-                       b.geometry->spheres[t].radius, tol, &points_);
+                       b.geometry->spheres[t].radius, tol, points);
       }
     }
   }
@@ -231,7 +276,7 @@ class ContactForce : public SimTK::Force::Custom::Implementation {
     const double depth = c.depth - params_.tolerance;
     if (depth <= 0.0) return;
     // Hunt-Crossley: the penetration rate is -vn.
-    const double fn = k * c.weight * depth * std::max(0.0, 1.0 - params_.hunt_crossley * vn);
+    const double fn = k * c.weight * depth * std::max(0.0, 1.0 - hunt_crossley_ * vn);
     if (fn <= 0.0) return;
     const Vector3d vt = v_rel - vn * c.normal;
     const double vt2 = vt.squaredNorm();
@@ -253,9 +298,9 @@ class ContactForce : public SimTK::Force::Custom::Implementation {
   std::vector<SimBody>* bodies_;
   ContactParams params_;
   const Watchdog* watchdog_;
-  mutable std::vector<ContactPoint> points_;
-  mutable std::map<size_t, std::vector<SatHint>> hints_;  // per body pair, per piece pair
+  mutable std::vector<PairCache> pairs_;  // pair (i, j), i < j, at i * n + j; ground at i * n + i
   mutable uint64_t evaluations_ = 0;
+  double hunt_crossley_;  // the settle may use its own
 };
 
 // Linear and angular damping at the centre of mass, proportional to mass and inertia, used only
@@ -444,7 +489,11 @@ Result<StabilityReport> CheckStability(const Scene& scene, const SceneGeometry& 
     params.ground = scene.ground.enabled;
     params.ground_height = scene.ground.height;
     params.ground_friction = scene.ground.friction;
-    SimTK::Force::Custom contact(forces, new ContactForce(matter, &bodies, params, &watchdog));
+    ContactForce* contact_force = new ContactForce(matter, &bodies, params, &watchdog);
+    SimTK::Force::Custom contact(forces, contact_force);  // owns contact_force
+    // The settle only has to absorb the contacts' engagement: more dissipation there spares the
+    // integrator most of the stiff start (the verdict thresholds apply after it).
+    if (options.settle_time > 0.0) contact_force->SetHuntCrossley(options.settle_hunt_crossley);
     SimTK::Force::Custom damper(forces, new SettleDamper(matter, &bodies, options.settle_damping,
                                                          options.settle_angular_damping));
 
@@ -496,11 +545,18 @@ Result<StabilityReport> CheckStability(const Scene& scene, const SceneGeometry& 
 
     SimTK::CPodesIntegrator integ(system, SimTK::CPodes::BDF, SimTK::CPodes::Newton);
     integ.setAccuracy(options.accuracy);
+    // Contacts switch on and off: low orders fail fewer Newton iterations (fewer Jacobians).
+    integ.setOrderLimit(options.bdf_max_order);
     SimTK::TimeStepper stepper(system, integ);
     stepper.initialize(state);
 
     const double rot_tol = options.rotation_tolerance_deg * M_PI / 180.0;
     std::vector<double> z_settle(bodies.size());
+    // |w| of each body at the last three settle checks, newest first (the drive test).
+    std::vector<std::array<double, 3>> settle_w(bodies.size(), {0.0, 0.0, 0.0});
+    const double drive_w = options.settle_drive_accel > 0.0 && options.settle_angular_damping > 0.0
+                               ? options.settle_drive_accel / options.settle_angular_damping
+                               : std::numeric_limits<double>::infinity();
     for (size_t k = 0; k < bodies.size(); ++k) {
       z_settle[k] = (bodies[k].X_WB0 * bodies[k].p_BoBcm).z();
     }
@@ -539,6 +595,7 @@ Result<StabilityReport> CheckStability(const Scene& scene, const SceneGeometry& 
           worst_reason = std::move(why);
         }
       };
+      bool driven = false;
       for (size_t k = 0; k < bodies.size(); ++k) {
         const SimBody& b = bodies[k];
         if (b.fixed) continue;
@@ -558,6 +615,13 @@ Result<StabilityReport> CheckStability(const Scene& scene, const SceneGeometry& 
              "drifted " + Num(drift * 1e3) + " mm horizontally");
         note(b, angle / rot_tol, "rotated " + Num(angle * 180.0 / M_PI) + " deg");
         if (in_settle) {
+          // The damper stops a free rotation within 1 / settle_angular_damping s, and contact
+          // rocking decays from check to check; an angular velocity that holds for three checks
+          // is driven by an unbalanced torque (a body tipping), so the settle can end now.
+          std::array<double, 3>& h = settle_w[k];
+          h = {w.norm(), h[0], h[1]};
+          constexpr double kHeld = 0.95;
+          driven = driven || (h[2] >= drive_w && h[1] >= kHeld * h[2] && h[0] >= kHeld * h[1]);
           const double dz = std::abs(com.z() - com0.z());
           note(b, dz / (options.settle_vertical_tolerance * scale),
                "moved " + Num(dz * 1e3) + " mm vertically while settling");
@@ -580,11 +644,12 @@ Result<StabilityReport> CheckStability(const Scene& scene, const SceneGeometry& 
         fail(*worst_body, worst_reason + " at t=" + Num(report.simulated_time) + " s");
         break;
       }
-      if (in_settle && t >= options.settle_time - 1e-12) {
+      if (in_settle && (t >= options.settle_time - 1e-12 || driven)) {
         // End of the settle: start again from rest without the damper.
         SimTK::State& us = integ.updAdvancedState();
         us.updU() = 0;
         damper.disable(us);
+        contact_force->SetHuntCrossley(options.hunt_crossley);
         // Disabling a force invalidates the Instance stage.
         integ.reinitialize(SimTK::Stage::Instance, false);
         const SimTK::State& rs = integ.getState();

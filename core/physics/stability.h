@@ -24,6 +24,15 @@ struct StabilityOptions {
   double settle_angular_damping =
       1000.0;                    ///< angular damping rate during the settle, 1/s (x inertia)
   double check_interval = 0.01;  ///< simulated time between checks, s
+  /// Hunt-Crossley dissipation during the settle, s/m. The settle only absorbs the contacts'
+  /// engagement; about 200 s/m damps a contact at its static sink critically, and more makes
+  /// the stiff start cheap for the integrator. Statics, hence verdicts, do not depend on it.
+  double settle_hunt_crossley = 500.0;
+  /// Ends the settle early when a body is driven to rotate: its angular velocity under the
+  /// damper stays at or above settle_drive_accel / settle_angular_damping (an undamped angular
+  /// acceleration, rad/s^2) without decaying for three checks. The undamped phase then gives
+  /// the verdict at once instead of after settle_time. 0 disables it.
+  double settle_drive_accel = 5.0;
   // Verdict thresholds (Algorithm 2 plus the pose criterion of SPEC.md).
   double lin_vel_threshold = 0.05;          ///< m/s after the settle (scaled)
   double ang_vel_threshold = 0.5;           ///< rad/s after the settle
@@ -44,7 +53,10 @@ struct StabilityOptions {
   double initial_preload = 1.0;
   int cylinder_sides = 16;
   // Integrator and watchdog.
-  double accuracy = 1e-3;         ///< CPodes relative accuracy
+  double accuracy = 1e-3;  ///< CPodes relative accuracy
+  /// Highest BDF order CPodes may use (1-5). Order 2 needs fewer Jacobians than 5 here: contact
+  /// points appear and vanish, and higher orders fail more Newton iterations at each change.
+  int bdf_max_order = 2;
   double max_wall_time_s = 60.0;  ///< a check that runs longer is reported as unstable
   int64_t max_steps = 2000000;    ///< same, in integrator steps
 

@@ -25,6 +25,10 @@ Result<bool> StabilityOptions::Validate(const std::string& prefix) const {
         "settle_angular_damping", "must be in [0, 1e5] 1/s");
   check(finite(check_interval) && check_interval >= 1e-4 && check_interval <= 0.1, "check_interval",
         "must be in [1e-4, 0.1] s");
+  check(finite(settle_hunt_crossley) && settle_hunt_crossley >= 0 && settle_hunt_crossley <= 1e4,
+        "settle_hunt_crossley", "must be in [0, 1e4] s/m");
+  check(finite(settle_drive_accel) && settle_drive_accel >= 0 && settle_drive_accel <= 1e4,
+        "settle_drive_accel", "must be in [0, 1e4] rad/s^2");
   check(finite(lin_vel_threshold) && lin_vel_threshold > 0, "lin_vel_threshold",
         "must be positive");
   check(finite(ang_vel_threshold) && ang_vel_threshold > 0, "ang_vel_threshold",
@@ -56,6 +60,7 @@ Result<bool> StabilityOptions::Validate(const std::string& prefix) const {
         "must be in [1e-8, 0.1]");
   check(finite(max_wall_time_s) && max_wall_time_s > 0 && max_wall_time_s <= 3600,
         "max_wall_time_s", "must be in (0, 3600] s");
+  check(bdf_max_order >= 1 && bdf_max_order <= 5, "bdf_max_order", "must be in [1, 5]");
   check(max_steps > 0, "max_steps", "must be positive");
   if (!v.empty()) return Fail(ErrorCode::kInvalidArgument, "invalid stability options", v);
   return true;

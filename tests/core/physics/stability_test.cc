@@ -2,8 +2,10 @@
 // cancellation, the watchdog and option validation.
 #include "core/physics/stability.h"
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -195,6 +197,42 @@ TEST(StabilityTest, RejectsBadOptions) {
   EXPECT_NE(std::find(pointers.begin(), pointers.end(), "/stability/simulated_time"),
             pointers.end());
   EXPECT_NE(std::find(pointers.begin(), pointers.end(), "/stability/contact_sink"), pointers.end());
+}
+
+// A plank tipping off its one support is caught during the settle by the drive test, and gets the
+// verdict the full settle gives, well before settle_time; a stable plank runs to the end.
+TEST(StabilityTest, DriveTestEndsTheSettleOfTippingBodies) {
+  StabilityOptions full_settle;
+  full_settle.settle_drive_accel = 0;
+  auto slow = Check(testing::PlankOnSupports(1), full_settle);
+  auto fast = Check(testing::PlankOnSupports(1));
+  ASSERT_TRUE(slow.has_value() && fast.has_value());
+  EXPECT_FALSE(slow->stable);
+  EXPECT_FALSE(fast->stable);
+  EXPECT_GT(slow->simulated_time, full_settle.settle_time);
+  EXPECT_LT(fast->simulated_time, 0.5 * full_settle.settle_time);
+  EXPECT_LT(fast->realizations, slow->realizations);
+  auto stable = Check(testing::PlankOnSupports(0));
+  ASSERT_TRUE(stable.has_value());
+  EXPECT_TRUE(stable->stable);
+  EXPECT_DOUBLE_EQ(stable->simulated_time, 1.5);
+}
+
+// The settle and integrator options are range-checked like the others.
+TEST(StabilityTest, RejectsBadSettleAndIntegratorOptions) {
+  StabilityOptions options;
+  options.settle_hunt_crossley = -1;
+  options.settle_drive_accel = std::nan("");
+  options.bdf_max_order = 6;
+  auto ok = options.Validate("/s");
+  ASSERT_FALSE(ok.has_value());
+  std::vector<std::string> pointers;
+  for (const FieldViolation& v : ok.error().violations)
+    pointers.push_back(v.pointer);
+  for (const char* field :
+       {"/s/settle_hunt_crossley", "/s/settle_drive_accel", "/s/bdf_max_order"}) {
+    EXPECT_NE(std::find(pointers.begin(), pointers.end(), field), pointers.end()) << field;
+  }
 }
 
 // A configuration with only fixed bodies (or none) is trivially stable.
