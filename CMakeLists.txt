@@ -39,6 +39,18 @@ target_link_libraries(dismantle_physics
   PUBLIC dismantle_core
   PRIVATE SimTKsimbody dismantle_warnings)
 
+# --- motion: straight-line and targetless-RRT removal motions (FCL, OMPL) ---------------------
+# Debian's OMPL CMake config names Boost .so files that are not installed: link libompl alone.
+# OMPL headers are included by core/motion/*.cc only.
+find_library(DISMANTLE_OMPL_LIB NAMES ompl REQUIRED)
+file(GLOB DISMANTLE_MOTION_SOURCES CONFIGURE_DEPENDS core/motion/*.cc)
+add_library(dismantle_motion STATIC ${DISMANTLE_MOTION_SOURCES})
+add_library(dismantle::motion ALIAS dismantle_motion)
+target_include_directories(dismantle_motion SYSTEM PRIVATE /usr/include/ompl-1.5)
+target_link_libraries(dismantle_motion
+  PUBLIC dismantle_core
+  PRIVATE fcl ${DISMANTLE_OMPL_LIB} dismantle_warnings)
+
 # --- api: JSON codecs, handlers and problem+json (nlohmann), HTTP as plain data -------------
 # The OpenAPI document is embedded in the binary, regenerated when api/openapi.json changes.
 set(DISMANTLE_OPENAPI_CC ${CMAKE_CURRENT_BINARY_DIR}/generated/openapi_document.cc)
@@ -68,7 +80,7 @@ target_link_libraries(dismantle_db
 file(GLOB DISMANTLE_SERVER_SOURCES CONFIGURE_DEPENDS server/*.cc)
 add_library(dismantle_server STATIC ${DISMANTLE_SERVER_SOURCES})
 target_link_libraries(dismantle_server
-  PUBLIC dismantle_core dismantle_physics dismantle_api
+  PUBLIC dismantle_core dismantle_physics dismantle_api dismantle_motion
   PRIVATE CLI11::CLI11 nlohmann_json::nlohmann_json PkgConfig::HTTPLIB spdlog::spdlog
           Threads::Threads dismantle_warnings)
 add_executable(dismantle server/exe/main.cc)

@@ -17,3 +17,7 @@ if(TARGET load_bench)
     DISMANTLE_BINARY="$<TARGET_FILE:dismantle>")
   add_dependencies(load_bench dismantle)
 endif()
+# Removal motions: straight lines and the targetless RRT on the cage, peg and beam cases.
+if(TARGET motion_bench)
+  target_link_libraries(motion_bench PRIVATE dismantle_motion)
+endif()

@@ -22,6 +22,7 @@
 #include "core/geometry/contact_graph.h"
 #include "core/graph/graph_builder.h"
 #include "core/physics/stability.h"
+#include "server/motion_cli.h"
 #include "server/serve.h"
 #include "server/thread_pool.h"
 
@@ -301,6 +302,9 @@ int RunCli(int argc, char** argv) {
   import_asap->add_option("--mesh-prefix", asap.mesh_prefix,
                           "prefix written before <part>.obj (default: the folder)");
 
+  MotionArgs motion_args;
+  CLI::App* motion = AddMotionSubcommand(app, &motion_args);
+
   ServeConfig serve_config;
   CLI::App* serve = app.add_subcommand(
       "serve", "Run the HTTP server (every flag also reads DISMANTLE_<FLAG> from the environment)");
@@ -411,6 +415,7 @@ int RunCli(int argc, char** argv) {
     }
     if (*check) return RunCheck(scene_file, bodies, json, settings);
     if (*plan) return RunPlanCommand(plan_args);
+    if (*motion) return RunMotionCommand(motion_args);
     if (*validate) return RunValidate(validate_file);
     if (*import_asap) return RunImportAsap(asap_dir, asap);
   } catch (const std::exception& e) {

@@ -26,6 +26,10 @@ dismantle_test(physics_tests
 dismantle_test(api_tests
   SOURCES api/*_test.cc
   LIBS dismantle_api nlohmann_json::nlohmann_json)
+# Removal motions: straight lines and the targetless RRT (FCL, OMPL).
+dismantle_test(motion_tests
+  SOURCES core/motion/*_test.cc
+  LIBS dismantle_motion dismantle_api nlohmann_json::nlohmann_json)
 dismantle_test(db_tests
   SOURCES db/*_test.cc
   LIBS dismantle_db SQLite::SQLite3)
@@ -52,7 +56,7 @@ target_compile_definitions(dismantle_test_support PRIVATE
   DISMANTLE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   DISMANTLE_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
   DISMANTLE_BINARY="$<TARGET_FILE:dismantle>")
-foreach(t core_tests physics_tests api_tests server_tests)
+foreach(t core_tests physics_tests api_tests server_tests motion_tests)
   if(TARGET ${t})
     target_link_libraries(${t} PRIVATE dismantle_test_support)
   endif()
