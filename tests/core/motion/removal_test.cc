@@ -129,7 +129,7 @@ TEST(RemovalTest, EnclosedBodyIsNotRemovable) {
   EXPECT_GT(dut->rrt_samples, 0);
 }
 
-// The same seed gives the same RRT path, pose by pose, with serial and parallel runners alike.
+// The same seed gives the same RRT path, pose by pose, and the same sample count.
 TEST(RemovalTest, SameSeedSameResult) {
   const Scene scene = testing::CageScene(/*window=*/true);
   const CollisionWorld world = WorldOf(scene, kMoverId);
