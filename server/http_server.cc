@@ -4,6 +4,7 @@
 #include <atomic>
 #include <cctype>
 #include <chrono>
+#include <thread>
 
 #include <httplib.h>
 #include <netinet/in.h>
@@ -104,6 +105,9 @@ struct HttpServer::Impl {
   HttpServerOptions options;
   httplib::Server server;
   std::atomic<int> listen_fd{-1};
+  std::atomic<bool> stop_requested{false};
+  std::atomic<bool> run_started{false};
+  std::atomic<bool> run_exited{false};
 
   Impl(const api::Router& r, api::Metrics& m, HttpServerOptions o)
       : router(r), metrics(m), options(std::move(o)) {}
@@ -295,11 +299,24 @@ Result<int> HttpServer::Bind() {
 }
 
 void HttpServer::Run() {
-  impl_->server.listen_after_bind();
+  impl_->run_started = true;
+  if (!impl_->stop_requested) impl_->server.listen_after_bind();
+  impl_->run_exited = true;
 }
 
 void HttpServer::Stop() {
-  if (impl_ && impl_->server.is_running()) impl_->server.stop();
+  if (!impl_) return;
+  impl_->stop_requested = true;
+  // A Stop() that comes before Run() has started listening waits for it (httplib's stop() only
+  // acts on a running server), or for Run() to see the request and return.
+  for (int i = 0; i < 500; ++i) {
+    if (impl_->server.is_running()) {
+      impl_->server.stop();
+      return;
+    }
+    if (impl_->run_exited || !impl_->run_started) return;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
 }
 
 }  // namespace dismantle

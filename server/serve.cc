@@ -4,6 +4,7 @@
 #include <signal.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -171,12 +172,17 @@ int RunServe(const ServeConfig& config) {
   }
   LoadScenes(config.load_scenes, **store, router);
 
+  std::atomic<bool> signalled{false};
   std::thread stopper([&] {
     int sig = 0;
     sigwait(&signals, &sig);
+    signalled = true;
     spdlog::info("signal {}: stopping", sig);
     service.set_ready(false);
     service.StopStreams();
+    // Workers first: running plans are cancelled and put back in the queue at once, instead of
+    // running on while httplib waits out idle keep-alive connections.
+    runner.Stop();
     server.Stop();
   });
   runner.Start();
@@ -185,14 +191,11 @@ int RunServe(const ServeConfig& config) {
               std::filesystem::absolute(config.db_path).c_str());
   std::fflush(stdout);
   server.Run();
-  // Running jobs are cancelled and put back in the queue; they run again at the next start.
-  runner.Stop();
-  if (stopper.joinable()) {
-    // Run() can also end without a signal (listen failure): send one to release the stopper
-    // (blocked everywhere, so it only wakes sigwait, or stays pending if that already ran).
-    kill(getpid(), SIGTERM);
-    stopper.join();
-  }
+  // Run() can also end without a signal (listen failure): send one to release the stopper
+  // (blocked everywhere, so it only wakes sigwait).
+  if (!signalled) kill(getpid(), SIGTERM);
+  stopper.join();
+  runner.Stop();  // a no-op after the stopper's
   spdlog::info("stopped");
   return 0;
 }
