@@ -65,7 +65,7 @@ file(GLOB DISMANTLE_API_SOURCES CONFIGURE_DEPENDS api/*.cc)
 add_library(dismantle_api STATIC ${DISMANTLE_API_SOURCES} ${DISMANTLE_OPENAPI_CC})
 add_library(dismantle::api ALIAS dismantle_api)
 target_link_libraries(dismantle_api
-  PUBLIC dismantle_core dismantle_physics dismantle_db
+  PUBLIC dismantle_core dismantle_physics dismantle_motion dismantle_db
   PRIVATE nlohmann_json::nlohmann_json dismantle_warnings)
 
 # --- db: the SQLite store (schema, jobs, graphs), no JSON, no HTTP ---------------------------

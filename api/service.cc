@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "api/json_parse.h"
+#include "api/motion_job.h"
 #include "api/openapi.h"
 #include "api/scene_json.h"
 #include "core/graph/graph_queries.h"
@@ -134,7 +135,7 @@ json JobToJson(const db::JobRecord& job) {
          {"created_at", TimeOrNull(job.created_at_ms)},
          {"started_at", TimeOrNull(job.started_at_ms)},
          {"finished_at", TimeOrNull(job.finished_at_ms)}};
-  if (job.kind != "plan" && !job.result_json.empty()) j["result"] = doc(job.result_json);
+  if (job.kind != "plan") j["result"] = doc(job.result_json);
   return j;
 }
 
@@ -251,6 +252,8 @@ void Service::Register(Router& router) {
   router.Add("GET", "/v1/graphs/{id}/nodes/{mask}", bind(&Service::GetNode));
   router.Add("GET", "/v1/graphs/{id}/sequences", bind(&Service::ListSequences));
   router.Add("POST", "/v1/graphs/{id}/queries", bind(&Service::PostQuery));
+  router.Add("POST", "/v1/graphs/{id}/motions", bind(&Service::PostMotion));
+  router.Add("GET", "/v1/graphs/{id}/motions", bind(&Service::ListMotions));
   router.Add("GET", "/healthz", bind(&Service::Healthz));
   router.Add("GET", "/readyz", bind(&Service::Readyz));
   router.Add("GET", "/metrics", bind(&Service::MetricsText));
@@ -1024,6 +1027,86 @@ HttpResponse Service::PostQuery(const HttpRequest& req) {
     }
   }
   return Json(200, out.dump());
+}
+
+// --- motions --------------------------------------------------------------------------------
+
+HttpResponse Service::PostMotion(const HttpRequest& req) {
+  auto g = Graph(req.params[0]);
+  if (!g) return Problem(g.error());
+  const LoadedGraph& lg = **g;
+  auto request = ParseMotionRequest(req.body, limits_.plan.max_threads);
+  if (!request) return JsonError(request.error());
+  if (request->threads == 0) request->threads = limits_.default_threads;
+  if (request->sequence.empty()) {
+    // The graph's first destructive sequence (rank 0) from the root.
+    if (!lg.graph.Contains(lg.graph.root())) {
+      return FieldError("/sequence", "the graph has no sequence (its root is unstable); give one");
+    }
+    auto first = SequencesPage(*lg.counter, lg.graph, lg.graph.root(), BigUint(), 1);
+    if (!first || first->empty()) {
+      return FieldError("/sequence", "the graph has no complete sequence; give one");
+    }
+    for (int index : first->front())
+      request->sequence.push_back(lg.body_ids[static_cast<size_t>(index)]);
+  }
+  auto scene = LoadScene(lg.record.scene_id);
+  if (!scene) return Problem(scene.error());
+  if (auto ok = ValidateMotionSequence(*scene, request->sequence); !ok) return Problem(ok.error());
+  db::JobRecord job;
+  job.id = db::NewId();
+  job.kind = "motion";
+  job.scene_id = lg.record.scene_id;
+  job.graph_id = lg.record.id;
+  job.request_json = MotionRequestToJson(*request);
+  job.idempotency_key = req.Header("idempotency-key");
+  if (job.idempotency_key.size() > 200) {
+    return Problem(400, "bad-request", "Bad request", "Idempotency-Key: at most 200 characters");
+  }
+  job.request_hash = db::Sha256Hex(lg.record.id + "\n" + job.request_json);
+  job.created_at_ms = db::NowMs();
+  auto stored = store_.EnqueueJob(job, limits_.max_live_jobs);
+  if (!stored) {
+    if (stored.error().code == ErrorCode::kResourceExhausted) {
+      HttpResponse r = Problem(429, "too-many-requests", "Too many requests",
+                               "the job queue is full; retry later");
+      r.headers.emplace_back("Retry-After", "10");
+      return r;
+    }
+    return Problem(stored.error());
+  }
+  if (stored->id != job.id && stored->request_hash != job.request_hash) {
+    return FieldError("",
+                      "Idempotency-Key " + job.idempotency_key + " was used with another request");
+  }
+  jobs_.Wake();
+  HttpResponse r = Json(202, JobToJson(*stored).dump());
+  r.headers.emplace_back("Location", "/v1/jobs/" + stored->id);
+  return r;
+}
+
+HttpResponse Service::ListMotions(const HttpRequest& req) {
+  PageParams page;
+  if (auto bad = ReadPage(req, &page)) return *bad;
+  auto summary = store_.GetGraphSummary(req.params[0]);
+  if (!summary) return Problem(summary.error());
+  // The motion jobs of this graph, newest first: a page of the scene's jobs, filtered (a page
+  // may hold fewer items than page_size; follow next_page_token to the end).
+  auto list = store_.ListJobs(summary->scene_id, page.size, page.token);
+  if (!list) {
+    if (list.error().code == ErrorCode::kInvalidArgument) {
+      return BadParameter("page_token", "not a token of this listing");
+    }
+    return Problem(list.error());
+  }
+  json items = json::array();
+  for (const db::JobRecord& j : list->items) {
+    if (j.kind == "motion" && j.graph_id == summary->id) items.push_back(JobToJson(j));
+  }
+  const std::string next = list->next_page_token;
+  json j{{"items", items}};
+  if (!next.empty()) j["next_page_token"] = next;
+  return Json(200, j.dump());
 }
 
 // --- operations -----------------------------------------------------------------------------

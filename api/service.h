@@ -84,6 +84,8 @@ class Service {
   HttpResponse GetNode(const HttpRequest& req);
   HttpResponse ListSequences(const HttpRequest& req);
   HttpResponse PostQuery(const HttpRequest& req);
+  HttpResponse PostMotion(const HttpRequest& req);
+  HttpResponse ListMotions(const HttpRequest& req);
   HttpResponse Healthz(const HttpRequest& req);
   HttpResponse Readyz(const HttpRequest& req);
   HttpResponse MetricsText(const HttpRequest& req);

@@ -4,6 +4,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include "api/motion_job.h"
 #include "api/plan_json.h"
 #include "api/planning.h"
 #include "server/thread_pool.h"
@@ -125,6 +126,38 @@ void JobRunner::RunJob(const db::JobRecord& job) {
     finish(db::JobState::kFailed, "", api::ProblemJson(error), std::nullopt);
   };
 
+  auto motion = [&]() {
+    auto request = ParseMotionRequest(job.request_json, 1024);
+    if (!request) return fail(request.error());
+    auto record = store_.GetScene(job.scene_id);
+    if (!record) return fail(record.error());
+    auto scene = api::ParseStoredScene(store_, record->json);
+    if (!scene) return fail(scene.error());
+    ThreadRunner runner(std::max(1, request->threads));
+    auto result = RunMotionJob(*scene, *request, runner, cancel);
+    bool user_cancel = false, shutdown = false;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      user_cancel = running_[job.id].user_cancel;
+      shutdown = stopping_ && !user_cancel;
+    }
+    if (!result && result.error().code == ErrorCode::kCancelled) {
+      if (shutdown) {
+        (void)store_.RequeueJob(job.id);
+        spdlog::info("job {} requeued (shutdown)", job.id);
+        return;
+      }
+      finish(db::JobState::kCancelled, "", "", std::nullopt);
+      return;
+    }
+    if (!result) return fail(result.error());
+    auto done = store_.FinishJob(job.id, db::JobState::kSucceeded, "", *result, "", std::nullopt);
+    if (!done)
+      spdlog::error("job {}: storing the result failed: {}", job.id, done.error().ToString());
+    metrics_.JobFinished("succeeded");
+    spdlog::info("job {} succeeded", job.id);
+  };
+
   auto work = [&]() {
     // The request was validated when it was accepted; the limits here only guard a stored row.
     PlanLimits generous;
@@ -192,7 +225,11 @@ void JobRunner::RunJob(const db::JobRecord& job) {
     finish(result->counters.truncated ? db::JobState::kTruncated : db::JobState::kSucceeded,
            summary, "", graph);
   };
-  work();
+  if (job.kind == "motion") {
+    motion();
+  } else {
+    work();
+  }
   std::lock_guard<std::mutex> lock(mu_);
   running_.erase(job.id);
 }

@@ -261,6 +261,54 @@ TEST_F(ApiSessionTest, SceneDemonstrationsPlanEventsGraphQueries) {
   EXPECT_EQ(http.Get("/v1/graphs/" + graph_id).status, 404);
 }
 
+// Motions for a sequence of a graph: a job whose result holds one straight removal per body,
+// readable afterwards and listed under the graph; bad sequences are named by pointer.
+TEST_F(ApiSessionTest, MotionJobForASequence) {
+  HttpClient http(server_.port());
+  const std::string scene_id = Body(http.Post("/v1/scenes", Example("tower.json")))["id"];
+  const std::string plan = Body(http.Post("/v1/scenes/" + scene_id + "/plans", "{}"))["id"];
+  const json planned = WaitForJob(http, plan, 120);
+  ASSERT_EQ(planned["state"], "succeeded") << planned.dump();
+  const std::string motions = "/v1/graphs/" + planned["graph"].get<std::string>() + "/motions";
+
+  // Without a sequence: the graph's first one.
+  HttpReply accepted = http.Post(motions, "{}");
+  ASSERT_EQ(accepted.status, 202) << accepted.body;
+  const json job = WaitForJob(http, Body(accepted)["id"], 120);
+  ASSERT_EQ(job["state"], "succeeded") << job.dump();
+  EXPECT_EQ(job["kind"], "motion");
+  const json first =
+      Body(http.Get(motions.substr(0, motions.size() - 8) + "/sequences?page_size=1"))["items"][0];
+  EXPECT_EQ(job["request"]["sequence"], first);
+  const json& result = job["result"];
+  EXPECT_TRUE(result["complete"].get<bool>()) << result.dump();
+  ASSERT_EQ(result["steps"].size(), 4u);
+  for (size_t i = 0; i < 4; ++i) {
+    const json& step = result["steps"][i];
+    EXPECT_EQ(step["body"], first[i]);
+    EXPECT_TRUE(step["found"].get<bool>());
+    EXPECT_EQ(step["method"], "straight");
+    ASSERT_GE(step["path"].size(), 2u);
+    EXPECT_EQ(step["path"][0]["t"], 0.0);
+  }
+  // Stored: read again, and listed under the graph.
+  EXPECT_EQ(Body(http.Get("/v1/jobs/" + job["id"].get<std::string>()))["result"], result);
+  const json listed = Body(http.Get(motions));
+  ASSERT_EQ(listed["items"].size(), 1u);
+  EXPECT_EQ(listed["items"][0]["id"], job["id"]);
+
+  // An explicit order, and bad ones.
+  HttpReply explicit_order = http.Post(motions, R"({"sequence": [4, 3, 2, 1], "seed": 3})");
+  ASSERT_EQ(explicit_order.status, 202) << explicit_order.body;
+  EXPECT_EQ(WaitForJob(http, Body(explicit_order)["id"], 120)["result"]["steps"][0]["body"], 4);
+  HttpReply bad = http.Post(motions, R"({"sequence": [4, 4, 99]})");
+  ASSERT_EQ(bad.status, 422);
+  EXPECT_EQ(Body(bad)["errors"][0]["pointer"], "/sequence/1");
+  EXPECT_EQ(Body(bad)["errors"][1]["pointer"], "/sequence/2");
+  EXPECT_EQ(Body(http.Post(motions, R"({"seed": -1})"))["errors"][0]["pointer"], "/seed");
+  EXPECT_EQ(http.Post("/v1/graphs/nope/motions", "{}").status, 404);
+}
+
 // Cancel stops a running plan within a second; the job ends cancelled.
 TEST_F(ApiSessionTest, CancelStopsARunningPlanWithinASecond) {
   HttpClient http(server_.port());

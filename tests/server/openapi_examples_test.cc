@@ -94,6 +94,10 @@ TEST(OpenApiExamplesTest, EveryRequestExampleIsAccepted) {
     EXPECT_EQ(r.status, 200) << body << "\n" << r.body;
     EXPECT_TRUE(json::parse(r.body)["found"].get<bool>()) << body << "\n" << r.body;
   }
+  for (const auto& [type, body] : Examples(doc, "/v1/graphs/{id}/motions", "post")) {
+    HttpReply r = http.Post("/v1/graphs/" + graph_id + "/motions", body, {"Content-Type: " + type});
+    EXPECT_EQ(r.status, 202) << body << "\n" << r.body;
+  }
   // And the document itself is served.
   EXPECT_EQ(json::parse(http.Get("/openapi.json").body), doc);
 }
