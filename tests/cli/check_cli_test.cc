@@ -370,5 +370,53 @@ TEST_F(CheckCliTest, PlanDemonstrationsFile) {
   EXPECT_THAT(bad_opt.err, HasSubstr("--opt"));
 }
 
+// `dismantle motion --json` removes a two-box stack top first along +z; the bottom box first
+// is blocked by the top one (found: false, blocked_by names it); bad ids exit 2 by flag.
+TEST_F(CheckCliTest, MotionPrintsStepsAsJson) {
+  const std::string scene = StableStack();
+  const Outcome ok = Run({"motion", scene, "--sequence", "2,1", "--json", "--seed", "3"});
+  ASSERT_EQ(ok.exit_code, 0) << ok.err;
+  const json plan = ParseOut(ok);
+  ASSERT_EQ(plan["steps"].size(), 2u) << ok.out;
+  EXPECT_TRUE(plan["complete"].get<bool>());
+  for (const json& step : plan["steps"]) {
+    EXPECT_TRUE(step["found"].get<bool>()) << step.dump();
+    EXPECT_EQ(step["method"], "straight");
+    EXPECT_EQ(step["direction"], json::array({0.0, 0.0, 1.0}));
+    ASSERT_GE(step["path"].size(), 2u);
+    EXPECT_GT(step["path"].back()["position"][2].get<double>(),
+              step["path"].front()["position"][2].get<double>());
+    EXPECT_EQ(step["path"].front()["orientation"].size(), 4u);
+  }
+  EXPECT_EQ(plan["steps"][0]["body"], 2);
+  // The same seed gives the same motions (planning times aside).
+  auto timeless = [](json j) {
+    j.erase("planning_time_s");
+    for (json& s : j["steps"])
+      s.erase("planning_time_s");
+    return j;
+  };
+  EXPECT_EQ(
+      timeless(ParseOut(Run({"motion", scene, "--sequence", "2,1", "--json", "--seed", "3"}))),
+      timeless(plan));
+
+  // Box 1 first: straight up is blocked by box 2; sideways it slides along the ground and under
+  // box 2, so a line or the RRT may still free it. Either way the answer says which.
+  const Outcome bottom = Run({"motion", scene, "--sequence", "1", "--json"});
+  ASSERT_EQ(bottom.exit_code, 0) << bottom.err;
+  const json step = ParseOut(bottom)["steps"][0];
+  EXPECT_EQ(step["body"], 1);
+  if (!step["found"].get<bool>()) {
+    EXPECT_THAT(step["blocked_by"].get<std::vector<int>>(), ::testing::Contains(2));
+    EXPECT_FALSE(step["reason"].get<std::string>().empty());
+  } else {
+    EXPECT_NE(step["direction"], json::array({0.0, 0.0, 1.0}));
+  }
+
+  const Outcome bad = Run({"motion", scene, "--sequence", "2,9"});
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_THAT(bad.err, HasSubstr("--sequence/1"));
+}
+
 }  // namespace
 }  // namespace dismantle
