@@ -98,7 +98,9 @@ std::string Dump(const nlohmann::json& j) {
   return j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
 }
 
-std::string ProblemJson(const Error& error) { return Dump(ErrorObject(error)); }
+std::string ProblemJson(const Error& error) {
+  return Dump(ErrorObject(error));
+}
 
 HttpResponse Problem(const Error& error) {
   HttpResponse r;

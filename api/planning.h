@@ -26,7 +26,7 @@ struct PlanLimits {
 /// A validated plan request.
 struct PlanRequest {
   Optimizations optimizations{true, true, true, true};
-  int threads = 0;  ///< 0: the server's default
+  int threads = 0;                       ///< 0: the server's default
   int64_t max_configurations = 1000000;  ///< clamped to PlanLimits::max_configurations
   double time_limit_s = 600.0;
   StabilityOptions stability;

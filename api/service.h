@@ -103,7 +103,7 @@ class Service {
   std::atomic<bool> ready_{false};
   std::atomic<bool> stopping_{false};
   std::atomic<int> streams_{0};
-  std::mutex load_mu_;   // held while a graph is loaded into the cache
+  std::mutex load_mu_;  // held while a graph is loaded into the cache
   std::mutex cache_mu_;
   std::list<std::shared_ptr<const LoadedGraph>> cache_;  // most recently used first
 };

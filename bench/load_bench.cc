@@ -11,7 +11,6 @@
 //              [--burst N]
 // Exit code 0 unless the setup failed; the goal (p99 <= 50 ms, 0 errors at 32 clients while
 // every worker simulates) is printed as MET or MISSED.
-#include <sys/resource.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -31,6 +30,7 @@
 #include <vector>
 
 #include <nlohmann/json.hpp>
+#include <sys/resource.h>
 
 #include "tests/support/http_client.h"
 #include "tests/support/server_process.h"
@@ -137,9 +137,12 @@ struct Targets {
 };
 
 constexpr int kEndpoints = 6;
-const char* const kEndpointNames[kEndpoints] = {
-    "GET /v1/jobs/{id}", "GET /v1/scenes/{id}", "GET /v1/graphs/{id}",
-    "GET /v1/graphs/{id}/nodes?page_size=50", "GET /v1/graphs/{id}/nodes/{mask}", "GET /healthz"};
+const char* const kEndpointNames[kEndpoints] = {"GET /v1/jobs/{id}",
+                                                "GET /v1/scenes/{id}",
+                                                "GET /v1/graphs/{id}",
+                                                "GET /v1/graphs/{id}/nodes?page_size=50",
+                                                "GET /v1/graphs/{id}/nodes/{mask}",
+                                                "GET /healthz"};
 
 // CPU seconds of every thread of a process, from /proc/<pid>/task/<tid>/stat.
 std::map<int, double> ThreadCpuSeconds(pid_t pid) {
@@ -222,7 +225,7 @@ struct LevelResult {
   size_t requests = 0;
   size_t errors = 0;
   size_t conn_errors = 0;
-  std::vector<double> latencies_ms;                 // sorted
+  std::vector<double> latencies_ms;                // sorted
   std::vector<double> by_endpoint_ms[kEndpoints];  // sorted
   int busy_before = 0, busy_after = 0, workers = 0;
   double server_cpu = 0;  // server CPU seconds per wall second during the level
@@ -239,8 +242,7 @@ struct ClientRecord {
 };
 
 // One closed-loop client: its own keep-alive connection, the endpoints in turn.
-void ClientLoop(int port, int index, const Targets& t, Clock::time_point until,
-                ClientRecord* rec) {
+void ClientLoop(int port, int index, const Targets& t, Clock::time_point until, ClientRecord* rec) {
   HttpClient client(port, 10.0);
   std::string page_token;
   std::string mask = t.root_mask;
@@ -315,8 +317,7 @@ LevelResult RunLevel(int port, pid_t server_pid, int clients, double seconds, in
   for (size_t i = 0; i < deltas.size() && i < static_cast<size_t>(workers); ++i)
     res.sim_cpu += deltas[i] / res.seconds;
   res.load = LoadAverage();
-  HandlerStats(h0, ReadHandlerHistogram(control), &res.handler_mean_ms,
-               &res.handler_p99_bound_ms);
+  HandlerStats(h0, ReadHandlerHistogram(control), &res.handler_mean_ms, &res.handler_p99_bound_ms);
   for (const ClientRecord& rec : recs) {
     for (int e = 0; e < kEndpoints; ++e) {
       res.by_endpoint_ms[e].insert(res.by_endpoint_ms[e].end(), rec.latencies_ms[e].begin(),
@@ -399,14 +400,16 @@ BurstResult RunColdStampede(int port, int n, const std::string& graph, HttpClien
   for (int i = 0; i < n; ++i) {
     threads.emplace_back([&, i] {
       ready.fetch_add(1);
-      while (!go.load()) std::this_thread::yield();
+      while (!go.load())
+        std::this_thread::yield();
       const auto start = Clock::now();
       const HttpReply r = clients[static_cast<size_t>(i)]->Get("/v1/graphs/" + graph);
       lat[static_cast<size_t>(i)] = Seconds(start, Clock::now()) * 1e3;
       ok[static_cast<size_t>(i)] = Ok(r.status) ? 1 : 0;
     });
   }
-  while (ready.load() < n) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  while (ready.load() < n)
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
   go = true;
   for (std::thread& th : threads)
     th.join();
