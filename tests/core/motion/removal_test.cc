@@ -1,7 +1,9 @@
 #include "core/motion/removal.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <thread>
 #include <vector>
 
 #include <gmock/gmock.h>
@@ -147,6 +149,54 @@ TEST(RemovalTest, SameSeedSameResult) {
     EXPECT_EQ(a->path[i].X_WB.q.coeffs(), b->path[i].X_WB.q.coeffs());
   }
   EXPECT_EQ(a->rrt_samples, b->rrt_samples);
+}
+
+// A runner on 4 real threads, so that the directions are traced concurrently (the tests above
+// run serially; this one is the case ThreadSanitizer builds check).
+class FourThreads final : public TaskRunner {
+ public:
+  void ParallelFor(size_t count, const std::function<void(size_t)>& fn) override {
+    std::atomic<size_t> next{0};
+    std::vector<std::thread> threads;
+    for (int t = 0; t < 4; ++t) {
+      threads.emplace_back([&] {
+        for (size_t i = next++; i < count; i = next++)
+          fn(i);
+      });
+    }
+    for (std::thread& t : threads)
+      t.join();
+  }
+  int concurrency() const override { return 4; }
+};
+
+// Directions traced on 4 threads give the serial answer: the same blocked lines on the cage
+// and the same escape path for the same seed.
+TEST(RemovalTest, ParallelDirectionsMatchSerial) {
+  const Scene scene = testing::CageScene(/*window=*/true);
+  const CollisionWorld world = WorldOf(scene, kMoverId);
+  SerialRunner serial;
+  FourThreads parallel;
+  RemovalOptions options;
+  options.seed = 5;
+  auto a = PlanRemoval(world, options, serial);
+  auto b = PlanRemoval(world, options, parallel);
+  ASSERT_TRUE(a.has_value() && b.has_value());
+  EXPECT_EQ(a->found, b->found);
+  EXPECT_EQ(a->directions_tried, b->directions_tried);
+  ASSERT_EQ(a->blocked_directions.size(), b->blocked_directions.size());
+  for (size_t i = 0; i < a->blocked_directions.size(); ++i) {
+    EXPECT_EQ(a->blocked_directions[i].blocked_by, b->blocked_directions[i].blocked_by);
+    EXPECT_EQ(a->blocked_directions[i].skipped, b->blocked_directions[i].skipped);
+  }
+  ASSERT_EQ(a->path.size(), b->path.size());
+  for (size_t i = 0; i < a->path.size(); ++i)
+    EXPECT_EQ(a->path[i].X_WB.p, b->path[i].X_WB.p);
+  const Scene peg = testing::PegScene();
+  auto p = PlanRemoval(WorldOf(peg, kMoverId), RemovalOptions{}, parallel);
+  ASSERT_TRUE(p.has_value());
+  EXPECT_TRUE(p->found);
+  EXPECT_EQ(p->direction, Eigen::Vector3d(0, 0, 1));
 }
 
 // Sequence input is checked: unknown, fixed and repeated ids are invalid arguments.
