@@ -498,23 +498,19 @@ HttpResponse Service::ListDemonstrations(const HttpRequest& req) {
 
 // --- jobs -----------------------------------------------------------------------------------
 
-HttpResponse Service::PostPlan(const HttpRequest& req) {
-  auto scene = store_.GetScene(req.params[0]);
-  if (!scene) return Problem(scene.error());
-  auto request = ParsePlanRequest(req.body, limits_.plan);
-  if (!request) return JsonError(request.error());
-  if (request->threads == 0) request->threads = limits_.default_threads;
+// Queues `job` (kind, scene, graph and request set by the caller) with the request's
+// Idempotency-Key: 202 with the job, the existing job for a repeated key and request, 422 for a
+// key reused with another request, 429 when the queue is full.
+HttpResponse Service::Accept(db::JobRecord job, const HttpRequest& req) {
   const std::string key = req.Header("idempotency-key");
   if (key.size() > 200) {
     return Problem(400, "bad-request", "Bad request", "Idempotency-Key: at most 200 characters");
   }
-  db::JobRecord job;
   job.id = db::NewId();
-  job.kind = "plan";
-  job.scene_id = scene->id;
-  job.request_json = PlanRequestToJson(*request);
   job.idempotency_key = key;
-  job.request_hash = db::Sha256Hex(scene->id + "\n" + job.request_json);
+  // Scoped by what the job runs on, so one key and body on two scenes are two requests.
+  job.request_hash =
+      db::Sha256Hex((job.kind == "plan" ? job.scene_id : job.graph_id) + "\n" + job.request_json);
   job.created_at_ms = db::NowMs();
   auto stored = store_.EnqueueJob(job, limits_.max_live_jobs);
   if (!stored) {
@@ -534,6 +530,19 @@ HttpResponse Service::PostPlan(const HttpRequest& req) {
   HttpResponse r = Json(202, JobToJson(*stored).dump());
   r.headers.emplace_back("Location", "/v1/jobs/" + stored->id);
   return r;
+}
+
+HttpResponse Service::PostPlan(const HttpRequest& req) {
+  auto scene = store_.GetScene(req.params[0]);
+  if (!scene) return Problem(scene.error());
+  auto request = ParsePlanRequest(req.body, limits_.plan);
+  if (!request) return JsonError(request.error());
+  if (request->threads == 0) request->threads = limits_.default_threads;
+  db::JobRecord job;
+  job.kind = "plan";
+  job.scene_id = scene->id;
+  job.request_json = PlanRequestToJson(*request);
+  return Accept(std::move(job), req);
 }
 
 HttpResponse Service::ListJobs(const HttpRequest& req) {
@@ -1054,35 +1063,11 @@ HttpResponse Service::PostMotion(const HttpRequest& req) {
   if (!scene) return Problem(scene.error());
   if (auto ok = ValidateMotionSequence(*scene, request->sequence); !ok) return Problem(ok.error());
   db::JobRecord job;
-  job.id = db::NewId();
   job.kind = "motion";
   job.scene_id = lg.record.scene_id;
   job.graph_id = lg.record.id;
   job.request_json = MotionRequestToJson(*request);
-  job.idempotency_key = req.Header("idempotency-key");
-  if (job.idempotency_key.size() > 200) {
-    return Problem(400, "bad-request", "Bad request", "Idempotency-Key: at most 200 characters");
-  }
-  job.request_hash = db::Sha256Hex(lg.record.id + "\n" + job.request_json);
-  job.created_at_ms = db::NowMs();
-  auto stored = store_.EnqueueJob(job, limits_.max_live_jobs);
-  if (!stored) {
-    if (stored.error().code == ErrorCode::kResourceExhausted) {
-      HttpResponse r = Problem(429, "too-many-requests", "Too many requests",
-                               "the job queue is full; retry later");
-      r.headers.emplace_back("Retry-After", "10");
-      return r;
-    }
-    return Problem(stored.error());
-  }
-  if (stored->id != job.id && stored->request_hash != job.request_hash) {
-    return FieldError("",
-                      "Idempotency-Key " + job.idempotency_key + " was used with another request");
-  }
-  jobs_.Wake();
-  HttpResponse r = Json(202, JobToJson(*stored).dump());
-  r.headers.emplace_back("Location", "/v1/jobs/" + stored->id);
-  return r;
+  return Accept(std::move(job), req);
 }
 
 HttpResponse Service::ListMotions(const HttpRequest& req) {

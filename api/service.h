@@ -91,6 +91,8 @@ class Service {
   HttpResponse MetricsText(const HttpRequest& req);
   HttpResponse OpenApi(const HttpRequest& req);
 
+  HttpResponse Accept(db::JobRecord job, const HttpRequest& req);
+
   /// Loads a stored graph with its layout and counts (cached, a few graphs at a time).
   Result<std::shared_ptr<const LoadedGraph>> Graph(const std::string& id);
   /// The scene of `id`, parsed (meshes resolved from the store).

@@ -4,7 +4,6 @@
 
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <iostream>
 #include <sstream>
 #include <string>
@@ -22,6 +21,7 @@
 #include "core/geometry/contact_graph.h"
 #include "core/graph/graph_builder.h"
 #include "core/physics/stability.h"
+#include "server/cli_common.h"
 #include "server/motion_cli.h"
 #include "server/serve.h"
 #include "server/thread_pool.h"
@@ -29,51 +29,6 @@
 namespace dismantle {
 namespace {
 
-constexpr int kExitOk = 0;
-constexpr int kExitInternal = 1;
-constexpr int kExitBadInput = 2;
-
-Result<std::string> ReadFile(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return Fail(ErrorCode::kNotFound, "cannot read " + path.string());
-  std::ostringstream buffer;
-  buffer << in.rdbuf();
-  return buffer.str();
-}
-
-int ReportError(const Error& error) {
-  std::fprintf(stderr, "error: %s\n", error.ToString().c_str());
-  return error.code == ErrorCode::kInternal ? kExitInternal : kExitBadInput;
-}
-
-// Resolves mesh files relative to the scene file's folder; mesh ids need the server's store.
-MeshResolver FileResolver(const std::filesystem::path& base) {
-  return [base](const MeshRef& ref) -> Result<std::shared_ptr<const TriangleMesh>> {
-    if (ref.kind == MeshRef::Kind::kId) {
-      return FailField(ref.pointer,
-                       "mesh ids are resolved by the server; from the command line use "
-                       "\"file\": \"path.obj\"");
-    }
-    std::filesystem::path path(ref.value);
-    if (path.is_relative()) path = base / path;
-    auto bytes = ReadFile(path);
-    if (!bytes) return FailField(ref.pointer, "cannot read mesh file " + path.string());
-    std::string ext = path.extension().string();
-    for (char& c : ext)
-      c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-    auto mesh = ParseMesh(*bytes, ext == ".obj" ? "obj" : ext == ".stl" ? "stl" : "");
-    if (!mesh) return FailField(ref.pointer, path.string() + ": " + mesh.error().message);
-    return std::make_shared<const TriangleMesh>(std::move(*mesh));
-  };
-}
-
-Result<Scene> LoadScene(const std::string& file) {
-  auto text = ReadFile(file);
-  if (!text) return tl::unexpected(text.error());
-  return ParseScene(*text, FileResolver(std::filesystem::path(file).parent_path()));
-}
-
-// Parses "1,2,5" into body ids and then a mask; fixed bodies are accepted (always present).
 Result<uint64_t> MaskFromIds(const Scene& scene, const std::string& list, std::vector<int>* ids) {
   uint64_t mask = 0;
   std::stringstream ss(list);

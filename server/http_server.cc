@@ -9,7 +9,6 @@
 #include <httplib.h>
 #include <netinet/in.h>
 #include <netinet/tcp.h>
-#include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 #include <sys/socket.h>
 
@@ -238,25 +237,13 @@ HttpServer::HttpServer(const api::Router& router, api::Metrics& metrics, HttpSer
   svr.set_exception_handler(
       [](const httplib::Request& req, httplib::Response& res, std::exception_ptr ep) {
         std::string what = "unknown exception";
-        bool not_utf8 = false;
         try {
           if (ep) std::rethrow_exception(ep);
-        } catch (const nlohmann::json::type_error& e) {
-          // 316: a problem detail echoed client bytes that are not UTF-8 (a path, a JSON syntax
-          // error, a header) and dump() refused them. The request is malformed, not the server.
-          not_utf8 = e.id == 316;
-          what = e.what();
         } catch (const std::exception& e) {
           what = e.what();
         } catch (...) {
         }
         res.headers.clear();
-        if (not_utf8) {
-          spdlog::warn("{} {}: {}", req.method, req.path, what);
-          WriteProblem(400, "bad-request", "Bad request",
-                       "the request has bytes that are not UTF-8 where text is expected", res);
-          return;
-        }
         // The text goes to the log, never to the client.
         spdlog::error("unhandled exception in {} {}: {}", req.method, req.path, what);
         WriteProblem(500, "internal", "Internal server error", "internal error", res);

@@ -108,54 +108,53 @@ void JobRunner::RunJob(const db::JobRecord& job) {
     }
   }
   spdlog::info("job {} started (attempt {})", job.id, job.attempts);
-  auto finish = [&](db::JobState state, const std::string& summary, const std::string& error,
-                    const std::optional<db::GraphRecord>& graph) {
+  auto finish = [&](db::JobState state, const std::string& summary, const std::string& result,
+                    const std::string& error, const std::optional<db::GraphRecord>& graph) {
     std::string last_progress;
     {
       std::lock_guard<std::mutex> lock(mu_);
       last_progress = running_[job.id].progress_json;
     }
     if (!last_progress.empty()) (void)store_.UpdateJobProgress(job.id, last_progress);
-    auto done = store_.FinishJob(job.id, state, summary, "", error, graph);
+    auto done = store_.FinishJob(job.id, state, summary, result, error, graph);
     if (!done)
       spdlog::error("job {}: storing the result failed: {}", job.id, done.error().ToString());
     metrics_.JobFinished(db::JobStateName(state));
     spdlog::info("job {} {}", job.id, db::JobStateName(state));
   };
   auto fail = [&](const Error& error) {
-    finish(db::JobState::kFailed, "", api::ProblemJson(error), std::nullopt);
+    finish(db::JobState::kFailed, "", "", api::ProblemJson(error), std::nullopt);
+  };
+  // Why the job was stopped: by its user (cancel), or by a graceful shutdown (requeue).
+  auto stopped_by = [&]() {
+    std::lock_guard<std::mutex> lock(mu_);
+    const bool user_cancel = running_[job.id].user_cancel;
+    return std::make_pair(user_cancel, stopping_ && !user_cancel);
+  };
+  auto requeue = [&]() {
+    auto requeued = store_.RequeueJob(job.id);
+    if (!requeued) spdlog::error("job {}: requeue failed: {}", job.id, requeued.error().ToString());
+    spdlog::info("job {} requeued (shutdown)", job.id);
+  };
+  auto load_scene = [&]() -> Result<Scene> {
+    auto record = store_.GetScene(job.scene_id);
+    if (!record) return tl::unexpected(record.error());
+    return api::ParseStoredScene(store_, record->json);
   };
 
   auto motion = [&]() {
     auto request = ParseMotionRequest(job.request_json, 1024);
     if (!request) return fail(request.error());
-    auto record = store_.GetScene(job.scene_id);
-    if (!record) return fail(record.error());
-    auto scene = api::ParseStoredScene(store_, record->json);
+    auto scene = load_scene();
     if (!scene) return fail(scene.error());
     ThreadRunner runner(std::max(1, request->threads));
     auto result = RunMotionJob(*scene, *request, runner, cancel);
-    bool user_cancel = false, shutdown = false;
-    {
-      std::lock_guard<std::mutex> lock(mu_);
-      user_cancel = running_[job.id].user_cancel;
-      shutdown = stopping_ && !user_cancel;
-    }
     if (!result && result.error().code == ErrorCode::kCancelled) {
-      if (shutdown) {
-        (void)store_.RequeueJob(job.id);
-        spdlog::info("job {} requeued (shutdown)", job.id);
-        return;
-      }
-      finish(db::JobState::kCancelled, "", "", std::nullopt);
-      return;
+      if (stopped_by().second) return requeue();
+      return finish(db::JobState::kCancelled, "", "", "", std::nullopt);
     }
     if (!result) return fail(result.error());
-    auto done = store_.FinishJob(job.id, db::JobState::kSucceeded, "", *result, "", std::nullopt);
-    if (!done)
-      spdlog::error("job {}: storing the result failed: {}", job.id, done.error().ToString());
-    metrics_.JobFinished("succeeded");
-    spdlog::info("job {} succeeded", job.id);
+    finish(db::JobState::kSucceeded, "", *result, "", std::nullopt);
   };
 
   auto work = [&]() {
@@ -166,9 +165,7 @@ void JobRunner::RunJob(const db::JobRecord& job) {
     generous.max_time_limit_s = 1e9;
     auto request = ParsePlanRequest(job.request_json, generous);
     if (!request) return fail(request.error());
-    auto record = store_.GetScene(job.scene_id);
-    if (!record) return fail(record.error());
-    auto scene = api::ParseStoredScene(store_, record->json);
+    auto scene = load_scene();
     if (!scene) return fail(scene.error());
     auto demos = store_.ListDemonstrations(job.scene_id);
     if (!demos) return fail(demos.error());
@@ -195,24 +192,12 @@ void JobRunner::RunJob(const db::JobRecord& job) {
     auto result = RunPlan(*scene, *indices, *request, runner, progress, cancel);
     if (!result) return fail(result.error());
     metrics_.AddSimulations(result->counters.attempts);
-    bool user_cancel = false, shutdown = false;
-    {
-      std::lock_guard<std::mutex> lock(mu_);
-      user_cancel = running_[job.id].user_cancel;
-      shutdown = stopping_ && !user_cancel;
-    }
-    if (shutdown && result->counters.truncated) {
-      // Stopped by a graceful shutdown: the job runs again from the start next time.
-      auto requeued = store_.RequeueJob(job.id);
-      if (!requeued)
-        spdlog::error("job {}: requeue failed: {}", job.id, requeued.error().ToString());
-      spdlog::info("job {} requeued (shutdown)", job.id);
-      return;
-    }
+    const auto [user_cancel, shutdown] = stopped_by();
+    // Stopped by a graceful shutdown: the job runs again from the start next time.
+    if (shutdown && result->counters.truncated) return requeue();
     const std::string summary = PlanSummaryObjectJson(*result, *scene, request->optimizations);
     if (user_cancel && result->counters.truncated) {
-      finish(db::JobState::kCancelled, summary, "", std::nullopt);
-      return;
+      return finish(db::JobState::kCancelled, summary, "", "", std::nullopt);
     }
     db::GraphRecord graph;
     graph.id = db::NewId();
@@ -223,7 +208,7 @@ void JobRunner::RunJob(const db::JobRecord& job) {
     graph.summary_json = summary;
     graph.created_at_ms = db::NowMs();
     finish(result->counters.truncated ? db::JobState::kTruncated : db::JobState::kSucceeded,
-           summary, "", graph);
+           summary, "", "", graph);
   };
   if (job.kind == "motion") {
     motion();

@@ -1,11 +1,8 @@
 #include "server/motion_cli.h"
 
 #include <algorithm>
-#include <cctype>
 #include <cstdio>
 #include <cstdlib>
-#include <filesystem>
-#include <fstream>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -17,51 +14,11 @@
 #include "api/scene_json.h"
 #include "core/motion/collision_world.h"
 #include "core/motion/removal.h"
+#include "server/cli_common.h"
 #include "server/thread_pool.h"
 
 namespace dismantle {
 namespace {
-
-constexpr int kExitOk = 0;
-constexpr int kExitInternal = 1;
-constexpr int kExitBadInput = 2;
-
-int ReportError(const Error& error) {
-  std::fprintf(stderr, "error: %s\n", error.ToString().c_str());
-  return error.code == ErrorCode::kInternal ? kExitInternal : kExitBadInput;
-}
-
-Result<std::string> ReadFile(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return Fail(ErrorCode::kNotFound, "cannot read " + path.string());
-  std::ostringstream buffer;
-  buffer << in.rdbuf();
-  return buffer.str();
-}
-
-// Mesh files relative to the scene file's folder, as `dismantle check` resolves them.
-Result<Scene> LoadScene(const std::string& file) {
-  auto text = ReadFile(file);
-  if (!text) return tl::unexpected(text.error());
-  const std::filesystem::path base = std::filesystem::path(file).parent_path();
-  MeshResolver resolver =
-      [base](const MeshRef& ref) -> Result<std::shared_ptr<const TriangleMesh>> {
-    if (ref.kind == MeshRef::Kind::kId) {
-      return FailField(ref.pointer, "mesh ids are resolved by the server; use \"file\"");
-    }
-    std::filesystem::path path(ref.value);
-    if (path.is_relative()) path = base / path;
-    auto bytes = ReadFile(path);
-    if (!bytes) return FailField(ref.pointer, "cannot read mesh file " + path.string());
-    std::string ext = path.extension().string();
-    for (char& c : ext)
-      c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-    auto mesh = ParseMesh(*bytes, ext == ".obj" ? "obj" : ext == ".stl" ? "stl" : "");
-    if (!mesh) return FailField(ref.pointer, path.string() + ": " + mesh.error().message);
-    return std::make_shared<const TriangleMesh>(std::move(*mesh));
-  };
-  return ParseScene(*text, resolver);
-}
 
 Result<std::vector<int>> ParseIds(const std::string& list) {
   std::vector<int> ids;

@@ -13,19 +13,14 @@
 #include <vector>
 
 #include <Eigen/Geometry>
-#include <fcl/geometry/bvh/BVH_model.h>
-#include <fcl/geometry/shape/box.h>
-#include <fcl/geometry/shape/cylinder.h>
-#include <fcl/geometry/shape/sphere.h>
-#include <fcl/math/bv/OBBRSS.h>
 #include <fcl/narrowphase/collision.h>
 #include <fcl/narrowphase/collision_object.h>
 #include <fcl/narrowphase/distance.h>
 
+#include "core/geometry/fcl_shapes.h"
+
 namespace dismantle {
 namespace {
-
-using Mesh = fcl::BVHModel<fcl::OBBRSSd>;
 
 // One FCL object of a body, with its world bounding box and lowest world height.
 struct WorldObject {
@@ -41,13 +36,6 @@ struct WorldBody {
   Eigen::Vector3d hi = Eigen::Vector3d::Constant(-1e300);
   double lowest_z = 1e300;
 };
-
-fcl::Transform3d ToFcl(const Pose& X) {
-  fcl::Transform3d tf = fcl::Transform3d::Identity();
-  tf.linear() = X.q.normalized().toRotationMatrix();
-  tf.translation() = X.p;
-  return tf;
-}
 
 // The lowest world z of a primitive posed at X_WP (exact for boxes, spheres, cylinders, meshes).
 double LowestZ(const PrimitiveShape& shape, const Pose& X_WP) {
@@ -69,34 +57,9 @@ double LowestZ(const PrimitiveShape& shape, const Pose& X_WP) {
   return lowest;
 }
 
-std::shared_ptr<fcl::CollisionGeometryd> MakeGeometry(const PrimitiveShape& shape) {
-  if (const auto* box = std::get_if<BoxShape>(&shape)) {
-    return std::make_shared<fcl::Boxd>(box->size);
-  }
-  if (const auto* sphere = std::get_if<SphereShape>(&shape)) {
-    return std::make_shared<fcl::Sphered>(sphere->radius);
-  }
-  if (const auto* cyl = std::get_if<CylinderShape>(&shape)) {
-    return std::make_shared<fcl::Cylinderd>(cyl->radius, cyl->length);
-  }
-  const auto& mesh = std::get<MeshShape>(shape);
-  if (!mesh.mesh) return nullptr;
-  std::vector<fcl::Triangle> triangles;
-  triangles.reserve(mesh.mesh->triangles.size());
-  for (const auto& t : mesh.mesh->triangles)
-    triangles.emplace_back(t[0], t[1], t[2]);
-  auto model = std::make_shared<Mesh>();
-  model->beginModel(static_cast<int>(triangles.size()),
-                    static_cast<int>(mesh.mesh->vertices.size()));
-  model->addSubModel(mesh.mesh->vertices, triangles);
-  model->endModel();
-  model->computeLocalAABB();
-  return model;
-}
-
 // Adds one primitive posed at X_WP to `body`. False if the shape has no geometry (unresolved).
 bool AddObject(const PrimitiveShape& shape, const Pose& X_WP, WorldBody* body) {
-  std::shared_ptr<fcl::CollisionGeometryd> geometry = MakeGeometry(shape);
+  std::shared_ptr<fcl::CollisionGeometryd> geometry = MakeFclGeometry(shape);
   if (!geometry) return false;
   WorldObject out;
   out.object = std::make_unique<fcl::CollisionObjectd>(geometry, ToFcl(X_WP));

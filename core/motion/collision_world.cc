@@ -15,19 +15,15 @@
 
 #include <Eigen/Geometry>
 #include <fcl/broadphase/broadphase_dynamic_AABB_tree.h>
-#include <fcl/geometry/bvh/BVH_model.h>
-#include <fcl/geometry/shape/box.h>
-#include <fcl/geometry/shape/cylinder.h>
-#include <fcl/geometry/shape/sphere.h>
-#include <fcl/math/bv/OBBRSS.h>
 #include <fcl/narrowphase/collision.h>
 #include <fcl/narrowphase/collision_object.h>
 #include <fcl/narrowphase/distance.h>
 
+#include "core/geometry/fcl_shapes.h"
+
 namespace dismantle {
 
 namespace {
-using Mesh = fcl::BVHModel<fcl::OBBRSSd>;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 }  // namespace
 
@@ -45,38 +41,6 @@ class MotionGeometry {
 };
 
 namespace {
-
-fcl::Transform3d ToFcl(const Pose& X) {
-  fcl::Transform3d tf = fcl::Transform3d::Identity();
-  tf.linear() = X.q.normalized().toRotationMatrix();
-  tf.translation() = X.p;
-  return tf;
-}
-
-std::shared_ptr<fcl::CollisionGeometryd> MakeGeometry(const PrimitiveShape& shape) {
-  if (const auto* box = std::get_if<BoxShape>(&shape)) {
-    return std::make_shared<fcl::Boxd>(box->size);
-  }
-  if (const auto* sphere = std::get_if<SphereShape>(&shape)) {
-    return std::make_shared<fcl::Sphered>(sphere->radius);
-  }
-  if (const auto* cyl = std::get_if<CylinderShape>(&shape)) {
-    return std::make_shared<fcl::Cylinderd>(cyl->radius, cyl->length);
-  }
-  const auto& mesh = std::get<MeshShape>(shape);
-  if (!mesh.mesh || mesh.mesh->triangles.empty()) return nullptr;
-  std::vector<fcl::Triangle> triangles;
-  triangles.reserve(mesh.mesh->triangles.size());
-  for (const auto& t : mesh.mesh->triangles)
-    triangles.emplace_back(t[0], t[1], t[2]);
-  auto model = std::make_shared<Mesh>();
-  model->beginModel(static_cast<int>(triangles.size()),
-                    static_cast<int>(mesh.mesh->vertices.size()));
-  model->addSubModel(mesh.mesh->vertices, triangles);
-  model->endModel();
-  model->computeLocalAABB();
-  return model;
-}
 
 // Half extents of the shape's own box, in its frame.
 Eigen::Vector3d HalfExtents(const PrimitiveShape& shape, Eigen::Vector3d* center) {
@@ -208,7 +172,7 @@ Result<std::shared_ptr<const MotionGeometry>> BuildMotionGeometry(const Scene& s
       }
       for (auto& [shape, X_BP] : parts) {
         MotionPart part;
-        part.geometry = MakeGeometry(shape);
+        part.geometry = MakeFclGeometry(shape);
         if (!part.geometry) {
           return FailField("/bodies/" + std::to_string(i) + "/shape", "shape has no geometry");
         }

@@ -15,36 +15,21 @@
 #include <nlohmann/json.hpp>
 
 #include "tests/support/http_client.h"
+#include "tests/support/http_testing.h"
 #include "tests/support/server_process.h"
 
 namespace dismantle {
 namespace {
 
 using nlohmann::json;
+using testing::Body;
+using testing::Example;
 using ::testing::HasSubstr;
 using testing::HttpClient;
 using testing::HttpReply;
+using testing::kCubeObj;
+using testing::ReadText;
 using testing::ServerProcess;
-
-std::string ReadFile(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream buffer;
-  buffer << in.rdbuf();
-  return buffer.str();
-}
-
-std::string Example(const std::string& name) {
-  return ReadFile(std::string(DISMANTLE_SOURCE_DIR) + "/examples/" + name);
-}
-
-const char* kCubeObj =
-    "v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nv 0.1 0.1 0\nv 0 0 0.1\nv 0.1 0 0.1\nv 0 0.1 0.1\n"
-    "v 0.1 0.1 0.1\nf 1 3 4\nf 1 4 2\nf 5 6 8\nf 5 8 7\nf 1 2 6\nf 1 6 5\nf 3 7 8\nf 3 8 4\n"
-    "f 1 5 7\nf 1 7 3\nf 2 4 8\nf 2 8 6\n";
-
-json Body(const HttpReply& r) {
-  return json::parse(r.body, nullptr, false);
-}
 
 // Polls a job until it is final or `timeout_s` passes.
 json WaitForJob(HttpClient& http, const std::string& id, double timeout_s) {
@@ -149,7 +134,7 @@ TEST_F(ApiSessionTest, SceneDemonstrationsPlanEventsGraphQueries) {
                         120, &err),
         0)
         << err;
-    json cli = json::parse(ReadFile(server_.dir() + "/once.stdout"))["summary"];
+    json cli = json::parse(ReadText(server_.dir() + "/once.stdout"))["summary"];
     json served = job["summary"];
     cli.erase("wall_seconds");
     served.erase("wall_seconds");

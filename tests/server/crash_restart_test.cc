@@ -22,12 +22,15 @@
 #include <sqlite3.h>
 
 #include "tests/support/http_client.h"
+#include "tests/support/http_testing.h"
 #include "tests/support/server_process.h"
 
 namespace dismantle {
 namespace {
 
 using nlohmann::json;
+using testing::Body;
+using testing::Example;
 using ::testing::HasSubstr;
 using testing::HttpClient;
 using testing::HttpReply;
@@ -41,17 +44,6 @@ double SecondsSince(Clock::time_point start) {
 
 void SleepMs(int ms) {
   std::this_thread::sleep_for(std::chrono::milliseconds(ms));
-}
-
-std::string Example(const std::string& name) {
-  std::ifstream in(std::string(DISMANTLE_SOURCE_DIR) + "/examples/" + name, std::ios::binary);
-  std::ostringstream buffer;
-  buffer << in.rdbuf();
-  return buffer.str();
-}
-
-json Body(const HttpReply& r) {
-  return json::parse(r.body, nullptr, false);
 }
 
 // A plan of experiment3 (nine bodies) without optimizations: it runs for `seconds` and then

@@ -17,12 +17,15 @@
 #include <nlohmann/json.hpp>
 
 #include "tests/support/http_client.h"
+#include "tests/support/http_testing.h"
 #include "tests/support/server_process.h"
 
 namespace dismantle {
 namespace {
 
 using nlohmann::json;
+using testing::Body;
+using testing::Example;
 using ::testing::HasSubstr;
 using testing::HttpClient;
 using testing::HttpReply;
@@ -33,17 +36,6 @@ using Clock = std::chrono::steady_clock;
 
 double SecondsSince(Clock::time_point start) {
   return std::chrono::duration<double>(Clock::now() - start).count();
-}
-
-std::string Example(const std::string& name) {
-  std::ifstream in(std::string(DISMANTLE_SOURCE_DIR) + "/examples/" + name, std::ios::binary);
-  std::ostringstream buffer;
-  buffer << in.rdbuf();
-  return buffer.str();
-}
-
-json Body(const HttpReply& r) {
-  return json::parse(r.body, nullptr, false);
 }
 
 // No header carries exception text (httplib without an exception handler sends EXCEPTION_WHAT).

@@ -11,30 +11,20 @@
 
 #include "tests/support/bad_scenes.h"
 #include "tests/support/http_client.h"
+#include "tests/support/http_testing.h"
 #include "tests/support/server_process.h"
 
 namespace dismantle {
 namespace {
 
 using nlohmann::json;
+using testing::Body;
 using ::testing::HasSubstr;
 using testing::HttpClient;
 using testing::HttpReply;
+using testing::kCubeObj;
+using testing::kOpenCubeObj;
 using testing::ServerProcess;
-
-// A closed 0.1 m cube, and the same with its last triangle missing.
-const char* kCubeObj =
-    "v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nv 0.1 0.1 0\nv 0 0 0.1\nv 0.1 0 0.1\nv 0 0.1 0.1\n"
-    "v 0.1 0.1 0.1\nf 1 3 4\nf 1 4 2\nf 5 6 8\nf 5 8 7\nf 1 2 6\nf 1 6 5\nf 3 7 8\nf 3 8 4\n"
-    "f 1 5 7\nf 1 7 3\nf 2 4 8\nf 2 8 6\n";
-const char* kOpenCubeObj =
-    "v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nv 0.1 0.1 0\nv 0 0 0.1\nv 0.1 0 0.1\nv 0 0.1 0.1\n"
-    "v 0.1 0.1 0.1\nf 1 3 4\nf 1 4 2\nf 5 6 8\nf 5 8 7\nf 1 2 6\nf 1 6 5\nf 3 7 8\nf 3 8 4\n"
-    "f 1 5 7\nf 1 7 3\nf 2 4 8\n";
-
-json Body(const HttpReply& r) {
-  return json::parse(r.body, nullptr, false);
-}
 
 // Replaces every `"from"` (a quoted JSON string) by `"to"`.
 std::string ReplaceQuoted(std::string text, const std::string& from, const std::string& to) {
