@@ -30,18 +30,12 @@ namespace dismantle {
 namespace {
 
 Result<uint64_t> MaskFromIds(const Scene& scene, const std::string& list, std::vector<int>* ids) {
+  auto parsed = ParseIdList(list, "--bodies");
+  if (!parsed) return tl::unexpected(parsed.error());
   uint64_t mask = 0;
-  std::stringstream ss(list);
-  std::string item;
-  while (std::getline(ss, item, ',')) {
-    if (item.empty()) continue;
-    char* end = nullptr;
-    const long long id = std::strtoll(item.c_str(), &end, 10);
-    if (end == item.c_str() || *end != '\0' || id < 0 || id > 1000000000) {
-      return FailField("--bodies", "'" + item + "' is not a body id");
-    }
-    const int index = scene.IndexOf(static_cast<int>(id));
-    if (index < 0) return FailField("--bodies", "no body with id " + item);
+  for (int id : *parsed) {
+    const int index = scene.IndexOf(id);
+    if (index < 0) return FailField("--bodies", "no body with id " + std::to_string(id));
     if (!scene.bodies[index].fixed) mask |= uint64_t{1} << index;
   }
   for (size_t i = 0; i < scene.bodies.size(); ++i) {

@@ -2,6 +2,7 @@
 
 #include <cctype>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <memory>
 #include <sstream>
@@ -39,6 +40,23 @@ MeshResolver FileResolver(const std::filesystem::path& base) {
     if (!mesh) return FailField(ref.pointer, path.string() + ": " + mesh.error().message);
     return std::make_shared<const TriangleMesh>(std::move(*mesh));
   };
+}
+
+Result<std::vector<int>> ParseIdList(const std::string& list, const std::string& flag) {
+  std::vector<int> ids;
+  std::stringstream ss(list);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    if (item.empty()) continue;
+    char* end = nullptr;
+    const long long id = std::strtoll(item.c_str(), &end, 10);
+    if (end == item.c_str() || *end != '\0' || id < 0 || id > 1000000000) {
+      return FailField(flag, "'" + item + "' is not a body id");
+    }
+    ids.push_back(static_cast<int>(id));
+  }
+  if (ids.empty()) return FailField(flag, "names no body");
+  return ids;
 }
 
 Result<Scene> LoadScene(const std::string& file) {

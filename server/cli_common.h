@@ -3,6 +3,7 @@
 
 #include <filesystem>
 #include <string>
+#include <vector>
 
 #include "api/scene_json.h"
 #include "core/common/error.h"
@@ -23,6 +24,10 @@ int ReportError(const Error& error);
 /// Resolves mesh files relative to `base` (the scene file's folder); mesh ids need the
 /// server's store and are refused.
 MeshResolver FileResolver(const std::filesystem::path& base);
+
+/// Parses a comma-separated list of body ids given to `flag` ("3,1,2"; empty items skipped).
+/// Errors: kInvalidArgument naming `flag` for an item that is not an id, or an empty list.
+Result<std::vector<int>> ParseIdList(const std::string& list, const std::string& flag);
 
 /// Reads and validates a scene file, its mesh files resolved relative to it.
 Result<Scene> LoadScene(const std::string& file);

@@ -20,23 +20,6 @@
 namespace dismantle {
 namespace {
 
-Result<std::vector<int>> ParseIds(const std::string& list) {
-  std::vector<int> ids;
-  std::stringstream ss(list);
-  std::string item;
-  while (std::getline(ss, item, ',')) {
-    if (item.empty()) continue;
-    char* end = nullptr;
-    const long long id = std::strtoll(item.c_str(), &end, 10);
-    if (end == item.c_str() || *end != '\0' || id < 0 || id > 1000000000) {
-      return FailField("--sequence", "'" + item + "' is not a body id");
-    }
-    ids.push_back(static_cast<int>(id));
-  }
-  if (ids.empty()) return FailField("--sequence", "names no body");
-  return ids;
-}
-
 std::string IdList(const std::vector<int>& ids, bool ground) {
   std::string out;
   for (int id : ids)
@@ -91,7 +74,7 @@ CLI::App* AddMotionSubcommand(CLI::App& app, MotionArgs* args) {
 int RunMotionCommand(const MotionArgs& args) {
   auto scene = LoadScene(args.scene_file);
   if (!scene) return ReportError(scene.error());
-  auto ids = ParseIds(args.sequence);
+  auto ids = ParseIdList(args.sequence, "--sequence");
   if (!ids) return ReportError(ids.error());
   RemovalOptions options;
   options.seed = args.seed;
