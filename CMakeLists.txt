@@ -83,6 +83,9 @@ target_link_libraries(dismantle_server
   PUBLIC dismantle_core dismantle_physics dismantle_api dismantle_motion
   PRIVATE CLI11::CLI11 nlohmann_json::nlohmann_json PkgConfig::HTTPLIB spdlog::spdlog
           Threads::Threads dismantle_warnings)
+# The viewer's files are found in the source tree unless --web-root says otherwise.
+set_source_files_properties(server/cli.cc PROPERTIES
+  COMPILE_DEFINITIONS "DISMANTLE_SOURCE_DIR=\"${CMAKE_SOURCE_DIR}\"")
 add_executable(dismantle server/exe/main.cc)
 target_link_libraries(dismantle PRIVATE dismantle_server dismantle_warnings)
 

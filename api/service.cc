@@ -13,6 +13,7 @@
 #include "api/motion_job.h"
 #include "api/openapi.h"
 #include "api/scene_json.h"
+#include "core/geometry/contact_graph.h"
 #include "core/graph/graph_queries.h"
 #include "core/graph/layered_layout.h"
 #include "core/scene/mesh.h"
@@ -240,6 +241,7 @@ void Service::Register(Router& router) {
   router.Add("GET", "/v1/scenes", bind(&Service::ListScenes));
   router.Add("GET", "/v1/scenes/{id}", bind(&Service::GetScene));
   router.Add("DELETE", "/v1/scenes/{id}", bind(&Service::DeleteScene));
+  router.Add("GET", "/v1/scenes/{id}/contacts", bind(&Service::GetContacts));
   router.Add("POST", "/v1/scenes/{id}/demonstrations", bind(&Service::PostDemonstration));
   router.Add("GET", "/v1/scenes/{id}/demonstrations", bind(&Service::ListDemonstrations));
   router.Add("POST", "/v1/scenes/{id}/plans", bind(&Service::PostPlan));
@@ -403,6 +405,49 @@ HttpResponse Service::DeleteScene(const HttpRequest& req) {
   HttpResponse r;
   r.status = 204;
   r.content_type.clear();
+  return r;
+}
+
+HttpResponse Service::GetContacts(const HttpRequest& req) {
+  const std::string etag = "\"contacts-" + req.params[0] + "\"";
+  auto scene = LoadScene(req.params[0]);
+  if (!scene) return Problem(scene.error());
+  // A scene never changes, so neither does its contact graph: let clients keep it.
+  if (req.Header("if-none-match") == etag) {
+    HttpResponse r;
+    r.status = 304;
+    r.content_type.clear();
+    r.headers.emplace_back("ETag", etag);
+    return r;
+  }
+  auto graph = BuildContactGraph(*scene);
+  if (!graph) return Problem(graph.error());
+  const auto ids = [&](uint64_t mask) {
+    json out = json::array();
+    for (size_t i = 0; i < scene->bodies.size(); ++i)
+      if (mask >> i & 1u) out.push_back(scene->bodies[i].id);
+    return out;
+  };
+  json pairs = json::array();
+  for (const ContactPair& pair : graph->pairs) {
+    const Eigen::Vector3d mid = 0.5 * (pair.p_Wa + pair.p_Wb);
+    pairs.push_back({{"a", scene->bodies[pair.a].id},
+                     {"b", scene->bodies[pair.b].id},
+                     {"distance", pair.distance},
+                     {"point", {mid.x(), mid.y(), mid.z()}}});
+  }
+  uint64_t movable = 0;
+  for (size_t i = 0; i < scene->bodies.size(); ++i)
+    if (!scene->bodies[i].fixed) movable |= uint64_t{1} << i;
+  json clusters = json::array();
+  for (uint64_t cluster : Clusters(*graph, movable))
+    clusters.push_back(ids(cluster));
+  const json out = {{"scene", req.params[0]},
+                    {"pairs", std::move(pairs)},
+                    {"on_ground", ids(graph->on_ground)},
+                    {"clusters", std::move(clusters)}};
+  HttpResponse r = Json(200, out.dump());
+  r.headers.emplace_back("ETag", etag);
   return r;
 }
 

@@ -72,6 +72,7 @@ class Service {
   HttpResponse ListScenes(const HttpRequest& req);
   HttpResponse GetScene(const HttpRequest& req);
   HttpResponse DeleteScene(const HttpRequest& req);
+  HttpResponse GetContacts(const HttpRequest& req);
   HttpResponse PostDemonstration(const HttpRequest& req);
   HttpResponse ListDemonstrations(const HttpRequest& req);
   HttpResponse PostPlan(const HttpRequest& req);

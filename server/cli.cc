@@ -348,6 +348,14 @@ int RunCli(int argc, char** argv) {
   serve->add_flag("!--no-access-log", serve_config.http.access_log, "do not log each request");
   serve->add_option("--load", serve_config.load_scenes,
                     "scene files stored at start unless a scene of that name exists");
+  serve_config.web_root = DISMANTLE_SOURCE_DIR "/web";
+  serve->add_option("--web-root", serve_config.web_root, "folder of the viewer served at /")
+      ->envname("DISMANTLE_WEB_ROOT")
+      ->capture_default_str();
+  serve
+      ->add_option("--vendor-root", serve_config.vendor_root,
+                   "node_modules folder with three and cytoscape (default: beside --web-root)")
+      ->envname("DISMANTLE_VENDOR_ROOT");
 
   try {
     app.parse(argc, argv);
@@ -356,6 +364,10 @@ int RunCli(int argc, char** argv) {
   }
   try {
     if (*serve) {
+      if (serve_config.vendor_root.empty()) {
+        serve_config.vendor_root =
+            (std::filesystem::path(serve_config.web_root) / ".." / "node_modules").string();
+      }
       if (serve_config.limits.max_event_streams >= serve_config.http.threads) {
         // Each stream holds a connection thread: leave threads for ordinary requests.
         serve_config.limits.max_event_streams = std::max(0, serve_config.http.threads / 2);

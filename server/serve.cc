@@ -161,6 +161,9 @@ int RunServe(const ServeConfig& config) {
   api::Service service(**store, runner, config.limits, metrics);
   api::Router router;
   service.Register(router);
+  const api::WebAssets web = api::WebAssets::Load({config.web_root, config.vendor_root});
+  if (!web.problem().empty()) spdlog::warn("viewer unavailable at /: {}", web.problem());
+  web.Register(router);
   HttpServerOptions http = config.http;
   http.max_body_bytes = config.limits.max_body_bytes;
   http.max_mesh_bytes = config.limits.max_mesh_bytes;

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "api/service.h"
+#include "api/web_assets.h"
 #include "server/http_server.h"
 
 namespace dismantle {
@@ -18,6 +19,9 @@ struct ServeConfig {
   std::string log_level = "info";
   /// Scene files stored at start-up unless a scene of the same name exists (the examples).
   std::vector<std::string> load_scenes;
+  /// The viewer's files (web/) and the npm packages it imports (node_modules/).
+  std::string web_root;
+  std::string vendor_root;
 };
 
 /// Runs the server until SIGTERM/SIGINT. Returns the process exit code: 0 after a graceful

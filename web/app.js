@@ -1,0 +1,620 @@
+// The viewer: scene list and upload, the 3D scene, plans with live progress, the disassembly
+// graph, sequences, queries and removal motions. Everything comes from the HTTP API; the page
+// keeps its state in `state`, which it also exposes as window.dismantle for the browser tests.
+
+import {api, ApiError, idFromLocation} from '/assets/api.js';
+import {SceneView} from '/assets/scene3d.js';
+import {GraphView} from '/assets/graphview.js';
+import {buildTimeline, Player} from '/assets/motion.js';
+
+/** Graphs larger than this are shown by their first levels only. */
+const MAX_GRAPH_NODES = 5000;
+const SEQUENCE_PAGE = 20;
+
+const $ = (id) => document.getElementById(id);
+
+const state = {
+  viewerReady: false,  // the 3D view has drawn the current scene
+  graphReady: false,   // the graph of the current plan is on screen
+  sceneId: null,
+  scene: null,
+  contacts: null,
+  graphId: null,
+  graph: null,
+  graphShown: 0,       // nodes on screen
+  selectedBody: null,
+  selectedNode: null,
+  sequence: null,      // body ids in removal order
+  step: 0,             // bodies of `sequence` removed so far
+  motion: null,        // {jobId, result, timeline}
+  planJob: null,       // the plan running now
+  errors: [],          // messages shown to the user
+};
+
+const view3d = new SceneView($('view3d'), {onPick: (id) => selectBody(id)});
+const graphView = new GraphView($('graph'), {onSelect: (node) => selectNode(node.id)});
+const player = new Player(renderMotionFrame);
+window.dismantle = {state, view3d, graphView, player};
+
+// --- helpers ---------------------------------------------------------------------------------
+
+function setStatus(text) {
+  $('status').textContent = text;
+}
+
+function escapeHtml(s) {
+  return String(s).replace(/[&<>"']/g, (c) => `&#${c.charCodeAt(0)};`);
+}
+
+/** Shows an error; invalid input lists each field by its JSON pointer. */
+function showError(error, context) {
+  const e = error instanceof ApiError ? error : new ApiError(0, {title: 'Error', detail: String(error)});
+  $('errors-title').textContent = `${context}: ${e.title}${e.status ? ` (${e.status})` : ''}`;
+  $('errors-detail').textContent = e.detail;
+  $('errors-list').innerHTML = e.errors
+      .map((x) => `<li><code>${escapeHtml(x.pointer || '')}</code> ${escapeHtml(x.detail || '')}</li>`)
+      .join('');
+  $('errors').hidden = false;
+  state.errors.push({context, status: e.status, title: e.title, detail: e.detail, errors: e.errors});
+}
+
+function clearError() {
+  $('errors').hidden = true;
+}
+
+function bodyLabel(id) {
+  const body = state.scene && state.scene.bodies.find((b) => b.id === id);
+  return body && body.name ? `${id} (${body.name})` : `${id}`;
+}
+
+function fixedIds() {
+  return state.scene ? state.scene.bodies.filter((b) => b.fixed).map((b) => b.id) : [];
+}
+
+/** Mask of the configuration left after removing `removed` from the graph's root. */
+function maskAfter(removed) {
+  let mask = BigInt(state.graph.root);
+  for (const id of removed) mask &= ~(1n << BigInt(state.graph.bodies.indexOf(id)));
+  return '0x' + mask.toString(16);
+}
+
+function bodiesOfMask(mask) {
+  const m = BigInt(mask);
+  return state.graph.bodies.filter((_, i) => (m >> BigInt(i)) & 1n);
+}
+
+function fmt(x, digits = 3) {
+  return Number(x).toPrecision(digits);
+}
+
+// --- scenes ----------------------------------------------------------------------------------
+
+async function refreshScenes(selectId) {
+  const scenes = await api.getAll('/v1/scenes', {pageSize: 200});
+  const select = $('scene-select');
+  select.innerHTML = scenes
+      .map((s) => `<option value="${s.id}">${escapeHtml(s.name || s.id)} · ${s.bodies} bodies</option>`)
+      .join('');
+  const wanted = selectId || new URLSearchParams(location.hash.slice(1)).get('scene');
+  const id = scenes.some((s) => s.id === wanted) ? wanted : scenes.length ? scenes[0].id : null;
+  if (id) {
+    select.value = id;
+    await selectScene(id);
+  } else {
+    setStatus('no scenes yet: upload one');
+  }
+}
+
+async function selectScene(id) {
+  player.pause();
+  state.viewerReady = false;
+  state.sceneId = id;
+  history.replaceState(null, '', `#scene=${id}`);
+  setStatus('loading scene…');
+  const scene = await api.get(`/v1/scenes/${id}`);
+  if (state.sceneId !== id) return;
+  state.scene = scene;
+  state.contacts = null;
+  selectBody(null);
+  resetGraph();
+  await view3d.load(scene);
+  view3d.renderNow();
+  state.viewerReady = true;
+  const movable = scene.bodies.filter((b) => !b.fixed).length;
+  $('scene-name').textContent = scene.name || scene.id;
+  $('scene-meta').textContent = `${scene.bodies.length} bodies (${movable} movable), ` +
+      `${scene.demonstrations.length} demonstration${scene.demonstrations.length === 1 ? '' : 's'}`;
+  $('extract-body').innerHTML = scene.bodies.filter((b) => !b.fixed)
+      .map((b) => `<option value="${b.id}">${escapeHtml(bodyLabel(b.id))}</option>`).join('');
+  setStatus('');
+  api.get(`/v1/scenes/${id}/contacts`).then((c) => {
+    if (state.sceneId !== id) return;
+    state.contacts = c;
+    if (state.selectedBody !== null) selectBody(state.selectedBody);
+  }).catch((e) => showError(e, 'Contacts'));
+  await refreshPlans(true);
+}
+
+async function uploadScene(text, filename) {
+  clearError();
+  setStatus(`uploading ${filename}…`);
+  try {
+    const {headers} = await api.post('/v1/scenes', text);
+    const id = idFromLocation(headers);
+    setStatus(`stored ${filename}`);
+    await refreshScenes(id);
+  } catch (e) {
+    setStatus('');
+    showError(e, `Upload of ${filename}`);
+  }
+}
+
+// --- bodies ----------------------------------------------------------------------------------
+
+function selectBody(id) {
+  state.selectedBody = id;
+  view3d.select(id);
+  const body = id === null || !state.scene ? null : state.scene.bodies.find((b) => b.id === id);
+  $('body-info').hidden = !body;
+  if (!body) {
+    view3d.showMarkers([]);
+    return;
+  }
+  $('body-id').textContent = body.id;
+  $('body-name').textContent = body.name || '—';
+  $('body-mass').textContent = body.fixed ? 'fixed to the world' : `${fmt(body.mass_properties.mass)} kg`;
+  const shape = body.shape;
+  $('body-shape').textContent = shape.type === 'box' ? `box ${shape.size.map((v) => fmt(v)).join(' × ')} m`
+      : shape.type === 'sphere' ? `sphere r ${fmt(shape.radius)} m`
+      : shape.type === 'cylinder' ? `cylinder r ${fmt(shape.radius)} m, length ${fmt(shape.length)} m`
+      : shape.type === 'compound' ? `compound of ${shape.parts.length}` : 'mesh';
+  if (!state.contacts) {
+    $('body-contacts').textContent = 'computing…';
+    return;
+  }
+  const pairs = state.contacts.pairs.filter((p) => p.a === id || p.b === id);
+  const others = pairs.map((p) => (p.a === id ? p.b : p.a));
+  const ground = state.contacts.on_ground.includes(id);
+  $('body-contacts').textContent = [...(ground ? ['ground'] : []), ...others.map(bodyLabel)].join(', ') || 'none';
+  view3d.showMarkers(pairs.map((p) => p.point));
+}
+
+// --- plans -----------------------------------------------------------------------------------
+
+function resetGraph() {
+  graphView.destroy();
+  state.graphId = null;
+  state.graph = null;
+  state.graphReady = false;
+  state.graphShown = 0;
+  state.selectedNode = null;
+  state.sequence = null;
+  state.step = 0;
+  state.motion = null;
+  $('counters').innerHTML = '';
+  $('plan-text').textContent = '';
+  $('plan-progress').value = 0;
+  $('node-info').hidden = true;
+  $('sequence-list').innerHTML = '';
+  $('sequence-total').textContent = '';
+  $('graph-text').textContent = '';
+  $('query-text').textContent = '';
+  $('motion-steps').innerHTML = '';
+  $('motion-marks').innerHTML = '';
+  $('motion-text').textContent = '';
+  $('motion-time').textContent = '';
+  for (const b of ['extract', 'motion-plan', 'motion-play', 'motion-scrub', 'step-back', 'step-forward',
+                   'seq-prev-page', 'seq-next-page']) {
+    $(b).disabled = true;
+  }
+}
+
+/** Lists the scene's earlier plans; with `loadNewest`, shows the newest finished one. */
+async function refreshPlans(loadNewest) {
+  const id = state.sceneId;
+  const jobs = (await api.get(`/v1/jobs?scene=${id}&page_size=100`)).items.filter((j) => j.kind === 'plan');
+  if (state.sceneId !== id) return;
+  const finished = jobs.filter((j) => j.graph);
+  $('plan-select').innerHTML = finished.length
+      ? finished.map((j) => `<option value="${j.id}">${j.created_at.slice(0, 19).replace('T', ' ')} · ` +
+                     `${j.summary ? j.summary.optimizations : ''}${j.state === 'truncated' ? ' · truncated' : ''}</option>`).join('')
+      : '<option value="">no plans yet</option>';
+  if (loadNewest && finished.length) await showPlan(finished[0]);
+}
+
+async function startPlan() {
+  clearError();
+  const optimizations = [...document.querySelectorAll('#optimizations input[type=checkbox]:checked')]
+      .map((c) => c.value);
+  const body = {optimizations, threads: Number($('threads').value) || 1};
+  try {
+    const {headers} = await api.post(`/v1/scenes/${state.sceneId}/plans`, body);
+    const jobId = idFromLocation(headers);
+    resetGraph();
+    state.planJob = jobId;
+    $('plan-cancel').disabled = false;
+    $('plan-start').disabled = true;
+    $('plan-text').textContent = 'queued…';
+    const job = await watchJob(jobId, showPlanProgress);
+    state.planJob = null;
+    $('plan-cancel').disabled = true;
+    $('plan-start').disabled = false;
+    if (job.state === 'succeeded' || job.state === 'truncated') {
+      await refreshPlans(false);
+      await showPlan(job);
+    } else {
+      $('plan-text').textContent = `plan ${job.state}${job.error ? `: ${job.error.detail || job.error.title}` : ''}`;
+    }
+  } catch (e) {
+    state.planJob = null;
+    $('plan-cancel').disabled = true;
+    $('plan-start').disabled = false;
+    showError(e, 'Plan');
+  }
+}
+
+function showPlanProgress(p) {
+  if (!p) return;
+  $('plan-progress').value = p.levels ? Math.min(p.level / p.levels, 1) : 0;
+  $('plan-text').textContent = `level ${p.level} of ${p.levels} · ${p.evaluated} configurations evaluated · ` +
+      `${p.stable} stable · ${p.attempts} simulations · ${fmt(p.elapsed_s, 2)} s`;
+}
+
+/**
+ * Follows a job until it ends: server-sent events, or polling when the server has no stream to
+ * spare. `onProgress` gets each progress document. Resolves with the final job.
+ */
+function watchJob(jobId, onProgress) {
+  return new Promise((resolve, reject) => {
+    let done = false;
+    const finish = async () => {
+      if (done) return;
+      done = true;
+      try {
+        resolve(await api.get(`/v1/jobs/${jobId}`));
+      } catch (e) {
+        reject(e);
+      }
+    };
+    const poll = async () => {
+      while (!done) {
+        const job = await api.get(`/v1/jobs/${jobId}`);
+        onProgress(job.progress);
+        if (['succeeded', 'failed', 'cancelled', 'truncated'].includes(job.state)) return finish();
+        await new Promise((r) => setTimeout(r, 400));
+      }
+    };
+    const events = new EventSource(`/v1/jobs/${jobId}/events`);
+    events.addEventListener('progress', (e) => onProgress(JSON.parse(e.data)));
+    events.addEventListener('state', (e) => onProgress(JSON.parse(e.data).progress));
+    events.addEventListener('done', () => {
+      events.close();
+      finish();
+    });
+    events.onerror = () => {
+      events.close();
+      if (!done) poll().catch(reject);
+    };
+  });
+}
+
+async function cancelPlan() {
+  if (!state.planJob) return;
+  try {
+    await api.post(`/v1/jobs/${state.planJob}:cancel`);
+    $('plan-text').textContent = 'cancelling…';
+  } catch (e) {
+    showError(e, 'Cancel');
+  }
+}
+
+const COUNTERS = [
+  ['stable_configurations', 'stable configurations'], ['sequences', 'sequences'],
+  ['attempts', 'simulations started'], ['fully_simulated', 'fully simulated'],
+  ['decided_by_A', 'decided by A'], ['decided_by_B', 'decided by B'], ['decided_by_C', 'decided by C'],
+  ['evaluated', 'configurations evaluated'], ['wall_seconds', 'wall time, s'],
+];
+
+async function showPlan(job) {
+  resetGraph();
+  const graphId = job.graph;
+  state.graphId = graphId;
+  const graph = await api.get(`/v1/graphs/${graphId}`);
+  if (state.graphId !== graphId) return;
+  state.graph = graph;
+  const s = graph.summary;
+  $('plan-progress').value = 1;
+  $('plan-text').textContent = `${s.optimizations || 'no optimizations'}` +
+      (s.truncated ? ` · truncated: ${s.truncated_reason}` : '') +
+      ` · clusters ${s.clusters.map((c) => `{${c.join(' ')}}`).join(' ')}`;
+  $('counters').innerHTML = COUNTERS.map(([k, label]) =>
+      `<tr><td>${label}</td><td data-counter="${k}">${k === 'wall_seconds' ? fmt(s[k], 3) : escapeHtml(s[k])}</td></tr>`).join('');
+  $('plan-select').value = job.id;
+
+  const limit = Math.min(graph.nodes, MAX_GRAPH_NODES);
+  $('graph-text').textContent = `loading ${limit} of ${graph.nodes} configurations…`;
+  const nodes = await api.getAll(`/v1/graphs/${graphId}/nodes`, {
+    limit,
+    onPage: (_, n) => ($('graph-text').textContent = `loading ${n} of ${limit}…`),
+  });
+  if (state.graphId !== graphId) return;
+  nodes.length = Math.min(nodes.length, limit);
+  const complete = await graphView.show(nodes);
+  if (!complete || state.graphId !== graphId) return;
+  state.graphShown = nodes.length;
+  const lastLevel = nodes.length ? nodes[nodes.length - 1].level : 0;
+  $('graph-text').textContent = nodes.length < graph.nodes
+      ? `${nodes.length} of ${graph.nodes} configurations (levels 0–${lastLevel}); the rest is in the API`
+      : `${graph.nodes} configurations, ${graphView.edgeCount} removals`;
+  state.graphReady = true;
+  $('extract').disabled = false;
+  $('motion-plan').disabled = false;
+  await loadSequences('');
+  await loadNewestMotion();
+}
+
+// --- graph nodes -----------------------------------------------------------------------------
+
+async function selectNode(mask) {
+  if (!state.graph) return;
+  player.pause();
+  const graphId = state.graphId;
+  const node = await api.get(`/v1/graphs/${graphId}/nodes/${mask}`);
+  if (state.graphId !== graphId) return;
+  state.selectedNode = mask;
+  view3d.resetPoses();
+  view3d.showConfiguration([...node.bodies, ...fixedIds()], 'ghost');
+  graphView.setCurrent(mask);
+  const removed = state.graph.bodies.filter((id) => !node.bodies.includes(id));
+  $('node-info').hidden = false;
+  $('node-mask').textContent = mask;
+  $('node-text').innerHTML =
+      `Level ${node.level}: ${node.bodies.length} bodies (${escapeHtml(node.bodies.join(', '))}), ` +
+      `decided by <b>${escapeHtml(node.decided_by)}</b>.` +
+      (removed.length ? ` Removed: ${escapeHtml(removed.join(', '))}.` : '') +
+      ` ${escapeHtml(node.sequences)} sequence${node.sequences === '1' ? '' : 's'} from here; ` +
+      `${node.children.length} removable next${node.children.length ? ` (${escapeHtml(node.children.map((c) => c.removed).join(', '))})` : ''}.`;
+}
+
+// --- sequences -------------------------------------------------------------------------------
+
+const sequencePages = {tokens: [''], index: 0};
+
+async function loadSequences(token) {
+  const graphId = state.graphId;
+  const page = await api.get(`/v1/graphs/${graphId}/sequences?page_size=${SEQUENCE_PAGE}` +
+                             (token ? `&page_token=${encodeURIComponent(token)}` : ''));
+  if (state.graphId !== graphId) return;
+  if (!token) sequencePages.tokens = [''], sequencePages.index = 0;
+  const first = sequencePages.index * SEQUENCE_PAGE;
+  $('sequence-total').textContent = `(${page.total})`;
+  $('sequence-list').start = first + 1;
+  $('sequence-list').innerHTML = page.items
+      .map((seq, i) => `<li data-index="${i}">${escapeHtml(seq.join(' → '))}</li>`).join('');
+  $('sequence-list').querySelectorAll('li').forEach((li, i) =>
+      li.addEventListener('click', () => setSequence(page.items[i], li)));
+  sequencePages.next = page.next_page_token || '';
+  $('seq-next-page').disabled = !sequencePages.next;
+  $('seq-prev-page').disabled = sequencePages.index === 0;
+  if (!state.sequence && page.items.length) setSequence(page.items[0], $('sequence-list').firstElementChild);
+}
+
+function setSequence(sequence, li) {
+  document.querySelectorAll('#sequence-list li.active').forEach((x) => x.classList.remove('active'));
+  if (li) li.classList.add('active');
+  state.sequence = sequence;
+  const masks = [state.graph.root];
+  for (let k = 1; k <= sequence.length; k++) masks.push(maskAfter(sequence.slice(0, k)));
+  graphView.highlightPath(masks);
+  showStep(0);
+}
+
+/** Shows the configuration after the first `k` removals of the current sequence. */
+function showStep(k) {
+  const seq = state.sequence;
+  if (!seq) return;
+  player.pause();
+  state.step = Math.max(0, Math.min(k, seq.length));
+  const removed = seq.slice(0, state.step);
+  view3d.resetPoses();
+  const present = state.scene.bodies.map((b) => b.id).filter((id) => !removed.includes(id));
+  view3d.showConfiguration(present, 'ghost');
+  const mask = maskAfter(removed);
+  graphView.setCurrent(mask);
+  state.selectedNode = mask;
+  $('step-text').textContent = state.step === 0 ? `start of ${seq.length} removals`
+      : `removed ${state.step} of ${seq.length}: ${bodyLabel(seq[state.step - 1])}`;
+  $('step-back').disabled = state.step === 0;
+  $('step-forward').disabled = state.step === seq.length;
+}
+
+async function extractQuery() {
+  const body = Number($('extract-body').value);
+  try {
+    const {data} = await api.post(`/v1/graphs/${state.graphId}/queries`, {type: 'extract', body});
+    if (!data.found) {
+      $('query-text').textContent = `${bodyLabel(body)} cannot be freed in this graph.`;
+      graphView.highlightPath([]);
+      return;
+    }
+    graphView.highlightPath(data.path);
+    $('query-text').textContent = data.removals.length
+        ? `Free ${bodyLabel(body)} by removing ${data.removals.map(bodyLabel).join(', ')} first ` +
+          `(${data.removals.length} removal${data.removals.length === 1 ? '' : 's'}).`
+        : `${bodyLabel(body)} can be removed right away.`;
+    state.sequence = data.removals;
+    state.query = data;
+    document.querySelectorAll('#sequence-list li.active').forEach((x) => x.classList.remove('active'));
+    showStep(data.removals.length);
+  } catch (e) {
+    showError(e, 'Query');
+  }
+}
+
+// --- motions ---------------------------------------------------------------------------------
+
+async function planMotions() {
+  clearError();
+  const body = state.sequence && state.sequence.length === state.graph.bodies.length
+      ? {sequence: state.sequence} : {};
+  $('motion-plan').disabled = true;
+  $('motion-text').textContent = 'planning…';
+  try {
+    const {headers} = await api.post(`/v1/graphs/${state.graphId}/motions`, body);
+    const job = await watchJob(idFromLocation(headers), () => {});
+    if (job.state !== 'succeeded') {
+      $('motion-text').textContent = `motion plan ${job.state}${job.error ? `: ${job.error.detail}` : ''}`;
+      return;
+    }
+    showMotion(job);
+  } catch (e) {
+    showError(e, 'Motion plan');
+  } finally {
+    $('motion-plan').disabled = !state.graph;
+  }
+}
+
+async function loadNewestMotion() {
+  const graphId = state.graphId;
+  const list = await api.get(`/v1/graphs/${graphId}/motions?page_size=100`);
+  if (state.graphId !== graphId) return;
+  const done = list.items.find((j) => j.state === 'succeeded' && j.result);
+  if (done) showMotion(done);
+}
+
+function describeStep(step) {
+  const who = bodyLabel(step.body);
+  if (!step.found) {
+    const by = [...(step.blocked_by || []).map(bodyLabel), ...(step.blocked_by_ground ? ['ground'] : [])];
+    return `${who}: no removal found: ${step.reason}${by.length ? ` (blocked by ${by.join(', ')})` : ''}`;
+  }
+  const how = step.method === 'straight'
+      ? `straight along [${step.direction.map((v) => fmt(v, 2)).join(', ')}]` : `${step.method} path`;
+  return `${who}: ${how}, ${fmt(step.length, 2)} m`;
+}
+
+function showMotion(job) {
+  const result = job.result;
+  const timeline = buildTimeline(result, view3d.radius || 0.1);
+  state.motion = {jobId: job.id, result, timeline};
+  $('motion-text').textContent = `${result.steps.length} steps, ` +
+      `${result.steps.filter((s) => !s.found).length} failed · planned in ${fmt(result.planning_time_s, 2)} s`;
+  $('motion-steps').innerHTML = result.steps.map((s, i) =>
+      `<li data-index="${i}" class="${s.found ? '' : 'failed'}">${escapeHtml(describeStep(s))}</li>`).join('');
+  $('motion-steps').querySelectorAll('li').forEach((li, i) =>
+      li.addEventListener('click', () => player.seek(timeline.steps[i].start + 1e-6)));
+  const total = timeline.duration || 1;
+  let marks = '';
+  let t = 0;
+  for (const s of timeline.steps) {
+    if (s.start > t) marks += `<span class="gap" style="flex:${s.start - t}"></span>`;
+    marks += `<span class="${s.step.found ? s.step.method : 'failed'}" style="flex:${s.duration}" title="${escapeHtml(describeStep(s.step))}"></span>`;
+    t = s.start + s.duration;
+  }
+  $('motion-marks').innerHTML = marks;
+  $('motion-play').disabled = false;
+  $('motion-scrub').disabled = false;
+  $('motion-scrub').dataset.total = total;
+  // The motion starts from the full assembly.
+  view3d.resetPoses();
+  view3d.showConfiguration(state.scene.bodies.map((b) => b.id), 'ghost');
+  player.speed = Number($('motion-speed').value);
+  player.load(timeline);
+}
+
+function renderMotionFrame(frame, t) {
+  const timeline = state.motion && state.motion.timeline;
+  if (!timeline) return;
+  for (const [id, b] of Object.entries(frame.bodies)) {
+    const bodyId = Number(id);
+    const entry = view3d.bodies.get(bodyId);
+    if (!entry) continue;
+    if (b.state === 'gone') {
+      view3d.setBodyState(bodyId, 'hidden');
+      continue;
+    }
+    view3d.setBodyState(bodyId, 'normal');
+    entry.material.color.setHex(b.state === 'failed' ? 0xd62728 : entry.color);
+    if (b.state === 'moving') view3d.setBodyPose(bodyId, b.position, b.orientation, b.opacity);
+    else view3d.setBodyPose(bodyId, entry.home.position, entry.home.orientation, 1);
+  }
+  view3d.requestRender();
+  const total = timeline.duration || 1;
+  $('motion-scrub').value = Math.round((t / total) * 1000);
+  $('motion-time').textContent = `${t.toFixed(2)} / ${total.toFixed(2)} s` +
+      (frame.index >= 0 ? ` · step ${frame.index + 1} of ${timeline.steps.length}` : '');
+  $('motion-play').textContent = player.playing ? 'Pause' : 'Play';
+  document.querySelectorAll('#motion-steps li').forEach((li, i) => li.classList.toggle('active', i === frame.index));
+  state.motionTime = t;
+  state.motionStep = frame.index;
+  state.motionPlaying = player.playing;
+}
+
+// --- wiring ----------------------------------------------------------------------------------
+
+function wire() {
+  $('scene-select').addEventListener('change', (e) => selectScene(e.target.value).catch((x) => showError(x, 'Scene')));
+  $('upload').addEventListener('change', async (e) => {
+    const file = e.target.files[0];
+    if (file) await uploadScene(await file.text(), file.name);
+    e.target.value = '';
+  });
+  let dragDepth = 0;
+  document.addEventListener('dragenter', (e) => {
+    e.preventDefault();
+    dragDepth++;
+    $('drop-overlay').hidden = false;
+  });
+  document.addEventListener('dragleave', () => {
+    if (--dragDepth <= 0) $('drop-overlay').hidden = true, (dragDepth = 0);
+  });
+  document.addEventListener('dragover', (e) => e.preventDefault());
+  document.addEventListener('drop', async (e) => {
+    e.preventDefault();
+    dragDepth = 0;
+    $('drop-overlay').hidden = true;
+    const file = e.dataTransfer.files[0];
+    if (file) await uploadScene(await file.text(), file.name);
+  });
+  $('errors-close').addEventListener('click', clearError);
+  $('plan-start').addEventListener('click', startPlan);
+  $('plan-cancel').addEventListener('click', cancelPlan);
+  $('plan-select').addEventListener('change', async (e) => {
+    if (!e.target.value) return;
+    try {
+      await showPlan(await api.get(`/v1/jobs/${e.target.value}`));
+    } catch (x) {
+      showError(x, 'Plan');
+    }
+  });
+  $('seq-next-page').addEventListener('click', () => {
+    sequencePages.tokens[++sequencePages.index] = sequencePages.next;
+    loadSequences(sequencePages.next).catch((x) => showError(x, 'Sequences'));
+  });
+  $('seq-prev-page').addEventListener('click', () => {
+    const token = sequencePages.tokens[--sequencePages.index];
+    loadSequences(token).catch((x) => showError(x, 'Sequences'));
+  });
+  $('step-back').addEventListener('click', () => showStep(state.step - 1));
+  $('step-forward').addEventListener('click', () => showStep(state.step + 1));
+  $('extract').addEventListener('click', extractQuery);
+  $('motion-plan').addEventListener('click', planMotions);
+  $('motion-play').addEventListener('click', () => (player.playing ? player.pause() : player.play()));
+  $('motion-scrub').addEventListener('input', (e) => {
+    player.pause();
+    player.seek((Number(e.target.value) / 1000) * (state.motion ? state.motion.timeline.duration : 0));
+  });
+  $('motion-speed').addEventListener('change', (e) => (player.speed = Number(e.target.value)));
+  document.addEventListener('keydown', (e) => {
+    if (e.target.tagName === 'INPUT' || e.target.tagName === 'SELECT') return;
+    if (e.key === 'ArrowRight' && state.sequence) showStep(state.step + 1);
+    if (e.key === 'ArrowLeft' && state.sequence) showStep(state.step - 1);
+    if (e.key === ' ' && state.motion) {
+      e.preventDefault();
+      player.playing ? player.pause() : player.play();
+    }
+  });
+}
+
+wire();
+refreshScenes().catch((e) => showError(e, 'Scenes'));
