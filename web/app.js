@@ -5,6 +5,7 @@
 import {api, ApiError, idFromLocation} from '/assets/api.js';
 import {SceneView} from '/assets/scene3d.js';
 import {GraphView} from '/assets/graphview.js';
+import * as masks from '/assets/masks.js';
 import {buildTimeline, Player} from '/assets/motion.js';
 
 /** Graphs larger than this are shown by their first levels only. */
@@ -28,6 +29,8 @@ const state = {
   step: 0,             // bodies of `sequence` removed so far
   motion: null,        // {jobId, result, timeline}
   planJob: null,       // the plan running now
+  planState: null,     // how the last plan started here ended
+  progressEvents: 0,   // progress documents received for it
   errors: [],          // messages shown to the user
 };
 
@@ -73,14 +76,7 @@ function fixedIds() {
 
 /** Mask of the configuration left after removing `removed` from the graph's root. */
 function maskAfter(removed) {
-  let mask = BigInt(state.graph.root);
-  for (const id of removed) mask &= ~(1n << BigInt(state.graph.bodies.indexOf(id)));
-  return '0x' + mask.toString(16);
-}
-
-function bodiesOfMask(mask) {
-  const m = BigInt(mask);
-  return state.graph.bodies.filter((_, i) => (m >> BigInt(i)) & 1n);
+  return masks.maskAfter(state.graph.root, state.graph.bodies, removed);
 }
 
 function fmt(x, digits = 3) {
@@ -232,11 +228,14 @@ async function startPlan() {
     const jobId = idFromLocation(headers);
     resetGraph();
     state.planJob = jobId;
+    state.planState = 'queued';
+    state.progressEvents = 0;
     $('plan-cancel').disabled = false;
     $('plan-start').disabled = true;
     $('plan-text').textContent = 'queued…';
     const job = await watchJob(jobId, showPlanProgress);
     state.planJob = null;
+    state.planState = job.state;
     $('plan-cancel').disabled = true;
     $('plan-start').disabled = false;
     if (job.state === 'succeeded' || job.state === 'truncated') {
@@ -255,6 +254,7 @@ async function startPlan() {
 
 function showPlanProgress(p) {
   if (!p) return;
+  state.progressEvents++;
   $('plan-progress').value = p.levels ? Math.min(p.level / p.levels, 1) : 0;
   $('plan-text').textContent = `level ${p.level} of ${p.levels} · ${p.evaluated} configurations evaluated · ` +
       `${p.stable} stable · ${p.attempts} simulations · ${fmt(p.elapsed_s, 2)} s`;
@@ -339,13 +339,20 @@ async function showPlan(job) {
   });
   if (state.graphId !== graphId) return;
   nodes.length = Math.min(nodes.length, limit);
+  if (nodes.length < graph.nodes) {
+    // Cut at whole levels: a level drawn in part would look like the whole of it.
+    const last = nodes[nodes.length - 1].level;
+    const whole = nodes.filter((n) => n.level < last);
+    if (whole.length) nodes.length = whole.length;
+  }
   const complete = await graphView.show(nodes);
   if (!complete || state.graphId !== graphId) return;
   state.graphShown = nodes.length;
   const lastLevel = nodes.length ? nodes[nodes.length - 1].level : 0;
-  $('graph-text').textContent = nodes.length < graph.nodes
+  $('graph-text').textContent = (nodes.length < graph.nodes
       ? `${nodes.length} of ${graph.nodes} configurations (levels 0–${lastLevel}); the rest is in the API`
-      : `${graph.nodes} configurations, ${graphView.edgeCount} removals`;
+      : `${graph.nodes} configurations, ${graphView.edgeCount} removals`) +
+      (graphView.allEdges ? '' : '; edges drawn for the path and the selected node');
   state.graphReady = true;
   $('extract').disabled = false;
   $('motion-plan').disabled = false;
@@ -601,8 +608,10 @@ function wire() {
   $('motion-plan').addEventListener('click', planMotions);
   $('motion-play').addEventListener('click', () => (player.playing ? player.pause() : player.play()));
   $('motion-scrub').addEventListener('input', (e) => {
+    // Read the slider first: pausing redraws the frame, which moves the slider to the old time.
+    const t = (Number(e.target.value) / 1000) * (state.motion ? state.motion.timeline.duration : 0);
     player.pause();
-    player.seek((Number(e.target.value) / 1000) * (state.motion ? state.motion.timeline.duration : 0));
+    player.seek(t);
   });
   $('motion-speed').addEventListener('change', (e) => (player.speed = Number(e.target.value)));
   document.addEventListener('keydown', (e) => {

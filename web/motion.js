@@ -47,7 +47,8 @@ export function buildTimeline(result, sceneRadius) {
     steps.push({step, start: t, travel, duration, exitDir, exitLength: sceneRadius});
     t += duration + PAUSE_SECONDS;
   }
-  return {steps, duration: Math.max(t - PAUSE_SECONDS, 0)};
+  const last = steps[steps.length - 1];
+  return {steps, duration: last ? last.start + last.duration : 0};
 }
 
 /** Position and orientation on `path` at time `tau` (seconds from the step's start). */
@@ -81,7 +82,7 @@ export function frameAt(timeline, t) {
     }
     index = i;
     const tau = t - s.start;
-    if (tau >= s.duration) {
+    if (tau >= s.duration - 1e-9) {
       bodies[id] = {state: 'gone'};
     } else if (!s.step.found) {
       bodies[id] = {state: 'failed'};

@@ -1,0 +1,249 @@
+// The viewer in Debian's Chromium against the real server: load a scene, pick a body, reject a
+// bad upload by field, run a plan with live progress, browse the graph, step a sequence, ask an
+// extract query, play a motion plan, cancel a long plan, and show a graph of thousands of nodes
+// without freezing the page. Every test ends with no console or page errors.
+
+import assert from 'node:assert/strict';
+import {after, before, describe, test} from 'node:test';
+
+import {apiJson, launchBrowser, openPage, pageState, screenshot, startServer, storeExample}
+  from './harness.mjs';
+
+const WAIT = {timeout: 90000};
+
+/** Moves the time slider as a user would (an input event). */
+function scrub(page, value) {
+  return page.evaluate((v) => {
+    const slider = document.querySelector('#motion-scrub');
+    slider.value = String(v);
+    slider.dispatchEvent(new Event('input', {bubbles: true}));
+  }, value);
+}
+
+describe('viewer', () => {
+  let server, browser, page, problems;
+  const scenes = {};
+
+  before(async () => {
+    server = await startServer();
+    // Stored in this order, so the tower is the newest and the page's default.
+    scenes.stacks = await storeExample(server.url, 'six_stacks.json');
+    scenes.experiment2 = await storeExample(server.url, 'experiment2.json');
+    scenes.tower = await storeExample(server.url, 'tower.json');
+    browser = await launchBrowser();
+    ({page, problems} = await openPage(browser, `${server.url}/`));
+    await page.waitForFunction(() => window.dismantle && window.dismantle.state.viewerReady, null, WAIT);
+  });
+
+  after(async () => {
+    if (browser) await browser.close();
+    if (server) await server.stop();
+  });
+
+  const noProblems = () => assert.deepEqual(problems.splice(0), []);
+
+  test('shows the newest scene in WebGL and picks a body with its mass and contacts', async () => {
+    const state = await pageState(page);
+    assert.equal(state.sceneId, scenes.tower);
+    const gl = await page.evaluate(() => window.dismantle.view3d.glRenderer());
+    assert.match(gl, /\S/);
+    assert.ok(await page.evaluate(() => window.dismantle.view3d.renderCount) > 0);
+    assert.equal(await page.locator('#scene-select option').count(), 3);
+    assert.match(await page.textContent('#scene-meta'), /4 bodies \(4 movable\)/);
+
+    // Contacts arrive separately; wait for them, then click the middle block where it is drawn.
+    await page.waitForFunction(() => window.dismantle.state.contacts !== null, null, WAIT);
+    const at = await page.evaluate(() => window.dismantle.view3d.screenPoint(2));
+    await page.mouse.click(at.x, at.y);
+    await page.waitForFunction(() => window.dismantle.state.selectedBody === 2, null, WAIT);
+    const scene = (await apiJson(server.url, 'GET', `/v1/scenes/${scenes.tower}`)).data;
+    const middle = scene.bodies.find((b) => b.id === 2);
+    assert.equal(await page.textContent('#body-id'), '2');
+    assert.equal(await page.textContent('#body-name'), middle.name);
+    assert.equal(await page.textContent('#body-mass'), `${middle.mass_properties.mass.toPrecision(3)} kg`);
+    const contacts = await page.textContent('#body-contacts');
+    assert.match(contacts, /1 \(bottom block\)/);
+    assert.match(contacts, /3 \(top block\)/);
+    assert.doesNotMatch(contacts, /ground|can/);
+    // Clicking empty sky clears the selection.
+    const box = await page.locator('#view3d canvas').boundingBox();
+    await page.mouse.click(box.x + 10, box.y + 10);
+    await page.waitForFunction(() => window.dismantle.state.selectedBody === null, null, WAIT);
+    await screenshot(page, '01-scene');
+    noProblems();
+  });
+
+  test('a bad upload lists the invalid fields by pointer and stores nothing', async () => {
+    const before = (await apiJson(server.url, 'GET', '/v1/scenes')).data.items.length;
+    const bad = JSON.stringify({
+      version: 1, name: 'bad',
+      bodies: [{id: 1, shape: {type: 'box', size: [0.1, -0.1, 0.1]}, density: 500,
+                pose: {position: [0, 0, 0.05]}}],
+    });
+    await page.setInputFiles('#upload', {name: 'bad.json', mimeType: 'application/json', buffer: Buffer.from(bad)});
+    await page.waitForSelector('#errors:not([hidden])', WAIT);
+    assert.match(await page.textContent('#errors-title'), /Upload of bad\.json.*422/);
+    assert.match(await page.textContent('#errors-list'), /\/bodies\/0\/shape\/size/);
+    await page.setInputFiles('#upload', {name: 'broken.json', mimeType: 'application/json', buffer: Buffer.from('{"bodies": [')});
+    await page.waitForFunction(() => /broken\.json.*400/.test(document.querySelector('#errors-title').textContent), null, WAIT);
+    await screenshot(page, '02-bad-upload');
+    assert.equal((await apiJson(server.url, 'GET', '/v1/scenes')).data.items.length, before);
+    await page.click('#errors-close');
+    // Both 4xx answers were logged by Chromium as failed resources; they were provoked here.
+    problems.splice(0);
+  });
+
+  test('runs a plan with live progress, then shows its counters and graph', async () => {
+    await page.selectOption('#scene-select', scenes.experiment2);
+    await page.waitForFunction((id) => window.dismantle.state.sceneId === id && window.dismantle.state.viewerReady,
+                               scenes.experiment2, WAIT);
+    await page.click('#plan-start');
+    await page.waitForFunction(() => window.dismantle.state.planState === 'succeeded' &&
+                               window.dismantle.state.graphReady, null, WAIT);
+    const state = await pageState(page);
+    assert.ok(state.progressEvents >= 1, 'at least one progress event reached the page');
+    assert.equal(await page.getAttribute('#plan-progress', 'value'), '1');
+
+    const graph = (await apiJson(server.url, 'GET', `/v1/graphs/${state.graphId}`)).data;
+    const counter = (k) => page.textContent(`#counters [data-counter="${k}"]`);
+    assert.equal(await counter('stable_configurations'), String(graph.summary.stable_configurations));
+    assert.equal(await counter('sequences'), graph.summary.sequences);
+    assert.equal(await counter('attempts'), String(graph.summary.attempts));
+    assert.equal(await counter('decided_by_A'), String(graph.summary.decided_by_A));
+    assert.equal(state.graphShown, graph.nodes);
+    const drawn = await page.evaluate(() => window.dismantle.graphView.counts());
+    assert.equal(drawn.nodes, graph.nodes);
+    // Every edge is one removal between two stable configurations: at least nodes - 1.
+    assert.ok(drawn.edges >= graph.nodes - 1);
+    noProblems();
+  });
+
+  test('clicking a graph node shows that configuration in 3D with the removed bodies ghosted', async () => {
+    const graphId = (await pageState(page)).graphId;
+    const nodes = (await apiJson(server.url, 'GET', `/v1/graphs/${graphId}/nodes?page_size=1000`)).data.items;
+    const target = nodes.find((n) => n.level === 3);
+    const at = await page.evaluate((m) => window.dismantle.graphView.screenPoint(m), target.mask);
+    await page.mouse.click(at.x, at.y);
+    await page.waitForFunction((m) => window.dismantle.state.selectedNode === m, target.mask, WAIT);
+    const state = await pageState(page);
+    for (const [id, s] of Object.entries(state.bodyStates)) {
+      assert.equal(s, target.bodies.includes(Number(id)) ? 'normal' : 'ghost', `body ${id}`);
+    }
+    assert.equal(await page.textContent('#node-mask'), target.mask);
+    assert.match(await page.textContent('#node-text'), new RegExp(`Level 3: ${target.bodies.length} bodies`));
+    await screenshot(page, '03-graph-node');
+    noProblems();
+  });
+
+  test('steps through a sequence and highlights an extract query on the graph', async () => {
+    const graphId = (await pageState(page)).graphId;
+    const first = (await apiJson(server.url, 'GET', `/v1/graphs/${graphId}/sequences?page_size=1`)).data.items[0];
+    await page.click('#sequence-list li:first-child');
+    await page.click('#step-forward');
+    await page.click('#step-forward');
+    let state = await pageState(page);
+    assert.deepEqual(state.sequence, first);
+    assert.equal(state.step, 2);
+    assert.equal(state.bodyStates[first[0]], 'ghost');
+    assert.equal(state.bodyStates[first[1]], 'ghost');
+    assert.equal(state.bodyStates[first[2]], 'normal');
+    await page.click('#step-back');
+    state = await pageState(page);
+    assert.equal(state.step, 1);
+    assert.equal(state.bodyStates[first[1]], 'normal');
+
+    // Free body 9 (the bottom of a stack): the page shows the server's answer and its path.
+    const body = 9;
+    const answer = (await apiJson(server.url, 'POST', `/v1/graphs/${graphId}/queries`, {type: 'extract', body})).data;
+    await page.selectOption('#extract-body', String(body));
+    await page.click('#extract');
+    await page.waitForFunction(() => /removing|right away|cannot/.test(document.querySelector('#query-text').textContent), null, WAIT);
+    const highlighted = await page.evaluate(() => window.dismantle.graphView.cy.nodes('.path').map((n) => n.id()));
+    assert.deepEqual(highlighted.sort(), [...answer.path].sort());
+    state = await pageState(page);
+    assert.deepEqual(state.sequence, answer.removals);
+    for (const id of answer.removals) assert.equal(state.bodyStates[id], 'ghost');
+    assert.equal(state.bodyStates[body], 'normal');
+    noProblems();
+  });
+
+  test('plans removal motions and plays, pauses and scrubs them', async () => {
+    await page.click('#sequence-list li:first-child');
+    await page.click('#motion-plan');
+    await page.waitForFunction(() => window.dismantle.state.motion !== null, null, WAIT);
+    const motion = await page.evaluate(() => window.dismantle.state.motion.result);
+    const job = (await apiJson(server.url, 'GET', `/v1/jobs/${await page.evaluate(() => window.dismantle.state.motion.jobId)}`)).data;
+    assert.deepEqual(motion, job.result);
+    assert.equal(await page.locator('#motion-steps li').count(), motion.steps.length);
+    assert.equal(await page.locator('#motion-steps li.failed').count(), motion.steps.filter((s) => !s.found).length);
+
+    await page.selectOption('#motion-speed', '4');
+    await page.click('#motion-play');
+    await page.waitForFunction(() => window.dismantle.state.motionTime > 0.5, null, WAIT);
+    await page.click('#motion-play');  // pause
+    const paused = (await pageState(page)).motionTime;
+    assert.equal((await pageState(page)).motionPlaying, false);
+    await page.waitForTimeout(300);
+    assert.equal((await pageState(page)).motionTime, paused);
+    await screenshot(page, '04-motion');
+
+    // The end of the timeline: every body of the sequence is gone; the start: all are home.
+    await scrub(page, 1000);
+    let state = await pageState(page);
+    for (const step of motion.steps) assert.equal(state.bodyStates[step.body], 'hidden');
+    await scrub(page, 0);
+    state = await pageState(page);
+    for (const step of motion.steps) assert.equal(state.bodyStates[step.body], 'normal');
+    // Playing from the start reaches the end.
+    await page.click('#motion-play');
+    await page.waitForFunction(() => !window.dismantle.state.motionPlaying &&
+                               window.dismantle.state.motionTime > 0 &&
+                               window.dismantle.player.time === window.dismantle.player.timeline.duration,
+                               null, WAIT);
+    noProblems();
+  });
+
+  test('cancels a long plan from the page', async () => {
+    await page.selectOption('#scene-select', scenes.stacks);
+    await page.waitForFunction((id) => window.dismantle.state.sceneId === id && window.dismantle.state.viewerReady,
+                               scenes.stacks, WAIT);
+    // Without C the 30 bodies would take hours.
+    for (const o of ['A', 'B', 'C', 'D']) await page.uncheck(`#optimizations input[value="${o}"]`);
+    await page.click('#plan-start');
+    await page.waitForFunction(() => window.dismantle.state.progressEvents > 0, null, WAIT);
+    const started = Date.now();
+    await page.click('#plan-cancel');
+    await page.waitForFunction(() => window.dismantle.state.planState === 'cancelled', null, WAIT);
+    assert.ok(Date.now() - started < 5000, 'cancelled within 5 s');
+    assert.match(await page.textContent('#plan-text'), /cancelled/);
+    noProblems();
+  });
+
+  test('shows a graph of thousands of nodes while the page keeps answering', async () => {
+    await page.check('#optimizations input[value="C"]');
+    await page.check('#optimizations input[value="D"]');
+    // Long main-thread tasks while the graph loads: the page must not freeze.
+    await page.evaluate(() => {
+      window.__longTasks = [];
+      new PerformanceObserver((list) => window.__longTasks.push(...list.getEntries().map((e) => e.duration)))
+          .observe({type: 'longtask'});
+    });
+    await page.click('#plan-start');
+    await page.waitForFunction(() => window.dismantle.state.planState === 'succeeded' &&
+                               window.dismantle.state.graphReady, null, WAIT);
+    const state = await pageState(page);
+    const graph = (await apiJson(server.url, 'GET', `/v1/graphs/${state.graphId}`)).data;
+    assert.ok(graph.nodes > 5000, `${graph.nodes} nodes`);
+    // The first whole levels, at most 5000 nodes, are drawn; the text says how many of how many.
+    assert.ok(state.graphShown > 1000 && state.graphShown <= 5000, `${state.graphShown} shown`);
+    assert.match(await page.textContent('#graph-text'),
+                 new RegExp(`^${state.graphShown} of ${graph.nodes} configurations`));
+    const nodes = await page.evaluate(() => window.dismantle.graphView.counts());
+    assert.equal(nodes.nodes, state.graphShown);
+    const longest = await page.evaluate(() => Math.max(0, ...window.__longTasks));
+    console.log(`longest main-thread task while ${state.graphShown} nodes loaded: ${longest.toFixed(0)} ms`);
+    assert.ok(longest < 1500, `longest task ${longest} ms`);
+    await screenshot(page, '05-large-graph');
+    noProblems();
+  });
+});
