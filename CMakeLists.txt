@@ -92,6 +92,20 @@ target_link_libraries(dismantle PRIVATE dismantle_server dismantle_warnings)
 if(DISMANTLE_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+  # The viewer's tests (tests/web): node --test, with playwright-core driving Debian's Chromium
+  # against the real server. They need node, `npm ci` and chromium (scripts/test.sh installs all).
+  option(DISMANTLE_WEB_TESTS "run the viewer's browser tests under ctest" ON)
+  if(DISMANTLE_WEB_TESTS)
+    find_program(DISMANTLE_NODE node)
+    if(NOT DISMANTLE_NODE)
+      message(FATAL_ERROR "node not found for the viewer's tests: run scripts/install-deps.sh "
+                          "with DISMANTLE_WITH_BROWSER=1, or configure with -DDISMANTLE_WEB_TESTS=OFF")
+    endif()
+    add_test(NAME web_viewer COMMAND ${DISMANTLE_NODE} --test tests/web/
+             WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
+    set_tests_properties(web_viewer PROPERTIES TIMEOUT 600 ENVIRONMENT
+      "DISMANTLE_BIN=$<TARGET_FILE:dismantle>;WEB_ARTIFACTS=${CMAKE_BINARY_DIR}/web-artifacts")
+  endif()
 endif()
 if(DISMANTLE_BUILD_BENCH)
   add_subdirectory(bench)

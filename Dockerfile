@@ -7,11 +7,13 @@ FROM debian:12
 WORKDIR /src
 COPY scripts/install-deps.sh /src/scripts/install-deps.sh
 # Dependencies first, in their own layer, so that source edits do not reinstall packages.
-RUN scripts/install-deps.sh && rm -rf /var/lib/apt/lists/*
+RUN DISMANTLE_WITH_NODE=1 scripts/install-deps.sh && rm -rf /var/lib/apt/lists/*
 
 COPY . /src
-# A host build tree copied along would carry a CMakeCache.txt for another source path.
-RUN rm -rf /src/build /src/build-* \
+# A host build tree copied along would carry a CMakeCache.txt for another source path. The
+# viewer's three and cytoscape come from package-lock.json (served from /src/node_modules).
+RUN rm -rf /src/build /src/build-* /src/node_modules \
+    && cd /src && npm ci --omit=dev --no-audit --no-fund \
     && cmake -S /src -B /src/build -G Ninja -DCMAKE_BUILD_TYPE=Release \
        -DDISMANTLE_BUILD_TESTS=OFF -DDISMANTLE_BUILD_BENCH=OFF \
     && cmake --build /src/build -j2 --target dismantle
