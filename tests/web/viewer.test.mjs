@@ -4,9 +4,11 @@
 // without freezing the page. Every test ends with no console or page errors.
 
 import assert from 'node:assert/strict';
+import {readFileSync} from 'node:fs';
+import {join} from 'node:path';
 import {after, before, describe, test} from 'node:test';
 
-import {apiJson, launchBrowser, openPage, pageState, screenshot, startServer, storeExample}
+import {apiJson, launchBrowser, openPage, pageState, screenshot, SOURCE_DIR, startServer, storeExample}
   from './harness.mjs';
 
 const WAIT = {timeout: 90000};
@@ -203,6 +205,45 @@ describe('viewer', () => {
     noProblems();
   });
 
+  test('a dropped scene is stored and shown; a blocked removal is marked failed with its reason', async () => {
+    const text = readFileSync(join(SOURCE_DIR, 'tests/web/fixtures/crate.json'), 'utf8');
+    const transfer = await page.evaluateHandle((t) => {
+      const dt = new DataTransfer();
+      dt.items.add(new File([t], 'crate.json', {type: 'application/json'}));
+      return dt;
+    }, text);
+    await page.dispatchEvent('body', 'dragenter', {dataTransfer: transfer});
+    assert.equal(await page.isVisible('#drop-overlay'), true);
+    await page.dispatchEvent('body', 'drop', {dataTransfer: transfer});
+    await page.waitForFunction(() => window.dismantle.state.viewerReady &&
+                               window.dismantle.state.scene.name === 'a block shut in a fixed crate', null, WAIT);
+    assert.equal(await page.isVisible('#drop-overlay'), false);
+    const stored = (await apiJson(server.url, 'GET', '/v1/scenes')).data.items;
+    const shown = (await pageState(page)).sceneId;
+    assert.ok(stored.some((x) => x.id === shown && x.name === 'a block shut in a fixed crate'));
+
+    await page.click('#plan-start');
+    await page.waitForFunction(() => window.dismantle.state.planState === 'succeeded' &&
+                               window.dismantle.state.graphReady, null, WAIT);
+    await page.click('#sequence-list li:first-child');
+    assert.deepEqual((await pageState(page)).sequence, [1, 8]);
+    await page.click('#motion-plan');
+    await page.waitForFunction(() => window.dismantle.state.motion !== null, null, WAIT);
+    const failed = page.locator('#motion-steps li.failed');
+    assert.equal(await failed.count(), 1);
+    const reason = await failed.textContent();
+    assert.match(reason, /^1 \(block\): no removal found: every straight line is blocked/);
+    assert.match(reason, /blocked by 2 \(lid\), 3 \(wall \+x\)/);
+    assert.equal(await page.locator('#motion-marks .failed').count(), 1);
+    // During its step the blocked block is drawn red; once its step is over it is gone.
+    await scrub(page, 100);
+    assert.equal(await page.evaluate(() => window.dismantle.view3d.bodies.get(1).material.color.getHex()), 0xd62728);
+    await screenshot(page, '05-failed-step');
+    await scrub(page, 1000);
+    assert.equal((await pageState(page)).bodyStates[1], 'hidden');
+    noProblems();
+  });
+
   test('cancels a long plan from the page', async () => {
     await page.selectOption('#scene-select', scenes.stacks);
     await page.waitForFunction((id) => window.dismantle.state.sceneId === id && window.dismantle.state.viewerReady,
@@ -243,7 +284,7 @@ describe('viewer', () => {
     const longest = await page.evaluate(() => Math.max(0, ...window.__longTasks));
     console.log(`longest main-thread task while ${state.graphShown} nodes loaded: ${longest.toFixed(0)} ms`);
     assert.ok(longest < 1500, `longest task ${longest} ms`);
-    await screenshot(page, '05-large-graph');
+    await screenshot(page, '06-large-graph');
     noProblems();
   });
 });
