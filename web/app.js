@@ -97,8 +97,11 @@ async function refreshScenes(selectId) {
     select.value = id;
     await selectScene(id);
   } else {
+    $('scene-name').textContent = 'No scene';
+    $('scene-meta').textContent = '';
     setStatus('no scenes yet: upload one');
   }
+  $('scene-delete').disabled = !id;
 }
 
 async function selectScene(id) {
@@ -116,10 +119,7 @@ async function selectScene(id) {
   await view3d.load(scene);
   view3d.renderNow();
   state.viewerReady = true;
-  const movable = scene.bodies.filter((b) => !b.fixed).length;
-  $('scene-name').textContent = scene.name || scene.id;
-  $('scene-meta').textContent = `${scene.bodies.length} bodies (${movable} movable), ` +
-      `${scene.demonstrations.length} demonstration${scene.demonstrations.length === 1 ? '' : 's'}`;
+  await showSceneMeta();
   $('extract-body').innerHTML = scene.bodies.filter((b) => !b.fixed)
       .map((b) => `<option value="${b.id}">${escapeHtml(bodyLabel(b.id))}</option>`).join('');
   setStatus('');
@@ -143,6 +143,47 @@ async function uploadScene(text, filename) {
     setStatus('');
     showError(e, `Upload of ${filename}`);
   }
+}
+
+async function deleteScene() {
+  const id = state.sceneId;
+  if (!id || !confirm(`Delete the scene "${state.scene.name || id}" with its plans and motions?`)) return;
+  try {
+    await api.del(`/v1/scenes/${id}`);
+    state.sceneId = null;
+    history.replaceState(null, '', '#');
+    view3d.clear();
+    resetGraph();
+    await refreshScenes();
+    setStatus('scene deleted');
+  } catch (e) {
+    showError(e, 'Delete');
+  }
+}
+
+/** Stores the selected disassembly sequence, reversed, as an assembly demonstration. */
+async function saveDemonstration() {
+  if (!state.sequence) return;
+  const order = [...state.sequence].reverse();
+  try {
+    await api.post(`/v1/scenes/${state.sceneId}/demonstrations`, {order});
+    $('demo-text').textContent = `stored: ${order.join(' → ')}; the next plan uses it`;
+    await showSceneMeta();
+  } catch (e) {
+    showError(e, 'Demonstration');
+  }
+}
+
+/** Name and counts of the scene; demonstrations are those in the scene plus those posted. */
+async function showSceneMeta() {
+  const scene = state.scene;
+  const movable = scene.bodies.filter((b) => !b.fixed).length;
+  const posted = (await api.get(`/v1/scenes/${scene.id}/demonstrations`)).items.length;
+  if (state.scene !== scene) return;
+  const demos = scene.demonstrations.length + posted;
+  $('scene-name').textContent = scene.name || scene.id;
+  $('scene-meta').textContent = `${scene.bodies.length} bodies (${movable} movable), ` +
+      `${demos} demonstration${demos === 1 ? '' : 's'}`;
 }
 
 // --- bodies ----------------------------------------------------------------------------------
@@ -199,7 +240,8 @@ function resetGraph() {
   $('motion-marks').innerHTML = '';
   $('motion-text').textContent = '';
   $('motion-time').textContent = '';
-  for (const b of ['extract', 'motion-plan', 'motion-play', 'motion-scrub', 'step-back', 'step-forward',
+  $('demo-text').textContent = '';
+  for (const b of ['extract', 'save-demo', 'motion-plan', 'motion-play', 'motion-scrub', 'step-back', 'step-forward',
                    'seq-prev-page', 'seq-next-page']) {
     $(b).disabled = true;
   }
@@ -432,6 +474,7 @@ function showStep(k) {
   $('step-text').textContent = state.step === 0 ? `start of ${seq.length} removals`
       : `removed ${state.step} of ${seq.length}: ${bodyLabel(seq[state.step - 1])}`;
   $('step-back').disabled = state.step === 0;
+  $('save-demo').disabled = seq.length !== state.graph.bodies.length;
   $('step-forward').disabled = state.step === seq.length;
 }
 
@@ -584,6 +627,8 @@ function wire() {
     if (file) await uploadScene(await file.text(), file.name);
   });
   $('errors-close').addEventListener('click', clearError);
+  $('scene-delete').addEventListener('click', deleteScene);
+  $('save-demo').addEventListener('click', saveDemonstration);
   $('plan-start').addEventListener('click', startPlan);
   $('plan-cancel').addEventListener('click', cancelPlan);
   $('plan-select').addEventListener('change', async (e) => {

@@ -154,6 +154,14 @@ describe('viewer', () => {
     assert.equal(state.step, 1);
     assert.equal(state.bodyStates[first[1]], 'normal');
 
+    // The sequence, reversed, becomes an assembly demonstration of the scene.
+    const demosBefore = (await apiJson(server.url, 'GET', `/v1/scenes/${scenes.experiment2}/demonstrations`)).data.items;
+    await page.click('#save-demo');
+    await page.waitForFunction(() => /stored/.test(document.querySelector('#demo-text').textContent), null, WAIT);
+    const demos = (await apiJson(server.url, 'GET', `/v1/scenes/${scenes.experiment2}/demonstrations`)).data.items;
+    assert.equal(demos.length, demosBefore.length + 1);
+    assert.deepEqual(demos[demos.length - 1].order, [...first].reverse());
+
     // Free body 9 (the bottom of a stack): the page shows the server's answer and its path.
     const body = 9;
     const answer = (await apiJson(server.url, 'POST', `/v1/graphs/${graphId}/queries`, {type: 'extract', body})).data;
@@ -241,6 +249,15 @@ describe('viewer', () => {
     await screenshot(page, '05-failed-step');
     await scrub(page, 1000);
     assert.equal((await pageState(page)).bodyStates[1], 'hidden');
+
+    // Delete it again, after the confirmation.
+    const options = await page.locator('#scene-select option').count();
+    page.once('dialog', (d) => d.accept());
+    await page.click('#scene-delete');
+    await page.waitForFunction((n) => document.querySelectorAll('#scene-select option').length === n - 1 &&
+                               window.dismantle.state.viewerReady, options, WAIT);
+    assert.equal((await apiJson(server.url, 'GET', `/v1/scenes/${shown}`)).status, 404);
+    assert.notEqual((await pageState(page)).sceneId, shown);
     noProblems();
   });
 
