@@ -24,6 +24,25 @@ HttpResponse Json(int status, std::string body) {
   return r;
 }
 
+bool IfNoneMatch(const HttpRequest& req, const std::string& etag) {
+  const std::string header = req.Header("if-none-match");
+  // Tags are quoted strings without commas, so a list splits at its commas.
+  size_t start = 0;
+  while (start < header.size()) {
+    size_t end = header.find(',', start);
+    if (end == std::string::npos) end = header.size();
+    std::string_view tag(header.data() + start, end - start);
+    while (!tag.empty() && (tag.front() == ' ' || tag.front() == '\t'))
+      tag.remove_prefix(1);
+    while (!tag.empty() && (tag.back() == ' ' || tag.back() == '\t'))
+      tag.remove_suffix(1);
+    if (tag.substr(0, 2) == "W/") tag.remove_prefix(2);
+    if (tag == "*" || tag == etag) return true;
+    start = end + 1;
+  }
+  return false;
+}
+
 int HttpStatus(ErrorCode code) {
   switch (code) {
     case ErrorCode::kInvalidArgument: return 422;

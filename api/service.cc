@@ -413,7 +413,7 @@ HttpResponse Service::GetContacts(const HttpRequest& req) {
   auto scene = LoadScene(req.params[0]);
   if (!scene) return Problem(scene.error());
   // A scene never changes, so neither does its contact graph: let clients keep it.
-  if (req.Header("if-none-match") == etag) {
+  if (IfNoneMatch(req, etag)) {
     HttpResponse r;
     r.status = 304;
     r.content_type.clear();
@@ -436,11 +436,8 @@ HttpResponse Service::GetContacts(const HttpRequest& req) {
                      {"distance", pair.distance},
                      {"point", {mid.x(), mid.y(), mid.z()}}});
   }
-  uint64_t movable = 0;
-  for (size_t i = 0; i < scene->bodies.size(); ++i)
-    if (!scene->bodies[i].fixed) movable |= uint64_t{1} << i;
   json clusters = json::array();
-  for (uint64_t cluster : Clusters(*graph, movable))
+  for (uint64_t cluster : Clusters(*graph, scene->MovableMask()))
     clusters.push_back(ids(cluster));
   const json out = {{"scene", req.params[0]},
                     {"pairs", std::move(pairs)},

@@ -35,7 +35,10 @@ std::string ContentType(const fs::path& path) {
   return "";
 }
 
+// Regular files only (following symlinks): a folder opens as a stream that reads as empty.
 bool ReadWhole(const fs::path& path, std::string* out) {
+  std::error_code ec;
+  if (!fs::is_regular_file(path, ec)) return false;
   std::ifstream in(path, std::ios::binary);
   if (!in) return false;
   std::ostringstream buffer;
@@ -55,7 +58,7 @@ WebAssets WebAssets::Load(const WebAssetsConfig& config) {
     const fs::path& path = it->path();
     const std::string name = path.filename().string();
     const std::string type = ContentType(path);
-    if (name.empty() || name[0] == '.' || type.empty() || !it->is_regular_file()) continue;
+    if (name.empty() || name[0] == '.' || type.empty()) continue;
     File file{type, {}, {}};
     if (!ReadWhole(path, &file.body)) continue;
     file.etag = "\"" + db::Sha256Hex(file.body).substr(0, 32) + "\"";
@@ -86,14 +89,14 @@ HttpResponse WebAssets::Serve(const std::map<std::string, File>& files, const st
                               const HttpRequest& req, const char* cache_control) const {
   const auto it = files.find(name);
   if (it == files.end()) {
-    return Problem(404, "not-found", "Not Found", "no viewer file named '" + name + "'");
+    return Problem(404, "not-found", "Not found", "no viewer file named '" + name + "'");
   }
   const File& file = it->second;
   HttpResponse r;
   r.headers.emplace_back("ETag", file.etag);
   r.headers.emplace_back("Cache-Control", cache_control);
   r.headers.emplace_back("X-Content-Type-Options", "nosniff");
-  if (req.Header("if-none-match") == file.etag) {
+  if (IfNoneMatch(req, file.etag)) {
     r.status = 304;
     r.content_type.clear();
     return r;
@@ -107,9 +110,9 @@ void WebAssets::Register(Router& router) const {
   // The handlers share this object's maps; it outlives the router (both live in RunServe).
   router.Add("GET", "/", [this](const HttpRequest& req) {
     if (!problem_.empty()) {
-      return Problem(503, "viewer-unavailable", "Viewer Unavailable", problem_);
+      return Problem(503, "viewer-unavailable", "Viewer unavailable", problem_);
     }
-    // Revalidated on every load, so a new build of the viewer is picked up at once.
+    // Revalidated on every load, so the files of a restarted server are picked up at once.
     return Serve(files_, "index.html", req, "no-cache");
   });
   router.Add("GET", "/assets/{name}", [this](const HttpRequest& req) {

@@ -1,6 +1,6 @@
-// The OpenAPI document and the server agree: every route the service registers is documented
-// with its method, every documented operation is registered, and the embedded document is the
-// checked-in file.
+// The OpenAPI document and the server agree: every route the service and the viewer's files
+// register is documented with its method, every documented operation is registered, and the
+// embedded document is the checked-in file.
 
 #include <cstdlib>
 #include <filesystem>
@@ -14,6 +14,7 @@
 
 #include "api/openapi.h"
 #include "api/service.h"
+#include "api/web_assets.h"
 #include "db/store.h"
 
 namespace dismantle::api {
@@ -42,6 +43,9 @@ std::set<std::string> RegisteredRoutes() {
     Service dut(**store, jobs, ServiceLimits{}, metrics);
     Router router;
     dut.Register(router);
+    // The routes do not depend on which files are found.
+    const WebAssets web = WebAssets::Load({dir + "/web", dir + "/node_modules"});
+    web.Register(router);
     for (const Route& r : router.routes())
       out.insert(r.method + " " + r.path_template);
   }
@@ -68,6 +72,8 @@ TEST(OpenApiRoutesTest, EveryRegisteredRouteIsDocumentedAndBack) {
   const std::set<std::string> registered = RegisteredRoutes();
   const std::set<std::string> documented = DocumentedRoutes(doc);
   ASSERT_GT(registered.size(), 20u);
+  for (const char* viewer : {"GET /", "GET /assets/{name}", "GET /vendor/{name}"})
+    EXPECT_TRUE(registered.count(viewer)) << viewer;
   for (const std::string& r : registered)
     EXPECT_TRUE(documented.count(r)) << r << " is served but not in api/openapi.json";
   for (const std::string& d : documented)

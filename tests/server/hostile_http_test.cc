@@ -206,12 +206,15 @@ TEST_F(HostileHttpTest, BytesThatAreNotUtf8AreAClientErrorNotA500) {
 // Unknown routes are 404 and a known path with another method is 405, both problem+json.
 TEST_F(HostileHttpTest, UnknownRoutesAre404AndWrongMethodsAre405) {
   HttpClient http(server_.port(), 5.0);
-  for (const char* target : {"/", "/nope", "/v2/scenes", "/v1/scenes/a/b/c", "/v1/jobs/x/y",
-                             "/healthz/extra", "/v1/", "/index.html", "/v1/scenes/x/plans/y"}) {
+  // `/` is the viewer's page; its files are under /assets and /vendor only.
+  for (const char* target : {"/nope", "/v2/scenes", "/v1/scenes/a/b/c", "/v1/jobs/x/y",
+                             "/healthz/extra", "/v1/", "/index.html", "/v1/scenes/x/plans/y",
+                             "/assets", "/assets/", "/vendor/", "/assets/x/app.js"}) {
     SCOPED_TRACE(target);
     ExpectProblem(http.Get(target), 404, "not-found");
   }
   ExpectProblem(http.Request("DELETE", "/healthz"), 405, "method-not-allowed");
+  ExpectProblem(http.Post("/", "{}"), 405, "method-not-allowed");
   ExpectProblem(http.Request("PUT", "/v1/scenes", "{}", {"Content-Type: application/json"}), 405,
                 "method-not-allowed");
   ExpectProblem(http.Request("PATCH", "/v1/jobs", "{}", {"Content-Type: application/json"}), 405,
@@ -243,6 +246,16 @@ TEST_F(HostileHttpTest, PathTraversalIs404AndNeverAFile) {
       "/..%00/etc/passwd",
       "/openapi.json/../../../etc/passwd",
       "/v1/graphs/..%2f..%2f..%2fetc%2fpasswd/nodes",
+      // The viewer's files are names in a map, never paths.
+      "/assets/..%2f..%2f..%2f..%2f..%2fetc%2fpasswd",
+      "/assets/%2e%2e%2f%2e%2e%2f%2e%2e%2f%2e%2e%2fetc%2fpasswd",
+      "/assets/../../../../etc/passwd",
+      "/assets/..%5c..%5c..%5cetc%5cpasswd",
+      "/assets/%2fetc%2fpasswd",
+      "/vendor/..%2f..%2f..%2f..%2f..%2fetc%2fpasswd",
+      "/vendor/three%2fbuild%2fthree.module.js",
+      "/assets/..%2fREADME.md",
+      "/assets/%2e%2e",
   };
   for (const char* target : targets) {
     SCOPED_TRACE(target);
