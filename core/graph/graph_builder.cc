@@ -225,7 +225,18 @@ Result<PlanResult> BuildDisassemblyGraph(const PlanInput& input, const Stability
         outcomes[i] = stability(batch[i], token);
       };
       if (opt.d) {
-        runner.ParallelFor(batch.size(), run);
+        // Start the slowest checks first (a check costs roughly in proportion to its bodies), so
+        // that no worker is left with a large one at the end of the level. Only the start order
+        // changes: each outcome keeps its slot, so the results do not depend on it.
+        std::vector<size_t> order(batch.size());
+        for (size_t i = 0; i < order.size(); ++i)
+          order[i] = i;
+        std::stable_sort(order.begin(), order.end(), [&batch](size_t x, size_t y) {
+          return std::popcount(batch[x]) > std::popcount(batch[y]);
+        });
+        runner.ParallelFor(order.size(), [&](size_t k) {
+          run(order[k]);
+        });
       } else {
         for (size_t i = 0; i < batch.size(); ++i)
           run(i);

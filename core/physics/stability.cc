@@ -12,6 +12,7 @@
 #include <cstdlib>
 #include <limits>
 #include <memory>
+#include <stdexcept>
 #include <string>
 #include <utility>
 #include <vector>
@@ -374,6 +375,338 @@ double ReferenceLength(const SceneGeometry& geometry) {
   return std::max(sizes[sizes.size() / 2], 1e-4);
 }
 
+// Layouts of the two CPodes (SUNDIALS) C types a Jacobian function receives, as compiled into
+// Simbody 3.7's SimTKmath: SUNDIALS' dense matrix, and SimTK's N_Vector, whose content holds a
+// SimTK::Vector. SimTKcpodes.h passes the Jacobian function as void*, so nothing declares them.
+struct DlsMatLayout {
+  int type, m, n, ldim, mu, ml, s_mu;
+  double* data;
+  int ldata;
+  double** cols;
+};
+struct NVectorContentLayout {
+  bool treat_as_const;
+  bool own_vector;
+  SimTK::Vector* data;
+};
+struct NVectorLayout {
+  NVectorContentLayout* content;
+  void* ops;
+};
+SimTK::Vector& VectorOf(void* n_vector) {
+  return *static_cast<NVectorLayout*>(n_vector)->content->data;
+}
+
+// The integrator: CPodes (BDF, Newton, dense LU) driven directly instead of through
+// SimTK::CPodesIntegrator, set up as that class sets it up, for one reason: the Newton matrix.
+// CPodes' own finite-difference Jacobian moves one of the 13 coordinates of one body per force
+// evaluation. A body's coordinates act only on its own rows and on those of the bodies it
+// touches, so the columns of bodies more than two contacts apart are moved together (a
+// distance-2 colouring of the contact graph), and each column keeps only its body's rows and
+// its neighbours' rows. Same increments as CPodes; far fewer evaluations.
+class BodyIntegrator final : public SimTK::CPodesSystem {
+ public:
+  BodyIntegrator(const SimTK::MultibodySystem& system, const SimTK::SimbodyMatterSubsystem& matter,
+                 const std::vector<SimBody>* bodies, const Watchdog* watchdog, double accuracy,
+                 int max_order, int64_t max_steps, double touch_margin)
+      : system_(system),
+        matter_(matter),
+        bodies_(bodies),
+        watchdog_(watchdog),
+        rel_tol_(accuracy),
+        abs_tol_(0.1 * accuracy),
+        touch_margin_(touch_margin),
+        cpodes_(SimTK::CPodes::ExplicitODE, SimTK::CPodes::BDF, SimTK::CPodes::Newton) {
+    cpodes_.setMaxOrd(max_order);
+    max_steps_ = static_cast<int>(std::min<int64_t>(max_steps, 1 << 30));
+  }
+
+  /// Starts from `state` (realized to Velocity at least).
+  void Initialize(const SimTK::State& state) {
+    state_ = state;
+    report_ = state;
+    const int ny = state_.getNY();
+    for (const SimBody& b : *bodies_) {
+      if (b.fixed) continue;
+      const SimTK::MobilizedBody& mb = matter_.getMobilizedBody(b.mobod);
+      columns_.push_back({mb.getFirstQIndex(state_), mb.getNumQ(state_),
+                          state_.getNQ() + mb.getFirstUIndex(state_), mb.getNumU(state_)});
+    }
+    system_.realize(state_, SimTK::Stage::Acceleration);
+    Check(cpodes_.init(*this, state_.getTime(), state_.getY(), state_.getYDot(),
+                       SimTK::CPodes::ScalarScalar, rel_tol_, &abs_tol_),
+          "init");
+    Check(cpodes_.lapackDense(ny), "lapackDense");
+    Check(cpodes_.setNonlinConvCoef(0.01), "setNonlinConvCoef");
+    Check(cpodes_.projDefine(), "projDefine");
+    Check(cpodes_.setMaxNumSteps(max_steps_), "setMaxNumSteps");
+    Check(cpodes_.dlsSetJacFn(reinterpret_cast<void*>(&BodyIntegrator::Jacobian), this),
+          "dlsSetJacFn");
+    y_.resize(ny);
+    yp_.resize(ny);
+    y_ = state_.getY();
+    time_ = state_.getTime();
+    Report();
+  }
+
+  /// The state at the end of the last internal step (the integrator may have stepped past the
+  /// reported time); change it, then call Restart().
+  SimTK::State& AdvancedState() {
+    double tn = 0.0;
+    cpodes_.getCurrentTime(&tn);
+    SimTK::Vector y(state_.getNY());
+    Check(cpodes_.getDky(tn, 0, y), "getDky");
+    state_.updTime() = tn;
+    state_.updY() = y;
+    return state_;
+  }
+
+  /// Restarts the integration from the (modified) advanced state.
+  void Restart() {
+    system_.realize(state_, SimTK::Stage::Acceleration);
+    Check(cpodes_.reInit(*this, state_.getTime(), state_.getY(), state_.getYDot(),
+                         SimTK::CPodes::ScalarScalar, rel_tol_, &abs_tol_),
+          "reInit");
+    report_ = state_;
+    time_ = state_.getTime();
+    y_ = state_.getY();
+    Report();
+  }
+
+  /// Integrates to `t` (interpolating when the last internal step went past it).
+  void StepTo(double t) {
+    if (t > time_) {
+      double tret = time_;
+      const int status = cpodes_.step(t, &tret, y_, yp_, SimTK::CPodes::Normal);
+      if (status < 0) {
+        throw std::runtime_error("CPodes step failed with status " + std::to_string(status));
+      }
+      time_ = tret;
+    }
+    Report();
+  }
+
+  /// The state at the last reported time, realized to Velocity.
+  const SimTK::State& state() const { return report_; }
+  double time() const { return time_; }
+  int64_t realizations() const { return realizations_; }
+  int64_t steps() {
+    int n = 0;
+    cpodes_.getNumSteps(&n);
+    return n;
+  }
+
+  int explicitODE(SimTK::Real t, const SimTK::Vector& y, SimTK::Vector& ydot) const override {
+    ++realizations_;
+    try {
+      state_.updTime() = t;
+      state_.updY() = y;
+      system_.realize(state_, SimTK::Stage::Acceleration);
+    } catch (...) {
+      return Failure();
+    }
+    ydot = state_.getYDot();
+    return SimTK::CPodes::Success;
+  }
+
+  // Normalises the quaternions and removes the normal part of the error estimate, as
+  // SimTK::CPodesIntegrator does after every step.
+  int project(SimTK::Real t, const SimTK::Vector& y, SimTK::Vector& ycorr, SimTK::Real,
+              SimTK::Vector& err) const override {
+    try {
+      state_.updTime() = t;
+      state_.updY() = y;
+      system_.realize(state_, SimTK::Stage::Position);
+      const int nq = state_.getNQ();
+      SimTK::Vector q_err;
+      if (err.size() > 0) q_err = err(0, nq);
+      SimTK::ProjectOptions options(rel_tol_);
+      options.setOption(SimTK::ProjectOptions::LocalOnly);
+      SimTK::ProjectResults results;
+      system_.projectQ(state_, q_err, options, results);
+      if (results.getExitStatus() != SimTK::ProjectResults::Succeeded) {
+        return SimTK::CPodes::RecoverableError;
+      }
+      if (err.size() > 0) err(0, nq) = q_err;
+    } catch (...) {
+      return Failure();
+    }
+    ycorr = state_.getY() - y;
+    return SimTK::CPodes::Success;
+  }
+
+ private:
+  struct Columns {
+    int q, nq, u, nu;
+  };
+
+  static void Check(int status, const char* what) {
+    if (status != SimTK::CPodes::Success) {
+      throw std::runtime_error(std::string("CPodes ") + what + " failed");
+    }
+  }
+
+  // The watchdog's abort passes through Simbody as some exception: stop for good then.
+  int Failure() const {
+    if (watchdog_->cancelled() || watchdog_->expired()) return SimTK::CPodes::UnrecoverableError;
+    return SimTK::CPodes::RecoverableError;
+  }
+
+  void Report() {
+    report_.updTime() = time_;
+    report_.updY() = y_;
+    system_.realize(report_, SimTK::Stage::Position);
+    system_.projectQ(report_, rel_tol_);
+    system_.realize(report_, SimTK::Stage::Velocity);
+  }
+
+  // Which free bodies touch (world boxes within the margin), as a symmetric adjacency over the
+  // free bodies in order; the poses are those of the last force evaluation, a prediction away
+  // from the Jacobian's point at most.
+  std::vector<std::vector<bool>> Touching() const {
+    std::vector<const SimBody*> free;
+    for (const SimBody& b : *bodies_) {
+      if (!b.fixed) free.push_back(&b);
+    }
+    const size_t n = free.size();
+    std::vector<std::pair<Vector3d, Vector3d>> boxes;
+    for (const SimBody* b : free)
+      boxes.push_back(WorldBox(*b));
+    std::vector<std::vector<bool>> touching(n, std::vector<bool>(n, false));
+    for (size_t i = 0; i < n; ++i) {
+      touching[i][i] = true;
+      for (size_t j = i + 1; j < n; ++j) {
+        const bool apart = ((boxes[i].first - boxes[j].second).array() > touch_margin_).any() ||
+                           ((boxes[j].first - boxes[i].second).array() > touch_margin_).any();
+        touching[i][j] = touching[j][i] = !apart;
+      }
+    }
+    return touching;
+  }
+
+  static int Jacobian(int n, double t, void* y_vector, void* fy_vector, void* jac_matrix,
+                      void* self_pointer, void* tmp1, void*, void*) {
+    auto* self = static_cast<BodyIntegrator*>(self_pointer);
+    auto* jac = static_cast<DlsMatLayout*>(jac_matrix);
+    // The layouts above are Simbody 3.7's; a SimTKmath built otherwise fails here, loudly (the
+    // check then ends with an error), instead of filling memory it does not understand.
+    if (jac->m != n || jac->n != n || jac->ldim != n || jac->cols == nullptr ||
+        jac->cols[0] != jac->data || VectorOf(y_vector).size() != n ||
+        VectorOf(fy_vector).size() != n || VectorOf(tmp1).size() != n) {
+      std::fprintf(stderr,
+                   "dismantle: CPodes' Jacobian arguments do not have Simbody 3.7's layout\n");
+      return SimTK::CPodes::UnrecoverableError;
+    }
+    return self->DoJacobian(n, t, VectorOf(y_vector), VectorOf(fy_vector), jac, VectorOf(tmp1));
+  }
+
+  int DoJacobian(int n, double t, SimTK::Vector& y, const SimTK::Vector& fy, DlsMatLayout* jac,
+                 SimTK::Vector& f) {
+    SimTK::Vector ewt(n);
+    cpodes_.getErrWeights(ewt);
+    double h = 0.0;
+    cpodes_.getCurrentStep(&h);
+    // CPodes' increments: srur |y_j|, at least min_inc / ewt_j.
+    const double uround = std::numeric_limits<double>::epsilon();
+    const double srur = std::sqrt(uround);
+    double fnorm = 0.0;
+    for (int i = 0; i < n; ++i)
+      fnorm += (fy[i] * ewt[i]) * (fy[i] * ewt[i]);
+    fnorm = std::sqrt(fnorm / n);
+    const double min_inc = fnorm != 0.0 ? 1000.0 * std::abs(h) * uround * n * fnorm : 1.0;
+    for (int j = 0; j < jac->n; ++j)
+      std::fill(jac->cols[j], jac->cols[j] + jac->m, 0.0);
+
+    // Distance-2 colouring, greedy in body order: bodies of one colour share no row.
+    const std::vector<std::vector<bool>> touching = Touching();
+    const size_t nb = touching.size();
+    std::vector<int> colour(nb, -1);
+    int colours = 0;
+    for (size_t b = 0; b < nb; ++b) {
+      std::vector<bool> used(nb, false);
+      for (size_t c = 0; c < b; ++c) {
+        bool near = false;
+        for (size_t k = 0; k < nb && !near; ++k)
+          near = touching[b][k] && touching[c][k];
+        if (near) used[colour[c]] = true;
+      }
+      int pick = 0;
+      while (used[pick])
+        ++pick;
+      colour[b] = pick;
+      colours = std::max(colours, pick + 1);
+    }
+    // Rows of a body: its q's and u's.
+    auto for_rows = [this](size_t b, auto&& fn) {
+      const Columns& c = columns_[b];
+      for (int i = 0; i < c.nq; ++i)
+        fn(c.q + i);
+      for (int i = 0; i < c.nu; ++i)
+        fn(c.u + i);
+    };
+    const int per_body = 13;
+    std::vector<int> cols;
+    std::vector<double> incs, saved;
+    for (int g = 0; g < colours; ++g) {
+      for (int local = 0; local < per_body; ++local) {
+        cols.clear();
+        incs.clear();
+        saved.clear();
+        std::vector<size_t> owners;
+        for (size_t b = 0; b < nb; ++b) {
+          if (colour[b] != g) continue;
+          const Columns& c = columns_[b];
+          int j = -1;
+          if (local < c.nq) {
+            j = c.q + local;
+          } else if (local - c.nq < c.nu) {
+            j = c.u + (local - c.nq);
+          }
+          if (j < 0) continue;
+          const double inc = std::max(srur * std::abs(y[j]), min_inc / ewt[j]);
+          cols.push_back(j);
+          incs.push_back(inc);
+          saved.push_back(y[j]);
+          owners.push_back(b);
+          y[j] += inc;
+        }
+        if (cols.empty()) continue;
+        const int status = explicitODE(t, y, f);
+        for (size_t k = 0; k < cols.size(); ++k)
+          y[cols[k]] = saved[k];
+        if (status != SimTK::CPodes::Success) return status;
+        for (size_t k = 0; k < cols.size(); ++k) {
+          double* col = jac->cols[cols[k]];
+          const double inv = 1.0 / incs[k];
+          for (size_t r = 0; r < nb; ++r) {
+            if (!touching[owners[k]][r]) continue;
+            for_rows(r, [&](int i) {
+              col[i] = (f[i] - fy[i]) * inv;
+            });
+          }
+        }
+      }
+    }
+    return SimTK::CPodes::Success;
+  }
+
+  const SimTK::MultibodySystem& system_;
+  const SimTK::SimbodyMatterSubsystem& matter_;
+  const std::vector<SimBody>* bodies_;
+  const Watchdog* watchdog_;
+  double rel_tol_;
+  double abs_tol_;
+  double touch_margin_;
+  int max_steps_ = 0;
+  SimTK::CPodes cpodes_;
+  std::vector<Columns> columns_;  // per free body, in body order
+  mutable SimTK::State state_;    // every evaluation's state
+  SimTK::State report_;           // the reported state
+  SimTK::Vector y_, yp_;
+  double time_ = 0.0;
+  mutable int64_t realizations_ = 0;
+};
+
 // The load each body's contacts carry, estimated once per scene so that every configuration of
 // the scene (and every cluster checked alone) uses the same stiffness: the weight of all bodies
 // connected to it through overlapping bounding spheres.
@@ -543,12 +876,10 @@ Result<StabilityReport> CheckStability(const Scene& scene, const SceneGeometry& 
     }
     system.realize(state, SimTK::Stage::Velocity);
 
-    SimTK::CPodesIntegrator integ(system, SimTK::CPodes::BDF, SimTK::CPodes::Newton);
-    integ.setAccuracy(options.accuracy);
     // Contacts switch on and off: low orders fail fewer Newton iterations (fewer Jacobians).
-    integ.setOrderLimit(options.bdf_max_order);
-    SimTK::TimeStepper stepper(system, integ);
-    stepper.initialize(state);
+    BodyIntegrator integ(system, matter, &bodies, &watchdog, options.accuracy,
+                         options.bdf_max_order, options.max_steps, params.edge_slop);
+    integ.Initialize(state);
 
     const double rot_tol = options.rotation_tolerance_deg * M_PI / 180.0;
     std::vector<double> z_settle(bodies.size());
@@ -571,17 +902,17 @@ Result<StabilityReport> CheckStability(const Scene& scene, const SceneGeometry& 
     report.stable = true;
     for (int step = 1; step <= checks && report.stable; ++step) {
       const double t = std::min(options.simulated_time, step * options.check_interval);
-      stepper.stepTo(t);
-      report.simulated_time = integ.getTime();
-      report.steps = integ.getNumStepsTaken();
-      report.realizations = integ.getNumRealizations();
+      integ.StepTo(t);
+      report.simulated_time = integ.time();
+      report.steps = integ.steps();
+      report.realizations = integ.realizations();
       if (cancel.cancelled()) return Fail(ErrorCode::kCancelled, "stability check cancelled");
       if (wall_seconds() > options.max_wall_time_s || report.steps > options.max_steps) {
         report.stable = false;
         report.reason = "watchdog: simulation budget exceeded (treated as unstable)";
         break;
       }
-      const SimTK::State& s = integ.getState();
+      const SimTK::State& s = integ.state();
       const bool at_end = step == checks;
       // The settle ends at the first check at or after settle_time.
       const bool in_settle = !settled;
@@ -646,13 +977,12 @@ Result<StabilityReport> CheckStability(const Scene& scene, const SceneGeometry& 
       }
       if (in_settle && (t >= options.settle_time - 1e-12 || driven)) {
         // End of the settle: start again from rest without the damper.
-        SimTK::State& us = integ.updAdvancedState();
+        SimTK::State& us = integ.AdvancedState();
         us.updU() = 0;
         damper.disable(us);
         contact_force->SetHuntCrossley(options.hunt_crossley);
-        // Disabling a force invalidates the Instance stage.
-        integ.reinitialize(SimTK::Stage::Instance, false);
-        const SimTK::State& rs = integ.getState();
+        integ.Restart();
+        const SimTK::State& rs = integ.state();
         system.realize(rs, SimTK::Stage::Position);
         for (size_t k = 0; k < bodies.size(); ++k) {
           if (bodies[k].fixed) continue;
