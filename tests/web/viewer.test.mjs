@@ -13,6 +13,38 @@ import {apiJson, launchBrowser, openPage, pageState, screenshot, SOURCE_DIR, sta
 
 const WAIT = {timeout: 90000};
 
+const CUBE_OBJ = 'v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nv 0.1 0.1 0\nv 0 0 0.1\nv 0.1 0 0.1\nv 0 0.1 0.1\n' +
+    'v 0.1 0.1 0.1\nf 1 3 4\nf 1 4 2\nf 5 6 8\nf 5 8 7\nf 1 2 6\nf 1 6 5\nf 3 7 8\nf 3 8 4\n' +
+    'f 1 5 7\nf 1 7 3\nf 2 4 8\nf 2 8 6\n';
+
+/** A scene with one body of every shape type, its mesh uploaded first; returns its id. */
+async function storeShapes(base) {
+  const upload = await fetch(`${base}/v1/meshes?format=obj`, {method: 'POST', body: CUBE_OBJ,
+                                                               headers: {'Content-Type': 'model/obj'}});
+  assert.equal(upload.status, 201);
+  const mesh = (await upload.json()).id;
+  const at = (x, z) => ({position: [x, 0, z]});
+  const scene = {
+    version: 1, name: 'every shape',
+    bodies: [
+      {id: 1, name: 'box', shape: {type: 'box', size: [0.1, 0.1, 0.1]}, density: 500, pose: at(0, 0.05)},
+      {id: 2, name: 'ball', shape: {type: 'sphere', radius: 0.05}, density: 500, pose: at(0.3, 0.05)},
+      {id: 3, name: 'can', shape: {type: 'cylinder', radius: 0.04, length: 0.12}, density: 500, pose: at(0.6, 0.06)},
+      {id: 4, name: 'ell', density: 500, pose: at(0.9, 0.02), shape: {type: 'compound', parts: [
+        {shape: {type: 'box', size: [0.12, 0.04, 0.04]}, pose: {position: [0, 0, 0]}},
+        {shape: {type: 'box', size: [0.04, 0.04, 0.08]}, pose: {position: [0.04, 0, 0.06]}}]}},
+      {id: 5, name: 'uploaded cube', shape: {type: 'mesh', mesh, scale: 1}, density: 500, pose: at(1.2, 0)},
+      {id: 6, name: 'inline cube', density: 500, pose: at(1.5, 0), shape: {type: 'mesh',
+        vertices: [[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0], [0.1, 0.1, 0], [0, 0, 0.1], [0.1, 0, 0.1], [0, 0.1, 0.1], [0.1, 0.1, 0.1]],
+        triangles: [[0, 2, 3], [0, 3, 1], [4, 5, 7], [4, 7, 6], [0, 1, 5], [0, 5, 4], [2, 6, 7], [2, 7, 3],
+                    [0, 4, 6], [0, 6, 2], [1, 3, 7], [1, 7, 5]]}},
+    ],
+  };
+  const r = await apiJson(base, 'POST', '/v1/scenes', scene);
+  assert.equal(r.status, 201, JSON.stringify(r.data));
+  return r.data.id;
+}
+
 /** Moves the time slider as a user would (an input event). */
 function scrub(page, value) {
   return page.evaluate((v) => {
@@ -29,6 +61,7 @@ describe('viewer', () => {
   before(async () => {
     server = await startServer();
     // Stored in this order, so the tower is the newest and the page's default.
+    scenes.shapes = await storeShapes(server.url);
     scenes.stacks = await storeExample(server.url, 'six_stacks.json');
     scenes.experiment2 = await storeExample(server.url, 'experiment2.json');
     scenes.tower = await storeExample(server.url, 'tower.json');
@@ -50,7 +83,7 @@ describe('viewer', () => {
     const gl = await page.evaluate(() => window.dismantle.view3d.glRenderer());
     assert.match(gl, /\S/);
     assert.ok(await page.evaluate(() => window.dismantle.view3d.renderCount) > 0);
-    assert.equal(await page.locator('#scene-select option').count(), 3);
+    assert.equal(await page.locator('#scene-select option').count(), 4);
     assert.match(await page.textContent('#scene-meta'), /4 bodies \(4 movable\)/);
 
     // Contacts arrive separately; wait for them, then click the middle block where it is drawn.
@@ -72,6 +105,35 @@ describe('viewer', () => {
     await page.mouse.click(box.x + 10, box.y + 10);
     await page.waitForFunction(() => window.dismantle.state.selectedBody === null, null, WAIT);
     await screenshot(page, '01-scene');
+    noProblems();
+  });
+
+  test('draws every shape type, an uploaded mesh included, where the scene puts it', async () => {
+    await page.selectOption('#scene-select', scenes.shapes);
+    await page.waitForFunction((id) => window.dismantle.state.sceneId === id && window.dismantle.state.viewerReady,
+                               scenes.shapes, WAIT);
+    const drawn = await page.evaluate(() => {
+      const out = {};
+      for (const [id, entry] of window.dismantle.view3d.bodies) {
+        let meshes = 0, vertices = 0;
+        entry.group.traverse((o) => {
+          if (o.isMesh) meshes++, (vertices += o.geometry.getAttribute('position').count);
+        });
+        out[id] = {meshes, vertices, position: entry.group.position.toArray()};
+      }
+      return out;
+    });
+    assert.deepEqual(Object.keys(drawn).sort(), ['1', '2', '3', '4', '5', '6']);
+    assert.equal(drawn[4].meshes, 2);                      // the compound's two parts
+    assert.equal(drawn[5].vertices, 36);                   // 12 triangles, flat shaded
+    assert.equal(drawn[6].vertices, 36);
+    assert.deepEqual(drawn[5].position, [1.2, 0, 0]);
+    // The uploaded mesh is picked where it is drawn.
+    const at = await page.evaluate(() => window.dismantle.view3d.screenPoint(5));
+    await page.mouse.click(at.x, at.y);
+    await page.waitForFunction(() => window.dismantle.state.selectedBody === 5, null, WAIT);
+    assert.equal(await page.textContent('#body-shape'), 'mesh');
+    await screenshot(page, '01-shapes');
     noProblems();
   });
 
@@ -117,6 +179,14 @@ describe('viewer', () => {
     assert.equal(drawn.nodes, graph.nodes);
     // Every edge is one removal between two stable configurations: at least nodes - 1.
     assert.ok(drawn.edges >= graph.nodes - 1);
+    // Nodes are coloured by how they were decided.
+    const nodes = (await apiJson(server.url, 'GET', `/v1/graphs/${state.graphId}/nodes?page_size=1000`)).data.items;
+    const colours = {simulated: 'rgb(78,121,167)', A: 'rgb(89,161,79)', B: 'rgb(230,180,34)', C: 'rgb(176,122,161)'};
+    for (const decided of new Set(nodes.map((n) => n.decided_by))) {
+      const mask = nodes.find((n) => n.decided_by === decided).mask;
+      const colour = await page.evaluate((m) => window.dismantle.graphView.cy.getElementById(m).style('background-color'), mask);
+      assert.equal(colour.replace(/\s/g, ''), colours[decided], `${decided} node ${mask}`);
+    }
     noProblems();
   });
 
