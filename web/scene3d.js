@@ -50,7 +50,7 @@ export class SceneView {
 
     this.world = new THREE.Group();  // bodies, ground and contact markers
     this.scene.add(this.world);
-    this.bodies = new Map();         // id -> {group, materials, home: pose, body}
+    this.bodies = new Map();         // id -> {group, material, color, body, home: pose, state}
     this.markers = new THREE.Group();
     this.scene.add(this.markers);
     this.selected = null;
@@ -104,14 +104,12 @@ export class SceneView {
       const object = await this._shapeObject(body.shape, material);
       group.add(object);
       applyPose(group, body.pose);
-      const materials = [];
       group.traverse((o) => {
         if (o.isMesh) {
           o.material = material;
           o.userData.bodyId = body.id;
         }
       });
-      materials.push(material);
       this.world.add(group);
       this.bodies.set(body.id, {group, material, color, body, home: body.pose, state: 'normal'});
     });
