@@ -43,6 +43,14 @@ bool IfNoneMatch(const HttpRequest& req, const std::string& etag) {
   return false;
 }
 
+HttpResponse NotModified(const std::string& etag) {
+  HttpResponse r;
+  r.status = 304;
+  r.content_type.clear();
+  r.headers.emplace_back("ETag", etag);
+  return r;
+}
+
 int HttpStatus(ErrorCode code) {
   switch (code) {
     case ErrorCode::kInvalidArgument: return 422;

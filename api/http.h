@@ -49,6 +49,8 @@ HttpResponse Json(int status, std::string body);
 /// True when the request's If-None-Match names `etag` (a quoted tag), so the answer can be 304:
 /// the header may list several tags or be `*`, and a weak `W/` tag matches (RFC 9110 13.1.2).
 bool IfNoneMatch(const HttpRequest& req, const std::string& etag);
+/// The 304 answer for `etag`: no body, no content type, the tag repeated.
+HttpResponse NotModified(const std::string& etag);
 
 /// The HTTP status of an error code (the one table of the project).
 int HttpStatus(ErrorCode code);

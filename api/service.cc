@@ -410,16 +410,13 @@ HttpResponse Service::DeleteScene(const HttpRequest& req) {
 
 HttpResponse Service::GetContacts(const HttpRequest& req) {
   const std::string etag = "\"contacts-" + req.params[0] + "\"";
-  auto scene = LoadScene(req.params[0]);
+  auto record = store_.GetScene(req.params[0]);
+  if (!record) return Problem(record.error());
+  // A scene never changes, so neither does its contact graph: let clients keep it (answered
+  // before the scene's meshes are parsed).
+  if (IfNoneMatch(req, etag)) return NotModified(etag);
+  auto scene = ParseStoredScene(store_, record->json);
   if (!scene) return Problem(scene.error());
-  // A scene never changes, so neither does its contact graph: let clients keep it.
-  if (IfNoneMatch(req, etag)) {
-    HttpResponse r;
-    r.status = 304;
-    r.content_type.clear();
-    r.headers.emplace_back("ETag", etag);
-    return r;
-  }
   auto graph = BuildContactGraph(*scene);
   if (!graph) return Problem(graph.error());
   const auto ids = [&](uint64_t mask) {

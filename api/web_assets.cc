@@ -93,16 +93,15 @@ HttpResponse WebAssets::Serve(const std::map<std::string, File>& files, const st
   }
   const File& file = it->second;
   HttpResponse r;
-  r.headers.emplace_back("ETag", file.etag);
+  if (IfNoneMatch(req, file.etag)) {
+    r = NotModified(file.etag);
+  } else {
+    r.headers.emplace_back("ETag", file.etag);
+    r.content_type = file.content_type;
+    r.body = file.body;
+  }
   r.headers.emplace_back("Cache-Control", cache_control);
   r.headers.emplace_back("X-Content-Type-Options", "nosniff");
-  if (IfNoneMatch(req, file.etag)) {
-    r.status = 304;
-    r.content_type.clear();
-    return r;
-  }
-  r.content_type = file.content_type;
-  r.body = file.body;
   return r;
 }
 

@@ -21,6 +21,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -344,12 +345,9 @@ struct BurstResult {
   int busy_before = 0, busy_after = 0;
 };
 
-// `n` threads connect at once (after a common start signal), each doing one GET /healthz on a
-// new connection.
-BurstResult RunBurst(int port, int n, HttpClient& control) {
-  BurstResult res;
-  res.connections = n;
-  res.busy_before = CountJobs(control).running;
+// Runs `request(i)` on `n` threads released together by a common start signal; fills the
+// burst's ok count, p50 and max latency (ms). `request` returns the HTTP status.
+void FireTogether(int n, const std::function<int(int)>& request, BurstResult* res) {
   std::vector<double> lat(static_cast<size_t>(n), 0.0);
   std::vector<int> ok(static_cast<size_t>(n), 0);
   std::atomic<int> ready{0};
@@ -361,10 +359,9 @@ BurstResult RunBurst(int port, int n, HttpClient& control) {
       while (!go.load())
         std::this_thread::yield();
       const auto start = Clock::now();
-      HttpClient client(port, 10.0);
-      const HttpReply r = client.Get("/healthz");
+      const int status = request(i);
       lat[static_cast<size_t>(i)] = Seconds(start, Clock::now()) * 1e3;
-      ok[static_cast<size_t>(i)] = Ok(r.status) ? 1 : 0;
+      ok[static_cast<size_t>(i)] = Ok(status) ? 1 : 0;
     });
   }
   while (ready.load() < n)
@@ -373,10 +370,25 @@ BurstResult RunBurst(int port, int n, HttpClient& control) {
   for (std::thread& th : threads)
     th.join();
   for (int i = 0; i < n; ++i)
-    res.ok += ok[static_cast<size_t>(i)];
+    res->ok += ok[static_cast<size_t>(i)];
   std::sort(lat.begin(), lat.end());
-  res.max_ms = lat.empty() ? 0 : lat.back();
-  res.p50_ms = Percentile(lat, 50);
+  res->max_ms = lat.empty() ? 0 : lat.back();
+  res->p50_ms = Percentile(lat, 50);
+}
+
+// `n` threads connect at once (after a common start signal), each doing one GET /healthz on a
+// new connection.
+BurstResult RunBurst(int port, int n, HttpClient& control) {
+  BurstResult res;
+  res.connections = n;
+  res.busy_before = CountJobs(control).running;
+  FireTogether(
+      n,
+      [port](int) {
+        HttpClient client(port, 10.0);
+        return client.Get("/healthz").status;
+      },
+      &res);
   res.busy_after = CountJobs(control).running;
   return res;
 }
@@ -392,32 +404,12 @@ BurstResult RunColdStampede(int port, int n, const std::string& graph, HttpClien
     clients.push_back(std::make_unique<HttpClient>(port, 30.0));
     (void)clients.back()->Get("/healthz");  // connected and holding a server thread
   }
-  std::vector<double> lat(static_cast<size_t>(n), 0.0);
-  std::vector<int> ok(static_cast<size_t>(n), 0);
-  std::atomic<int> ready{0};
-  std::atomic<bool> go{false};
-  std::vector<std::thread> threads;
-  for (int i = 0; i < n; ++i) {
-    threads.emplace_back([&, i] {
-      ready.fetch_add(1);
-      while (!go.load())
-        std::this_thread::yield();
-      const auto start = Clock::now();
-      const HttpReply r = clients[static_cast<size_t>(i)]->Get("/v1/graphs/" + graph);
-      lat[static_cast<size_t>(i)] = Seconds(start, Clock::now()) * 1e3;
-      ok[static_cast<size_t>(i)] = Ok(r.status) ? 1 : 0;
-    });
-  }
-  while (ready.load() < n)
-    std::this_thread::sleep_for(std::chrono::milliseconds(1));
-  go = true;
-  for (std::thread& th : threads)
-    th.join();
-  for (int i = 0; i < n; ++i)
-    res.ok += ok[static_cast<size_t>(i)];
-  std::sort(lat.begin(), lat.end());
-  res.max_ms = lat.empty() ? 0 : lat.back();
-  res.p50_ms = Percentile(lat, 50);
+  FireTogether(
+      n,
+      [&](int i) {
+        return clients[static_cast<size_t>(i)]->Get("/v1/graphs/" + graph).status;
+      },
+      &res);
   res.busy_after = CountJobs(control).running;
   return res;
 }

@@ -493,7 +493,6 @@ async function extractQuery() {
           `(${data.removals.length} removal${data.removals.length === 1 ? '' : 's'}).`
         : `${bodyLabel(body)} can be removed right away.`;
     state.sequence = data.removals;
-    state.query = data;
     document.querySelectorAll('#sequence-list li.active').forEach((x) => x.classList.remove('active'));
     showStep(data.removals.length);
   } catch (e) {

@@ -151,10 +151,6 @@ export class GraphView {
     });
   }
 
-  has(mask) {
-    return !!this.cy && this.cy.getElementById(mask).length > 0;
-  }
-
   /** Where node `mask` is on screen (CSS pixels), for tests. */
   screenPoint(mask) {
     const node = this.cy && this.cy.getElementById(mask);
