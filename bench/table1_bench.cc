@@ -86,9 +86,15 @@ int main(int argc, char** argv) {
       auto report = CheckStability(model, *shared, mask, stability, token);
       if (!report) return tl::unexpected(report.error());
       if (trace) {
-        std::fprintf(stderr, "  check %#llx: %s, %lld evaluations, %.0f ms, t=%.2f s %s\n",
+        std::fprintf(stderr,
+                     "  check %#llx: %s, %lld evaluations (%lld in %lld Jacobians), %lld steps, "
+                     "%lld LU, %.0f ms, t=%.2f s %s\n",
                      static_cast<unsigned long long>(mask), report->stable ? "stable" : "unstable",
-                     static_cast<long long>(report->realizations), report->wall_time * 1e3,
+                     static_cast<long long>(report->realizations),
+                     static_cast<long long>(report->jacobian_realizations),
+                     static_cast<long long>(report->jacobians),
+                     static_cast<long long>(report->steps),
+                     static_cast<long long>(report->factorizations), report->wall_time * 1e3,
                      report->simulated_time, report->reason.c_str());
       }
       return report->stable;

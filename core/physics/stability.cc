@@ -53,6 +53,7 @@ struct SimBody {
   double stiffness = 1e5;  // per unit weight, N/m
   double mass = 0.0;
   Vector3d p_BoBcm = Vector3d::Zero();
+  Matrix3d inertia_o = Matrix3d::Identity();  // about the body origin, body frame
   double tolerance_scale = 1.0;
   Pose X_WB0;  // given pose
   // Scratch, refreshed each force evaluation.
@@ -111,103 +112,82 @@ struct ContactParams {
   double ground_friction = 0.6;
 };
 
+/// Poses a body's geometry at its scratch transform.
+void PoseBody(SimBody* b) {
+  const std::vector<ConvexPolytope>& pieces = b->geometry->pieces;
+  b->world.resize(pieces.size());
+  for (size_t k = 0; k < pieces.size(); ++k) {
+    PoseWorldPolytope(pieces[k], b->edges[k], b->R, b->p, &b->world[k]);
+  }
+  b->sphere_centers.resize(b->geometry->spheres.size());
+  for (size_t k = 0; k < b->geometry->spheres.size(); ++k) {
+    b->sphere_centers[k] = b->R * b->geometry->spheres[k].center + b->p;
+  }
+  b->center = b->R * b->geometry->center + b->p;
+}
+
 // Compliant contact between convex pieces, spheres and the ground: Hunt-Crossley normal force
 // at every manifold point, weighted by the contact polygon's boundary length, and regularised
-// Coulomb friction.
-class ContactForce : public SimTK::Force::Custom::Implementation {
+// Coulomb friction. Works on the bodies' scratch poses and velocities; shared by the Simbody
+// force and the Jacobian model, each with its own cache.
+class ContactModel {
  public:
-  ContactForce(const SimTK::SimbodyMatterSubsystem& matter, std::vector<SimBody>* bodies,
-               ContactParams params, const Watchdog* watchdog)
-      : matter_(matter),
-        bodies_(bodies),
-        params_(params),
-        watchdog_(watchdog),
-        hunt_crossley_(params.hunt_crossley) {}
+  explicit ContactModel(ContactParams params)
+      : params_(params), hunt_crossley_(params.hunt_crossley) {}
 
-  /// Contact dissipation from now on (the settle uses its own); the caller reinitialises the
-  /// integrator after a change.
+  /// Contact dissipation from now on (the settle uses its own).
   void SetHuntCrossley(double c) { hunt_crossley_ = c; }
+  double hunt_crossley() const { return hunt_crossley_; }
+  const ContactParams& params() const { return params_; }
 
-  void calcForce(const SimTK::State& state, SimTK::Vector_<SimTK::SpatialVec>& body_forces,
-                 SimTK::Vector_<SimTK::Vec3>&, SimTK::Vector&) const override {
-    // A single integrator step can stall; the budget and the cancel token are checked here too.
-    if ((++evaluations_ & 63) == 0) watchdog_->Check();
-    std::vector<SimBody>& bodies = *bodies_;
+  /// The contact points of bodies i < j, or of body i and the ground when j == i. Contact
+  /// geometry depends on the poses only, so a pair whose two poses are bitwise those of its last
+  /// evaluation reuses its points (the result is identical).
+  const std::vector<ContactPoint>& Points(const std::vector<SimBody>& bodies, size_t i, size_t j) {
     const size_t n = bodies.size();
     if (pairs_.size() != n * n) pairs_.assign(n * n, PairCache());
-    for (SimBody& b : bodies) {
-      if (!b.fixed) {
-        const SimTK::MobilizedBody& mb = matter_.getMobilizedBody(b.mobod);
-        const SimTK::Transform& X = mb.getBodyTransform(state);
-        const SimTK::SpatialVec& V = mb.getBodyVelocity(state);
-        const Matrix3d R = ToEigen(X.R());
-        const Vector3d p = ToEigen(X.p());
-        b.w = ToEigen(V[0]);
-        b.v = ToEigen(V[1]);
-        // The finite-difference Jacobian moves one coordinate at a time: most bodies keep
-        // their pose from the previous evaluation, and velocity columns move none.
-        if (R != b.R || p != b.p) {
-          b.R = R;
-          b.p = p;
-          PoseBody(&b);
-        }
-      }
+    PairCache& cache = pairs_[i * n + j];  // the diagonal holds the ground pairs
+    if (!cache.Matches(bodies[i], bodies[j])) {
+      cache.Store(bodies[i], bodies[j]);
+      Compute(bodies, i, j, &cache.points, &cache.hints);
     }
-    for (size_t i = 0; i < n; ++i) {
-      SimBody& a = bodies[i];
-      for (size_t j = i + 1; j < n; ++j) {
-        SimBody& b = bodies[j];
-        if (a.fixed && b.fixed) continue;
-        // Contact geometry depends on the poses only, so a pair whose two poses are bitwise
-        // those of its last evaluation reuses its points (the result is identical).
-        PairCache& cache = pairs_[i * n + j];
-        if (!cache.Matches(a, b)) {
-          cache.Store(a, b);
-          const double reach = a.geometry->radius + b.geometry->radius + params_.reference_length;
-          if ((a.center - b.center).squaredNorm() <= reach * reach) {
-            Collide(a, b, &cache);
-          }
-        }
-        if (cache.points.empty()) continue;
-        const double k = std::max(a.stiffness, b.stiffness);
-        const double mu = std::sqrt(a.friction * b.friction);
-        for (const ContactPoint& c : cache.points)
-          ApplyPoint(c, k, mu, &a, &b, body_forces);
-      }
-      if (params_.ground && !a.fixed) {
-        PairCache& cache = pairs_[i * n + i];  // the diagonal holds the ground pairs
-        if (!cache.Matches(a, a)) {
-          cache.Store(a, a);
-          for (const WorldPolytope& piece : a.world) {
-            CollideGroundPolytope(params_.ground_height, piece, params_.tolerance, &cache.points);
-          }
-          for (size_t s = 0; s < a.sphere_centers.size(); ++s) {
-            CollideGroundSphere(params_.ground_height, a.sphere_centers[s],
-                                a.geometry->spheres[s].radius, params_.tolerance, &cache.points);
-          }
-        }
-        const double mu = std::sqrt(a.friction * params_.ground_friction);
-        for (const ContactPoint& c : cache.points) {
-          ApplyPoint(c, a.stiffness, mu, nullptr, &a, body_forces);
-        }
-      }
-    }
+    return cache.points;
   }
 
-  SimTK::Real calcPotentialEnergy(const SimTK::State&) const override { return 0; }
+  /// The same points, computed afresh into `out`; the cache is left as it is (its separating
+  /// axes are tried first).
+  void ComputePoints(const std::vector<SimBody>& bodies, size_t i, size_t j,
+                     std::vector<ContactPoint>* out) {
+    out->clear();
+    const size_t n = bodies.size();
+    if (i != j) {
+      const SimBody& a = bodies[i];
+      const SimBody& b = bodies[j];
+      const double reach = a.geometry->radius + b.geometry->radius + params_.reference_length;
+      if ((a.fixed && b.fixed) || (a.center - b.center).squaredNorm() > reach * reach) return;
+    }
+    scratch_hints_.clear();
+    if (pairs_.size() == n * n) scratch_hints_ = pairs_[i * n + j].hints;
+    Compute(bodies, i, j, out, &scratch_hints_);
+  }
 
-  /// Poses a body's geometry at its scratch transform.
-  static void PoseBody(SimBody* b) {
-    const std::vector<ConvexPolytope>& pieces = b->geometry->pieces;
-    b->world.resize(pieces.size());
-    for (size_t k = 0; k < pieces.size(); ++k) {
-      PoseWorldPolytope(pieces[k], b->edges[k], b->R, b->p, &b->world[k]);
+  /// Calls add(body, torque about its origin, force) for the forces of `points` on bodies i and
+  /// j (j == i: body i on the ground); fixed bodies get none.
+  template <class Sink>
+  void Apply(std::vector<SimBody>& bodies, size_t i, size_t j,
+             const std::vector<ContactPoint>& points, Sink&& add) const {
+    SimBody& a = bodies[i];
+    if (i == j) {
+      const double mu = std::sqrt(a.friction * params_.ground_friction);
+      for (const ContactPoint& c : points)
+        ApplyPoint(c, a.stiffness, mu, nullptr, &a, add);
+      return;
     }
-    b->sphere_centers.resize(b->geometry->spheres.size());
-    for (size_t k = 0; k < b->geometry->spheres.size(); ++k) {
-      b->sphere_centers[k] = b->R * b->geometry->spheres[k].center + b->p;
-    }
-    b->center = b->R * b->geometry->center + b->p;
+    SimBody& b = bodies[j];
+    const double k = std::max(a.stiffness, b.stiffness);
+    const double mu = std::sqrt(a.friction * b.friction);
+    for (const ContactPoint& c : points)
+      ApplyPoint(c, k, mu, &a, &b, add);
   }
 
  private:
@@ -232,11 +212,31 @@ class ContactForce : public SimTK::Force::Custom::Implementation {
     }
   };
 
-  void Collide(const SimBody& a, const SimBody& b, PairCache* cache) const {
+  void Compute(const std::vector<SimBody>& bodies, size_t i, size_t j,
+               std::vector<ContactPoint>* points, std::vector<SatHint>* hints) const {
+    const SimBody& a = bodies[i];
+    if (i == j) {
+      if (!params_.ground || a.fixed) return;
+      for (const WorldPolytope& piece : a.world) {
+        CollideGroundPolytope(params_.ground_height, piece, params_.tolerance, points);
+      }
+      for (size_t s = 0; s < a.sphere_centers.size(); ++s) {
+        CollideGroundSphere(params_.ground_height, a.sphere_centers[s],
+                            a.geometry->spheres[s].radius, params_.tolerance, points);
+      }
+      return;
+    }
+    const SimBody& b = bodies[j];
+    if (a.fixed && b.fixed) return;
+    const double reach = a.geometry->radius + b.geometry->radius + params_.reference_length;
+    if ((a.center - b.center).squaredNorm() > reach * reach) return;
+    Collide(a, b, points, hints);
+  }
+
+  void Collide(const SimBody& a, const SimBody& b, std::vector<ContactPoint>* points,
+               std::vector<SatHint>* hints) const {
     const double tol = params_.tolerance;
-    std::vector<ContactPoint>* points = &cache->points;
-    std::vector<SatHint>& hints = cache->hints;
-    hints.resize(a.world.size() * b.world.size());
+    hints->resize(a.world.size() * b.world.size());
     for (size_t ia = 0; ia < a.world.size(); ++ia) {
       const WorldPolytope& pa = a.world[ia];
       for (size_t ib = 0; ib < b.world.size(); ++ib) {
@@ -244,7 +244,7 @@ class ContactForce : public SimTK::Force::Custom::Implementation {
         const double reach = pa.radius + pb.radius;
         if ((pa.center - pb.center).squaredNorm() > reach * reach) continue;
         CollidePolytopes(pa, pb, tol, params_.reference_length, params_.edge_slop, points,
-                         &hints[ia * b.world.size() + ib]);
+                         &(*hints)[ia * b.world.size() + ib]);
       }
       for (size_t s = 0; s < b.sphere_centers.size(); ++s) {
         CollidePolytopeSphere(pa, b.sphere_centers[s], b.geometry->spheres[s].radius, tol, points);
@@ -266,8 +266,9 @@ class ContactForce : public SimTK::Force::Custom::Implementation {
   }
 
   // Force of A on B at one point (A may be null: the ground); B gets +F, A gets -F.
+  template <class Sink>
   void ApplyPoint(const ContactPoint& c, double k, double mu, SimBody* a, SimBody* b,
-                  SimTK::Vector_<SimTK::SpatialVec>& body_forces) const {
+                  Sink& add) const {
     Vector3d v_b = Vector3d::Zero();
     if (!b->fixed) v_b = b->v + b->w.cross(c.point - b->p);
     Vector3d v_a = Vector3d::Zero();
@@ -283,27 +284,77 @@ class ContactForce : public SimTK::Force::Custom::Implementation {
     const double vt2 = vt.squaredNorm();
     const double vtr = params_.transition_velocity;
     const Vector3d f = fn * c.normal - (mu * fn / std::sqrt(vt2 + vtr * vtr)) * vt;
-    if (!b->fixed) {
-      SimTK::SpatialVec& F = body_forces[b->mobod];
-      F[0] += ToSimTK((c.point - b->p).cross(f));
-      F[1] += ToSimTK(f);
+    if (!b->fixed) add(b, Vector3d((c.point - b->p).cross(f)), f);
+    if (a != nullptr && !a->fixed) add(a, Vector3d(-(c.point - a->p).cross(f)), Vector3d(-f));
+  }
+
+  ContactParams params_;
+  double hunt_crossley_;
+  std::vector<PairCache> pairs_;  // pair (i, j), i < j, at i * n + j; ground at i * n + i
+  std::vector<SatHint> scratch_hints_;
+};
+
+// The contact model as a Simbody force.
+class ContactForce : public SimTK::Force::Custom::Implementation {
+ public:
+  ContactForce(const SimTK::SimbodyMatterSubsystem& matter, std::vector<SimBody>* bodies,
+               ContactParams params, const Watchdog* watchdog)
+      : matter_(matter), bodies_(bodies), model_(params), watchdog_(watchdog) {}
+
+  /// The caller reinitialises the integrator after a change.
+  void SetHuntCrossley(double c) { model_.SetHuntCrossley(c); }
+  const ContactModel& model() const { return model_; }
+
+  void calcForce(const SimTK::State& state, SimTK::Vector_<SimTK::SpatialVec>& body_forces,
+                 SimTK::Vector_<SimTK::Vec3>&, SimTK::Vector&) const override {
+    // A single integrator step can stall; the budget and the cancel token are checked here too.
+    if ((++evaluations_ & 63) == 0) watchdog_->Check();
+    std::vector<SimBody>& bodies = *bodies_;
+    const size_t n = bodies.size();
+    for (SimBody& b : bodies) {
+      if (!b.fixed) {
+        const SimTK::MobilizedBody& mb = matter_.getMobilizedBody(b.mobod);
+        const SimTK::Transform& X = mb.getBodyTransform(state);
+        const SimTK::SpatialVec& V = mb.getBodyVelocity(state);
+        const Matrix3d R = ToEigen(X.R());
+        const Vector3d p = ToEigen(X.p());
+        b.w = ToEigen(V[0]);
+        b.v = ToEigen(V[1]);
+        // A finite-difference step moves few coordinates: most bodies keep their pose.
+        if (R != b.R || p != b.p) {
+          b.R = R;
+          b.p = p;
+          PoseBody(&b);
+        }
+      }
     }
-    if (a != nullptr && !a->fixed) {
-      SimTK::SpatialVec& F = body_forces[a->mobod];
-      F[0] -= ToSimTK((c.point - a->p).cross(f));
-      F[1] -= ToSimTK(f);
+    auto add = [&body_forces](const SimBody* b, const Vector3d& torque, const Vector3d& force) {
+      SimTK::SpatialVec& F = body_forces[b->mobod];
+      F[0] += ToSimTK(torque);
+      F[1] += ToSimTK(force);
+    };
+    for (size_t i = 0; i < n; ++i) {
+      for (size_t j = i + 1; j < n; ++j) {
+        if (bodies[i].fixed && bodies[j].fixed) continue;
+        const std::vector<ContactPoint>& points = model_.Points(bodies, i, j);
+        if (!points.empty()) model_.Apply(bodies, i, j, points, add);
+      }
+      if (model_.params().ground && !bodies[i].fixed) {
+        const std::vector<ContactPoint>& points = model_.Points(bodies, i, i);
+        if (!points.empty()) model_.Apply(bodies, i, i, points, add);
+      }
     }
   }
 
+  SimTK::Real calcPotentialEnergy(const SimTK::State&) const override { return 0; }
+
+ private:
   const SimTK::SimbodyMatterSubsystem& matter_;
   std::vector<SimBody>* bodies_;
-  ContactParams params_;
+  mutable ContactModel model_;
   const Watchdog* watchdog_;
-  mutable std::vector<PairCache> pairs_;  // pair (i, j), i < j, at i * n + j; ground at i * n + i
   mutable uint64_t evaluations_ = 0;
-  double hunt_crossley_;  // the settle may use its own
 };
-
 // Linear and angular damping at the centre of mass, proportional to mass and inertia, used only
 // during the settle (a mass-blind damper would not damp a tonne block at all).
 class SettleDamper : public SimTK::Force::Custom::Implementation {
@@ -375,6 +426,307 @@ double ReferenceLength(const SceneGeometry& geometry) {
   return std::max(sizes[sizes.size() / 2], 1e-4);
 }
 
+// Which free bodies touch (world boxes within `margin`), as a symmetric adjacency over the free
+// bodies in order.
+std::vector<std::vector<bool>> TouchingFree(const std::vector<SimBody>& bodies, double margin) {
+  std::vector<std::pair<Vector3d, Vector3d>> boxes;
+  for (const SimBody& b : bodies) {
+    if (!b.fixed) boxes.push_back(WorldBox(b));
+  }
+  const size_t n = boxes.size();
+  std::vector<std::vector<bool>> touching(n, std::vector<bool>(n, false));
+  for (size_t i = 0; i < n; ++i) {
+    touching[i][i] = true;
+    for (size_t j = i + 1; j < n; ++j) {
+      const bool apart = ((boxes[i].first - boxes[j].second).array() > margin).any() ||
+                         ((boxes[j].first - boxes[i].second).array() > margin).any();
+      touching[i][j] = touching[j][i] = !apart;
+    }
+  }
+  return touching;
+}
+
+using Vector6d = Eigen::Matrix<double, 6, 1>;  // (angular, linear), or (torque, force)
+using Matrix6d = Eigen::Matrix<double, 6, 6>;
+
+Matrix3d Cross(const Vector3d& c) {
+  Matrix3d m;
+  m << 0, -c.z(), c.y(), c.z(), 0, -c.x(), -c.y(), c.x(), 0;
+  return m;
+}
+
+// Where a free body's coordinates sit in the state vector y = (q, u).
+struct Columns {
+  int q, nq, u, nu;
+};
+
+// The right-hand side of the ODE for the free bodies, written out instead of realized through
+// Simbody, to difference it for the Newton matrix. Every free body is a Simbody Free mobilizer
+// on ground: q = (quaternion, unnormalized, then origin position), u = (angular velocity,
+// origin velocity), all in ground, and its equations are Newton-Euler's about its origin.
+// The forces are those of the Simbody system: gravity, the contact model and, while settling,
+// the damper. A finite difference then recomputes only the moved bodies and the pairs they
+// belong to. The model's value at the Jacobian's point is compared with Simbody's, and the
+// caller falls back to differencing Simbody when they disagree.
+class JacobianModel {
+ public:
+  JacobianModel(const std::vector<SimBody>& bodies, const std::vector<Columns>& columns,
+                const ContactModel& live, const Vector3d& gravity, double settle_linear,
+                double settle_angular)
+      : bodies_(bodies),
+        columns_(columns),
+        live_(live),
+        contact_(live.params()),
+        gravity_(gravity),
+        settle_linear_(settle_linear),
+        settle_angular_(settle_angular) {
+    for (size_t i = 0; i < bodies_.size(); ++i) {
+      if (!bodies_[i].fixed) free_.push_back(i);
+    }
+    const size_t n = bodies_.size();
+    base_pairs_.assign(n * n, PairWrench());
+    contact_wrench_.assign(n, Vector6d::Zero());
+    delta_.assign(n, Vector6d::Zero());
+    own_.resize(free_.size());
+  }
+
+  /// The settle damper is on or off in the Simbody system.
+  void SetSettling(bool on) { settling_ = on; }
+
+  /// Moves the model to y and evaluates it there; false when it does not reproduce Simbody's
+  /// ydot = fy (to a millionth of its largest entry), or when a body is not a quaternion Free
+  /// mobilizer.
+  bool SetBase(const SimTK::Vector& y, const SimTK::Vector& fy) {
+    contact_.SetHuntCrossley(live_.hunt_crossley());
+    for (const Columns& c : columns_) {
+      if (c.nq != 7 || c.nu != 6) return false;
+    }
+    for (size_t f = 0; f < free_.size(); ++f)
+      SetBody(f, y);
+    const size_t n = bodies_.size();
+    std::fill(contact_wrench_.begin(), contact_wrench_.end(), Vector6d::Zero());
+    for (size_t i = 0; i < n; ++i) {
+      for (size_t j = i; j < n; ++j) {
+        PairWrench& w = base_pairs_[i * n + j];
+        w = PairWrench();
+        if (i == j ? (bodies_[i].fixed || !contact_.params().ground)
+                   : (bodies_[i].fixed && bodies_[j].fixed)) {
+          continue;
+        }
+        const std::vector<ContactPoint>& points = contact_.Points(bodies_, i, j);
+        w.touching = !points.empty();
+        if (!w.touching) continue;
+        PairForces(i, j, points, &w);
+        contact_wrench_[i] += w.on_i;
+        if (i != j) contact_wrench_[j] += w.on_j;
+      }
+    }
+    double scale = 0.0, error = 0.0;
+    for (size_t f = 0; f < free_.size(); ++f) {
+      own_[f] = Evaluate(bodies_[free_[f]], contact_wrench_[free_[f]], y, columns_[f]);
+      const Columns& c = columns_[f];
+      for (int k = 0; k < 7; ++k) {
+        scale = std::max(scale, std::abs(fy[c.q + k]));
+        error = std::max(error, std::abs(fy[c.q + k] - own_[f].qdot[k]));
+      }
+      for (int k = 0; k < 6; ++k) {
+        scale = std::max(scale, std::abs(fy[c.u + k]));
+        error = std::max(error, std::abs(fy[c.u + k] - own_[f].udot[k]));
+      }
+    }
+    // The accelerations are sums of forces as large as the weights they balance: compare at
+    // gravity's scale at least.
+    return error <= 1e-6 * std::max(scale, gravity_.norm()) + 1e-12;
+  }
+
+  /// The touching free bodies at the base point.
+  std::vector<std::vector<bool>> Touching(double margin) const {
+    return TouchingFree(bodies_, margin);
+  }
+
+  /// Every column: moves one coordinate of one free body by inc[j] and fills the rows of that
+  /// body and of the free bodies it touches with the difference quotient, into cols[j][row].
+  /// Bodies are moved one at a time (a move costs only the moved body's pairs, so grouping
+  /// columns would save nothing). `watchdog` is polled per body.
+  void Fill(SimTK::Vector& y, const std::vector<double>& inc, double* const* cols,
+            const Watchdog& watchdog) {
+    for (size_t f = 0; f < free_.size(); ++f) {
+      watchdog.Check();
+      for (int local = 0; local < 13; ++local)
+        FillColumn(f, local, y, inc, cols);
+    }
+  }
+
+ private:
+  void FillColumn(size_t f, int local, SimTK::Vector& y, const std::vector<double>& inc,
+                  double* const* cols) {
+    const size_t n = bodies_.size();
+    const bool position = local < 7;
+    {
+      const Columns& c = columns_[f];
+      const int j = position ? c.q + local : c.u + (local - 7);
+      const size_t m = free_[f];
+      SimBody& b = bodies_[m];
+      const Motion saved_pose{b.R, b.p, b.w, b.v};
+      const double saved = y[j];
+      y[j] += inc[j];
+      SetBody(f, y);
+      // The pairs of the moved body change; nothing else does.
+      touched_.clear();
+      delta_[m].setZero();
+      for (size_t x = 0; x < n; ++x) {
+        const size_t i = std::min(m, x), k = std::max(m, x);
+        if (x == m && !contact_.params().ground) continue;
+        const PairWrench& base = base_pairs_[i * n + k];
+        const std::vector<ContactPoint>* points = nullptr;
+        if (position) {
+          contact_.ComputePoints(bodies_, i, k, &scratch_points_);
+          points = &scratch_points_;
+        } else {
+          if (!base.touching) continue;
+          points = &contact_.Points(bodies_, i, k);  // the pose is the base's: cached
+        }
+        if (points->empty() && !base.touching) continue;
+        PairWrench now;
+        if (!points->empty()) PairForces(i, k, *points, &now);
+        const Vector6d& now_m = m == i ? now.on_i : now.on_j;
+        const Vector6d& base_m = m == i ? base.on_i : base.on_j;
+        delta_[m] += now_m - base_m;
+        if (x != m && !bodies_[x].fixed) {
+          const Vector6d& now_x = x == i ? now.on_i : now.on_j;
+          const Vector6d& base_x = x == i ? base.on_i : base.on_j;
+          delta_[x] = now_x - base_x;  // one moved body per partner (the colouring)
+          touched_.push_back(x);
+        }
+      }
+      const double inv = 1.0 / inc[j];
+      double* col = cols[j];
+      const Own moved_own = Evaluate(b, contact_wrench_[m] + delta_[m], y, c);
+      for (int k = 0; k < 7; ++k)
+        col[c.q + k] = (moved_own.qdot[k] - own_[f].qdot[k]) * inv;
+      for (int k = 0; k < 6; ++k)
+        col[c.u + k] = (moved_own.udot[k] - own_[f].udot[k]) * inv;
+      for (size_t x : touched_) {
+        const size_t fx = FreeOrdinal(x);
+        const Vector6d du = own_[fx].minv * delta_[x];
+        const Columns& cx = columns_[fx];
+        for (int k = 0; k < 6; ++k)
+          col[cx.u + k] = du[k] * inv;
+      }
+      y[j] = saved;
+      Restore(saved_pose, &b);
+    }
+  }
+
+  struct PairWrench {
+    bool touching = false;
+    Vector6d on_i = Vector6d::Zero();
+    Vector6d on_j = Vector6d::Zero();
+  };
+  // A free body's derivatives, and its inverse spatial inertia.
+  struct Own {
+    Eigen::Matrix<double, 7, 1> qdot;
+    Vector6d udot;
+    Matrix6d minv;
+  };
+
+  size_t FreeOrdinal(size_t body) const {
+    return static_cast<size_t>(std::lower_bound(free_.begin(), free_.end(), body) - free_.begin());
+  }
+
+  // Scratch pose and velocity of free body f from y, re-posing its geometry if it moved.
+  void SetBody(size_t f, const SimTK::Vector& y) {
+    const Columns& c = columns_[f];
+    SimBody& b = bodies_[free_[f]];
+    Eigen::Quaterniond q(y[c.q], y[c.q + 1], y[c.q + 2], y[c.q + 3]);
+    q.normalize();
+    const Matrix3d R = q.toRotationMatrix();
+    const Vector3d p(y[c.q + 4], y[c.q + 5], y[c.q + 6]);
+    b.w = Vector3d(y[c.u], y[c.u + 1], y[c.u + 2]);
+    b.v = Vector3d(y[c.u + 3], y[c.u + 4], y[c.u + 5]);
+    if (R != b.R || p != b.p) {
+      b.R = R;
+      b.p = p;
+      PoseBody(&b);
+    }
+  }
+
+  // A body's scratch pose and velocity.
+  struct Motion {
+    Matrix3d R;
+    Vector3d p, w, v;
+  };
+  static void Restore(const Motion& s, SimBody* b) {
+    b->w = s.w;
+    b->v = s.v;
+    if (s.R != b->R || s.p != b->p) {
+      b->R = s.R;
+      b->p = s.p;
+      PoseBody(b);
+    }
+  }
+
+  void PairForces(size_t i, size_t j, const std::vector<ContactPoint>& points, PairWrench* w) {
+    SimBody* first = &bodies_[i];
+    contact_.Apply(bodies_, i, j, points,
+                   [first, w](const SimBody* b, const Vector3d& torque, const Vector3d& force) {
+                     Vector6d& target = b == first ? w->on_i : w->on_j;
+                     target.head<3>() += torque;
+                     target.tail<3>() += force;
+                   });
+  }
+
+  // Newton-Euler about the body origin: M (wdot, a_o) = F - gyroscopic, with
+  // M = [I_o, m [c]x; -m [c]x, m 1] and c the mass centre's offset, in ground.
+  Own Evaluate(const SimBody& b, const Vector6d& contact, const SimTK::Vector& y,
+               const Columns& c) const {
+    Own out;
+    const Vector3d w = b.w, v = b.v;
+    const Vector3d com = b.R * b.p_BoBcm;
+    const Matrix3d I_o = b.R * b.inertia_o * b.R.transpose();
+    Matrix6d M;
+    M.topLeftCorner<3, 3>() = I_o;
+    M.topRightCorner<3, 3>() = b.mass * Cross(com);
+    M.bottomLeftCorner<3, 3>() = -b.mass * Cross(com);
+    M.bottomRightCorner<3, 3>() = b.mass * Matrix3d::Identity();
+    out.minv = M.inverse();
+    Vector6d F = contact;
+    const Vector3d weight = b.mass * gravity_;
+    F.head<3>() += com.cross(weight);
+    F.tail<3>() += weight;
+    if (settling_) {
+      const Vector3d f = -settle_linear_ * b.mass * (v + w.cross(com));
+      F.head<3>() += -settle_angular_ * (I_o * w) + com.cross(f);
+      F.tail<3>() += f;
+    }
+    F.head<3>() -= w.cross(I_o * w);
+    F.tail<3>() -= b.mass * w.cross(w.cross(com));
+    out.udot = out.minv * F;
+    const double q0 = y[c.q], q1 = y[c.q + 1], q2 = y[c.q + 2], q3 = y[c.q + 3];
+    out.qdot[0] = 0.5 * (-q1 * w.x() - q2 * w.y() - q3 * w.z());
+    out.qdot[1] = 0.5 * (q0 * w.x() + q3 * w.y() - q2 * w.z());
+    out.qdot[2] = 0.5 * (-q3 * w.x() + q0 * w.y() + q1 * w.z());
+    out.qdot[3] = 0.5 * (q2 * w.x() - q1 * w.y() + q0 * w.z());
+    out.qdot.tail<3>() = v;
+    return out;
+  }
+
+  std::vector<SimBody> bodies_;  // a copy: its own scratch poses
+  std::vector<Columns> columns_;
+  const ContactModel& live_;  // the Simbody force's model (its current dissipation)
+  ContactModel contact_;      // this model's own contact cache
+  Vector3d gravity_;
+  double settle_linear_, settle_angular_;
+  bool settling_ = true;
+  std::vector<size_t> free_;              // body indices of the free bodies, ascending
+  std::vector<PairWrench> base_pairs_;    // pair (i, j), i <= j, at i * n + j
+  std::vector<Vector6d> contact_wrench_;  // per body, at the base point
+  std::vector<Own> own_;                  // per free body, at the base point
+  std::vector<Vector6d> delta_;           // per body, scratch
+  std::vector<size_t> touched_;           // scratch
+  std::vector<ContactPoint> scratch_points_;
+};
+
 // Layouts of the two CPodes (SUNDIALS) C types a Jacobian function receives, as compiled into
 // Simbody 3.7's SimTKmath: SUNDIALS' dense matrix, and SimTK's N_Vector, whose content holds a
 // SimTK::Vector. SimTKcpodes.h passes the Jacobian function as void*, so nothing declares them.
@@ -408,7 +760,7 @@ class BodyIntegrator final : public SimTK::CPodesSystem {
  public:
   BodyIntegrator(const SimTK::MultibodySystem& system, const SimTK::SimbodyMatterSubsystem& matter,
                  const std::vector<SimBody>* bodies, const Watchdog* watchdog, double accuracy,
-                 int max_order, int64_t max_steps, double touch_margin)
+                 int max_order, int64_t max_steps, double touch_margin, double transition_velocity)
       : system_(system),
         matter_(matter),
         bodies_(bodies),
@@ -416,6 +768,7 @@ class BodyIntegrator final : public SimTK::CPodesSystem {
         rel_tol_(accuracy),
         abs_tol_(0.1 * accuracy),
         touch_margin_(touch_margin),
+        transition_velocity_(transition_velocity),
         cpodes_(SimTK::CPodes::ExplicitODE, SimTK::CPodes::BDF, SimTK::CPodes::Newton) {
     cpodes_.setMaxOrd(max_order);
     max_steps_ = static_cast<int>(std::min<int64_t>(max_steps, 1 << 30));
@@ -429,12 +782,33 @@ class BodyIntegrator final : public SimTK::CPodesSystem {
     for (const SimBody& b : *bodies_) {
       if (b.fixed) continue;
       const SimTK::MobilizedBody& mb = matter_.getMobilizedBody(b.mobod);
-      columns_.push_back({mb.getFirstQIndex(state_), mb.getNumQ(state_),
-                          state_.getNQ() + mb.getFirstUIndex(state_), mb.getNumU(state_)});
+      const Columns c{mb.getFirstQIndex(state_), mb.getNumQ(state_),
+                      state_.getNQ() + mb.getFirstUIndex(state_), mb.getNumU(state_)};
+      columns_.push_back(c);
+      position_scale_.push_back(b.geometry->radius);
+      // The smallest increments that still resolve a change: CPodes' own minimum shrinks with
+      // the step and vanishes for coordinates that are zero (a quaternion component, a body at
+      // x = 0, a body at rest), and a change below the rounding of the contact geometry or of
+      // the summed forces differences noise. Rotations of 1e-8 rad and translations of 1e-8
+      // body sizes keep eight digits of the vertices; velocity changes of a thousandth of the
+      // friction's transition speed keep the friction linear and well above the rounding.
+      inc_floor_.resize(ny, 0.0);
+      const double size = std::max(b.geometry->radius, 1e-4);
+      const double srur = std::sqrt(std::numeric_limits<double>::epsilon());
+      if (c.nq == 7 && c.nu == 6) {
+        for (int k = 0; k < 4; ++k)
+          inc_floor_[c.q + k] = srur;
+        for (int k = 4; k < 7; ++k)
+          inc_floor_[c.q + k] = srur * size;
+        for (int k = 0; k < 3; ++k) {
+          inc_floor_[c.u + k] = 1e-3 * transition_velocity_ / size;
+          inc_floor_[c.u + 3 + k] = 1e-3 * transition_velocity_;
+        }
+      }
     }
     system_.realize(state_, SimTK::Stage::Acceleration);
     Check(cpodes_.init(*this, state_.getTime(), state_.getY(), state_.getYDot(),
-                       SimTK::CPodes::ScalarScalar, rel_tol_, &abs_tol_),
+                       SimTK::CPodes::WeightFunction, rel_tol_, &abs_tol_),
           "init");
     Check(cpodes_.lapackDense(ny), "lapackDense");
     Check(cpodes_.setNonlinConvCoef(0.01), "setNonlinConvCoef");
@@ -442,6 +816,7 @@ class BodyIntegrator final : public SimTK::CPodesSystem {
     Check(cpodes_.setMaxNumSteps(max_steps_), "setMaxNumSteps");
     Check(cpodes_.dlsSetJacFn(reinterpret_cast<void*>(&BodyIntegrator::Jacobian), this),
           "dlsSetJacFn");
+    Check(cpodes_.setEwtFn(), "setEwtFn");
     y_.resize(ny);
     yp_.resize(ny);
     y_ = state_.getY();
@@ -449,23 +824,21 @@ class BodyIntegrator final : public SimTK::CPodesSystem {
     Report();
   }
 
-  /// The state at the end of the last internal step (the integrator may have stepped past the
-  /// reported time); change it, then call Restart().
-  SimTK::State& AdvancedState() {
-    double tn = 0.0;
-    cpodes_.getCurrentTime(&tn);
-    SimTK::Vector y(state_.getNY());
-    Check(cpodes_.getDky(tn, 0, y), "getDky");
-    state_.updTime() = tn;
-    state_.updY() = y;
+  /// The state at the last reported time (its discrete variables those of the integration);
+  /// change it, then call Restart(). Not the state at the end of the last internal step: at
+  /// rest CPodes steps far past the reported time (even past the end of the check), and a
+  /// restart from there would skip that stretch with an extrapolated state.
+  SimTK::State& ReportedState() {
+    state_.updTime() = time_;
+    state_.updY() = report_.getY();
     return state_;
   }
 
-  /// Restarts the integration from the (modified) advanced state.
+  /// Restarts the integration from the (modified) reported state.
   void Restart() {
     system_.realize(state_, SimTK::Stage::Acceleration);
     Check(cpodes_.reInit(*this, state_.getTime(), state_.getY(), state_.getYDot(),
-                         SimTK::CPodes::ScalarScalar, rel_tol_, &abs_tol_),
+                         SimTK::CPodes::WeightFunction, rel_tol_, &abs_tol_),
           "reInit");
     report_ = state_;
     time_ = state_.getTime();
@@ -490,10 +863,41 @@ class BodyIntegrator final : public SimTK::CPodesSystem {
   const SimTK::State& state() const { return report_; }
   double time() const { return time_; }
   int64_t realizations() const { return realizations_; }
+  int64_t jacobians() const { return jacobians_; }
+  int64_t fallbacks() const { return fallbacks_; }
+  /// The free bodies' coordinates, in body order (after Initialize).
+  const std::vector<Columns>& columns() const { return columns_; }
+  /// Builds Newton matrices from `model` from now on (null: by differencing Simbody).
+  void UseModel(JacobianModel* model) { model_ = model; }
+  /// Also differences Simbody at every Newton matrix and records the difference in `audit`.
+  void SetAudit(JacobianAudit* audit) { audit_ = audit; }
+  int64_t jacobian_realizations() const { return jacobian_realizations_; }
+  int64_t factorizations() {
+    int n = 0;
+    cpodes_.getNumLinSolvSetups(&n);
+    return n;
+  }
   int64_t steps() {
     int n = 0;
     cpodes_.getNumSteps(&n);
     return n;
+  }
+
+  // Error weights 1 / (rtol |y_i| + atol), as CPodes' own, except for positions: their
+  // tolerance is relative to the body's size instead of to its distance from the origin, so that
+  // a scene integrates alike wherever it sits (a body 0.5 m from the origin was allowed ten
+  // times the error of one at 5 cm, and drifted).
+  int weight(const SimTK::Vector& y, SimTK::Vector& weights) const override {
+    weights.resize(y.size());
+    for (int i = 0; i < y.size(); ++i)
+      weights[i] = 1.0 / (rel_tol_ * std::abs(y[i]) + abs_tol_);
+    for (size_t f = 0; f < columns_.size(); ++f) {
+      const Columns& c = columns_[f];
+      if (c.nq != 7) continue;
+      for (int k = 4; k < 7; ++k)
+        weights[c.q + k] = 1.0 / (rel_tol_ * position_scale_[f] + abs_tol_);
+    }
+    return 0;
   }
 
   int explicitODE(SimTK::Real t, const SimTK::Vector& y, SimTK::Vector& ydot) const override {
@@ -536,10 +940,6 @@ class BodyIntegrator final : public SimTK::CPodesSystem {
   }
 
  private:
-  struct Columns {
-    int q, nq, u, nu;
-  };
-
   static void Check(int status, const char* what) {
     if (status != SimTK::CPodes::Success) {
       throw std::runtime_error(std::string("CPodes ") + what + " failed");
@@ -560,30 +960,6 @@ class BodyIntegrator final : public SimTK::CPodesSystem {
     system_.realize(report_, SimTK::Stage::Velocity);
   }
 
-  // Which free bodies touch (world boxes within the margin), as a symmetric adjacency over the
-  // free bodies in order; the poses are those of the last force evaluation, a prediction away
-  // from the Jacobian's point at most.
-  std::vector<std::vector<bool>> Touching() const {
-    std::vector<const SimBody*> free;
-    for (const SimBody& b : *bodies_) {
-      if (!b.fixed) free.push_back(&b);
-    }
-    const size_t n = free.size();
-    std::vector<std::pair<Vector3d, Vector3d>> boxes;
-    for (const SimBody* b : free)
-      boxes.push_back(WorldBox(*b));
-    std::vector<std::vector<bool>> touching(n, std::vector<bool>(n, false));
-    for (size_t i = 0; i < n; ++i) {
-      touching[i][i] = true;
-      for (size_t j = i + 1; j < n; ++j) {
-        const bool apart = ((boxes[i].first - boxes[j].second).array() > touch_margin_).any() ||
-                           ((boxes[j].first - boxes[i].second).array() > touch_margin_).any();
-        touching[i][j] = touching[j][i] = !apart;
-      }
-    }
-    return touching;
-  }
-
   static int Jacobian(int n, double t, void* y_vector, void* fy_vector, void* jac_matrix,
                       void* self_pointer, void* tmp1, void*, void*) {
     auto* self = static_cast<BodyIntegrator*>(self_pointer);
@@ -602,6 +978,7 @@ class BodyIntegrator final : public SimTK::CPodesSystem {
 
   int DoJacobian(int n, double t, SimTK::Vector& y, const SimTK::Vector& fy, DlsMatLayout* jac,
                  SimTK::Vector& f) {
+    ++jacobians_;
     SimTK::Vector ewt(n);
     cpodes_.getErrWeights(ewt);
     double h = 0.0;
@@ -614,11 +991,66 @@ class BodyIntegrator final : public SimTK::CPodesSystem {
       fnorm += (fy[i] * ewt[i]) * (fy[i] * ewt[i]);
     fnorm = std::sqrt(fnorm / n);
     const double min_inc = fnorm != 0.0 ? 1000.0 * std::abs(h) * uround * n * fnorm : 1.0;
+    std::vector<double> inc(n);
+    for (int j = 0; j < n; ++j)
+      inc[j] = std::max({srur * std::abs(y[j]), min_inc / ewt[j], inc_floor_[j]});
     for (int j = 0; j < jac->n; ++j)
       std::fill(jac->cols[j], jac->cols[j] + jac->m, 0.0);
 
-    // Distance-2 colouring, greedy in body order: bodies of one colour share no row.
-    const std::vector<std::vector<bool>> touching = Touching();
+    if (model_ != nullptr && model_->SetBase(y, fy)) {
+      try {
+        model_->Fill(y, inc, jac->cols, *watchdog_);
+      } catch (const Abort&) {
+        return SimTK::CPodes::UnrecoverableError;
+      }
+      if (audit_ != nullptr) {
+        // Differences Simbody too, at the model's contacts, and compares column by column.
+        std::vector<double> data(static_cast<size_t>(n) * n, 0.0);
+        std::vector<double*> cols(n);
+        for (int j = 0; j < n; ++j)
+          cols[j] = data.data() + static_cast<size_t>(j) * n;
+        const int64_t before = realizations_;
+        const int status =
+            DifferenceSimbody(t, y, fy, inc, model_->Touching(touch_margin_), cols.data(), f);
+        audit_->realizations += realizations_ - before;
+        if (status != SimTK::CPodes::Success) return status;
+        double largest = 0.0;
+        for (int j = 0; j < n; ++j) {
+          for (int i = 0; i < n; ++i)
+            largest = std::max(largest, std::abs(cols[j][i]));
+        }
+        for (int j = 0; j < n; ++j) {
+          double col_max = 0.0, diff = 0.0;
+          for (int i = 0; i < n; ++i) {
+            col_max = std::max(col_max, std::abs(cols[j][i]));
+            diff = std::max(diff, std::abs(cols[j][i] - jac->cols[j][i]));
+          }
+          const double e = diff / (col_max + 1e-4 * largest);
+          audit_->max_error = std::max(audit_->max_error, e);
+        }
+        ++audit_->compared;
+      }
+      return SimTK::CPodes::Success;
+    }
+    ++fallbacks_;
+    // The model's poses are y's even when its forces disagree; the Simbody force's are those of
+    // its last evaluation.
+    const int64_t before = realizations_;
+    const int status = DifferenceSimbody(
+        t, y, fy, inc,
+        model_ != nullptr ? model_->Touching(touch_margin_) : TouchingFree(*bodies_, touch_margin_),
+        jac->cols, f);
+    jacobian_realizations_ += realizations_ - before;
+    return status;
+  }
+
+  // The Newton matrix by differencing Simbody: the columns of bodies more than two contacts
+  // apart are moved together (a distance-2 colouring of `touching`, greedy in body order), and
+  // each column keeps only the rows of its body and of the bodies it touches.
+  int DifferenceSimbody(double t, SimTK::Vector& y, const SimTK::Vector& fy,
+                        const std::vector<double>& inc,
+                        const std::vector<std::vector<bool>>& touching, double* const* jac_cols,
+                        SimTK::Vector& f) {
     const size_t nb = touching.size();
     std::vector<int> colour(nb, -1);
     int colours = 0;
@@ -646,13 +1078,13 @@ class BodyIntegrator final : public SimTK::CPodesSystem {
     };
     const int per_body = 13;
     std::vector<int> cols;
-    std::vector<double> incs, saved;
+    std::vector<double> saved;
+    std::vector<size_t> owners;
     for (int g = 0; g < colours; ++g) {
       for (int local = 0; local < per_body; ++local) {
         cols.clear();
-        incs.clear();
         saved.clear();
-        std::vector<size_t> owners;
+        owners.clear();
         for (size_t b = 0; b < nb; ++b) {
           if (colour[b] != g) continue;
           const Columns& c = columns_[b];
@@ -663,12 +1095,10 @@ class BodyIntegrator final : public SimTK::CPodesSystem {
             j = c.u + (local - c.nq);
           }
           if (j < 0) continue;
-          const double inc = std::max(srur * std::abs(y[j]), min_inc / ewt[j]);
           cols.push_back(j);
-          incs.push_back(inc);
           saved.push_back(y[j]);
           owners.push_back(b);
-          y[j] += inc;
+          y[j] += inc[j];
         }
         if (cols.empty()) continue;
         const int status = explicitODE(t, y, f);
@@ -676,8 +1106,8 @@ class BodyIntegrator final : public SimTK::CPodesSystem {
           y[cols[k]] = saved[k];
         if (status != SimTK::CPodes::Success) return status;
         for (size_t k = 0; k < cols.size(); ++k) {
-          double* col = jac->cols[cols[k]];
-          const double inv = 1.0 / incs[k];
+          double* col = jac_cols[cols[k]];
+          const double inv = 1.0 / inc[cols[k]];
           for (size_t r = 0; r < nb; ++r) {
             if (!touching[owners[k]][r]) continue;
             for_rows(r, [&](int i) {
@@ -697,6 +1127,9 @@ class BodyIntegrator final : public SimTK::CPodesSystem {
   double rel_tol_;
   double abs_tol_;
   double touch_margin_;
+  double transition_velocity_;
+  std::vector<double> inc_floor_;       // per state entry
+  std::vector<double> position_scale_;  // per free body: its size, m
   int max_steps_ = 0;
   SimTK::CPodes cpodes_;
   std::vector<Columns> columns_;  // per free body, in body order
@@ -705,6 +1138,11 @@ class BodyIntegrator final : public SimTK::CPodesSystem {
   SimTK::Vector y_, yp_;
   double time_ = 0.0;
   mutable int64_t realizations_ = 0;
+  int64_t jacobians_ = 0;
+  int64_t jacobian_realizations_ = 0;
+  int64_t fallbacks_ = 0;
+  JacobianModel* model_ = nullptr;
+  JacobianAudit* audit_ = nullptr;
 };
 
 // The load each body's contacts carry, estimated once per scene so that every configuration of
@@ -744,11 +1182,41 @@ std::vector<double> EstimateLoads(const Scene& scene, const SceneGeometry& geome
   return load;
 }
 
-}  // namespace
+// The islands of a configuration: its free bodies connected through touching ones (world boxes
+// within `margin` at the given poses; fixed bodies connect nothing), as scene-index masks in
+// order of their lowest body.
+std::vector<uint64_t> Islands(const std::vector<SimBody>& bodies, double margin) {
+  const std::vector<std::vector<bool>> touching = TouchingFree(bodies, margin);
+  std::vector<const SimBody*> free;
+  for (const SimBody& b : bodies) {
+    if (!b.fixed) free.push_back(&b);
+  }
+  std::vector<bool> seen(free.size(), false);
+  std::vector<uint64_t> islands;
+  for (size_t f = 0; f < free.size(); ++f) {
+    if (seen[f]) continue;
+    uint64_t island = 0;
+    std::vector<size_t> stack{f};
+    seen[f] = true;
+    while (!stack.empty()) {
+      const size_t a = stack.back();
+      stack.pop_back();
+      island |= uint64_t{1} << free[a]->scene_index;
+      for (size_t b = 0; b < free.size(); ++b) {
+        if (touching[a][b] && !seen[b]) {
+          seen[b] = true;
+          stack.push_back(b);
+        }
+      }
+    }
+    islands.push_back(island);
+  }
+  return islands;
+}
 
-Result<StabilityReport> CheckStability(const Scene& scene, const SceneGeometry& geometry,
-                                       uint64_t mask, const StabilityOptions& options,
-                                       const CancelToken& cancel) {
+Result<StabilityReport> RunCheck(const Scene& scene, const SceneGeometry& geometry, uint64_t mask,
+                                 const StabilityOptions& options, const CancelToken& cancel,
+                                 JacobianAudit* audit, bool split = true) {
   if (auto ok = options.Validate("/stability"); !ok) return tl::unexpected(ok.error());
   if (geometry.bodies.size() != scene.bodies.size()) {
     return Fail(ErrorCode::kInvalidArgument, "geometry does not belong to the scene");
@@ -779,11 +1247,16 @@ Result<StabilityReport> CheckStability(const Scene& scene, const SceneGeometry& 
     b.stiffness = std::max(options.min_stiffness, loads[i] / (4.0 * options.contact_sink));
     b.mass = body.mass_properties.mass;
     b.p_BoBcm = body.mass_properties.p_BoBcm;
+    {
+      const Vector3d& c = b.p_BoBcm;
+      b.inertia_o = body.mass_properties.I_Bcm +
+                    b.mass * (c.squaredNorm() * Matrix3d::Identity() - c * c.transpose());
+    }
     b.tolerance_scale = std::max(1.0, b.geometry->size / kSizeScaleLength);
     b.X_WB0 = body.X_WB;
     b.R = body.X_WB.q.toRotationMatrix();
     b.p = body.X_WB.p;
-    ContactForce::PoseBody(&b);
+    PoseBody(&b);
     bodies.push_back(std::move(b));
   }
   bool any_free = false;
@@ -793,6 +1266,46 @@ Result<StabilityReport> CheckStability(const Scene& scene, const SceneGeometry& 
     report.stable = true;
     report.wall_time = wall_seconds();
     return report;
+  }
+
+  // Bodies that do not touch do not interact until one of them moves, and a configuration is
+  // stable only if nothing moves: each island is checked alone, in order, until one falls.
+  // Checked together, an island would also share the integrator's error norm with the others
+  // (an RMS over all coordinates) and be integrated more loosely than alone; apart, the
+  // verdict of an island is the same with or without optimization C.
+  if (split) {
+    const std::vector<uint64_t> islands = Islands(bodies, 1e-3 * reference_length);
+    if (islands.size() > 1) {
+      report.stable = true;
+      for (uint64_t island : islands) {
+        JacobianAudit part;
+        auto r = RunCheck(scene, geometry, island, options, cancel,
+                          audit != nullptr ? &part : nullptr, false);
+        if (!r) return r;
+        if (audit != nullptr) {
+          audit->compared += part.compared;
+          audit->fallbacks += part.fallbacks;
+          audit->max_error = std::max(audit->max_error, part.max_error);
+          audit->realizations += part.realizations;
+        }
+        report.max_linear_speed = std::max(report.max_linear_speed, r->max_linear_speed);
+        report.max_angular_speed = std::max(report.max_angular_speed, r->max_angular_speed);
+        report.steps += r->steps;
+        report.realizations += r->realizations;
+        report.jacobians += r->jacobians;
+        report.jacobian_realizations += r->jacobian_realizations;
+        report.factorizations += r->factorizations;
+        report.simulated_time = r->simulated_time;
+        if (!r->stable) {
+          report.stable = false;
+          report.first_mover = r->first_mover;
+          report.reason = r->reason;
+          break;
+        }
+      }
+      report.wall_time = wall_seconds();
+      return report;
+    }
   }
 
   const Watchdog watchdog(cancel, options.max_wall_time_s);
@@ -878,8 +1391,14 @@ Result<StabilityReport> CheckStability(const Scene& scene, const SceneGeometry& 
 
     // Contacts switch on and off: low orders fail fewer Newton iterations (fewer Jacobians).
     BodyIntegrator integ(system, matter, &bodies, &watchdog, options.accuracy,
-                         options.bdf_max_order, options.max_steps, params.edge_slop);
+                         options.bdf_max_order, options.max_steps, params.edge_slop,
+                         options.transition_velocity);
     integ.Initialize(state);
+    JacobianModel model(bodies, integ.columns(), contact_force->model(), scene.gravity,
+                        options.settle_damping, options.settle_angular_damping);
+    model.SetSettling(options.settle_time > 0.0);
+    integ.UseModel(&model);
+    integ.SetAudit(audit);
 
     const double rot_tol = options.rotation_tolerance_deg * M_PI / 180.0;
     std::vector<double> z_settle(bodies.size());
@@ -905,7 +1424,11 @@ Result<StabilityReport> CheckStability(const Scene& scene, const SceneGeometry& 
       integ.StepTo(t);
       report.simulated_time = integ.time();
       report.steps = integ.steps();
-      report.realizations = integ.realizations();
+      report.realizations = integ.realizations() - (audit != nullptr ? audit->realizations : 0);
+      report.jacobians = integ.jacobians();
+      if (audit != nullptr) audit->fallbacks = integ.fallbacks();
+      report.jacobian_realizations = integ.jacobian_realizations();
+      report.factorizations = integ.factorizations();
       if (cancel.cancelled()) return Fail(ErrorCode::kCancelled, "stability check cancelled");
       if (wall_seconds() > options.max_wall_time_s || report.steps > options.max_steps) {
         report.stable = false;
@@ -977,9 +1500,10 @@ Result<StabilityReport> CheckStability(const Scene& scene, const SceneGeometry& 
       }
       if (in_settle && (t >= options.settle_time - 1e-12 || driven)) {
         // End of the settle: start again from rest without the damper.
-        SimTK::State& us = integ.AdvancedState();
+        SimTK::State& us = integ.ReportedState();
         us.updU() = 0;
         damper.disable(us);
+        model.SetSettling(false);
         contact_force->SetHuntCrossley(options.hunt_crossley);
         integ.Restart();
         const SimTK::State& rs = integ.state();
@@ -1009,6 +1533,21 @@ Result<StabilityReport> CheckStability(const Scene& scene, const SceneGeometry& 
   if (report.first_mover >= 0) report.first_mover = scene.bodies[report.first_mover].id;
   report.wall_time = wall_seconds();
   return report;
+}
+
+}  // namespace
+
+Result<StabilityReport> CheckStability(const Scene& scene, const SceneGeometry& geometry,
+                                       uint64_t mask, const StabilityOptions& options,
+                                       const CancelToken& cancel) {
+  return RunCheck(scene, geometry, mask, options, cancel, nullptr);
+}
+
+Result<StabilityReport> CheckStabilityAudited(const Scene& scene, const SceneGeometry& geometry,
+                                              uint64_t mask, const StabilityOptions& options,
+                                              JacobianAudit* audit) {
+  *audit = JacobianAudit();
+  return RunCheck(scene, geometry, mask, options, CancelToken(), audit);
 }
 
 }  // namespace dismantle

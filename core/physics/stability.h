@@ -75,6 +75,11 @@ struct StabilityReport {
   double wall_time = 0.0;          ///< s
   int64_t steps = 0;               ///< integrator steps taken
   int64_t realizations = 0;        ///< force evaluations (the machine-independent cost)
+  int64_t jacobians = 0;           ///< Newton matrices built
+  /// The part of `realizations` spent building Newton matrices by differencing Simbody (only
+  /// when the contact model cannot, see JacobianAudit).
+  int64_t jacobian_realizations = 0;
+  int64_t factorizations = 0;  ///< LU factorizations of the Newton matrix
 };
 
 /// Checks whether configuration `mask` (bit i = body index i present; fixed bodies are always
@@ -85,5 +90,22 @@ struct StabilityReport {
 Result<StabilityReport> CheckStability(const Scene& scene, const SceneGeometry& geometry,
                                        uint64_t mask, const StabilityOptions& options,
                                        const CancelToken& cancel = CancelToken());
+
+/// What CheckStabilityAudited found about the Newton matrices. The check builds them by
+/// differencing its own model of the free bodies' equations of motion (contacts, gravity, the
+/// settle damper, Newton-Euler); the audit differences the Simbody system as well, with the same
+/// increments, and compares.
+struct JacobianAudit {
+  int64_t compared = 0;      ///< Newton matrices built both ways
+  int64_t fallbacks = 0;     ///< built by differencing Simbody only: the model disagreed with it
+  double max_error = 0.0;    ///< largest column difference / that column's largest entry
+  int64_t realizations = 0;  ///< Simbody evaluations spent on the comparison (not reported)
+};
+
+/// CheckStability with the audit above (for tests and benchmarks; slower). The verdict and
+/// report are those of CheckStability.
+Result<StabilityReport> CheckStabilityAudited(const Scene& scene, const SceneGeometry& geometry,
+                                              uint64_t mask, const StabilityOptions& options,
+                                              JacobianAudit* audit);
 
 }  // namespace dismantle

@@ -6,10 +6,12 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <thread>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -271,6 +273,61 @@ TEST(StabilityTest, AsapBeamWithoutPostFalls) {
   ASSERT_TRUE(report.has_value());
   EXPECT_FALSE(report->stable);
   EXPECT_EQ(report->first_mover, 0);
+}
+
+// A ball resting on a box (sphere-polytope contact).
+Scene BallOnBox() {
+  Scene scene;
+  scene.name = "balls";
+  scene.bodies.push_back(
+      testing::MakeBox(1, Eigen::Vector3d(0.1, 0.1, 0.1), Eigen::Vector3d(0, 0, 0.05)));
+  Body ball =
+      testing::MakeBox(2, Eigen::Vector3d(0.06, 0.06, 0.06), Eigen::Vector3d(0.001, 0, 0.13));
+  const double r = 0.03;
+  ball.shape = SphereShape{r};
+  ball.mass_properties.mass = 500 * 4.0 / 3.0 * M_PI * r * r * r;
+  ball.mass_properties.I_Bcm =
+      Eigen::Matrix3d::Identity() * 0.4 * ball.mass_properties.mass * r * r;
+  scene.bodies.push_back(ball);
+  return scene;
+}
+
+// The Newton matrices come from the check's own model of the equations of motion; differencing
+// the Simbody system itself, with the same increments, gives the same columns, on every kind of
+// contact (box faces and edges, cylinders, meshes, balls, fixed bodies, the ground, the settle
+// damper and after it), and the audit changes nothing in the check.
+TEST(StabilityTest, NewtonMatrixModelMatchesSimbody) {
+  std::vector<Case> cases = AllCases(6, 7);
+  cases.push_back({"balls", "ball on box", BallOnBox(), 0b11, false, 0.0});
+  for (const char* name : {"experiment4.json", "asap_beam.json"}) {
+    auto scene = LoadExample(name);
+    ASSERT_TRUE(scene.has_value()) << scene.error().ToString();
+    cases.push_back({"example", name, *scene, scene->MovableMask(), true, 0.0});
+  }
+  double worst = 0.0;
+  int64_t compared = 0;
+  for (const Case& c : cases) {
+    auto geometry = BuildSceneGeometry(c.scene);
+    ASSERT_TRUE(geometry.has_value()) << geometry.error().ToString();
+    auto plain = CheckStability(c.scene, **geometry, c.mask, StabilityOptions{});
+    JacobianAudit audit;
+    auto audited = CheckStabilityAudited(c.scene, **geometry, c.mask, StabilityOptions{}, &audit);
+    ASSERT_TRUE(plain.has_value() && audited.has_value()) << c.family << " " << c.name;
+    const std::string what = c.family + " " + c.name;
+    EXPECT_EQ(audited->stable, plain->stable) << what;
+    EXPECT_EQ(audited->steps, plain->steps) << what;
+    EXPECT_EQ(audited->realizations, plain->realizations) << what;
+    EXPECT_EQ(audited->jacobians, plain->jacobians) << what;
+    EXPECT_EQ(audit.compared, plain->jacobians) << what;
+    EXPECT_EQ(audit.fallbacks, 0) << what;
+    EXPECT_EQ(plain->jacobian_realizations, 0) << what;
+    EXPECT_LT(audit.max_error, 1e-3) << what;
+    worst = std::max(worst, audit.max_error);
+    compared += audit.compared;
+  }
+  EXPECT_GT(compared, 100);
+  std::printf("%lld Newton matrices compared, largest column difference %.2g\n",
+              static_cast<long long>(compared), worst);
 }
 
 }  // namespace
