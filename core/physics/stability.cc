@@ -836,6 +836,8 @@ class BodyIntegrator final : public SimTK::CPodesSystem {
 
   /// Restarts the integration from the (modified) reported state.
   void Restart() {
+    steps_before_ = steps();
+    factorizations_before_ = factorizations();
     system_.realize(state_, SimTK::Stage::Acceleration);
     Check(cpodes_.reInit(*this, state_.getTime(), state_.getY(), state_.getYDot(),
                          SimTK::CPodes::WeightFunction, rel_tol_, &abs_tol_),
@@ -872,15 +874,16 @@ class BodyIntegrator final : public SimTK::CPodesSystem {
   /// Also differences Simbody at every Newton matrix and records the difference in `audit`.
   void SetAudit(JacobianAudit* audit) { audit_ = audit; }
   int64_t jacobian_realizations() const { return jacobian_realizations_; }
+  /// LU factorizations and steps since Initialize (CPodes' own counters restart at reInit).
   int64_t factorizations() {
     int n = 0;
     cpodes_.getNumLinSolvSetups(&n);
-    return n;
+    return factorizations_before_ + n;
   }
   int64_t steps() {
     int n = 0;
     cpodes_.getNumSteps(&n);
-    return n;
+    return steps_before_ + n;
   }
 
   // Error weights 1 / (rtol |y_i| + atol), as CPodes' own, except for positions: their
@@ -1141,6 +1144,8 @@ class BodyIntegrator final : public SimTK::CPodesSystem {
   int64_t jacobians_ = 0;
   int64_t jacobian_realizations_ = 0;
   int64_t fallbacks_ = 0;
+  int64_t steps_before_ = 0;
+  int64_t factorizations_before_ = 0;
   JacobianModel* model_ = nullptr;
   JacobianAudit* audit_ = nullptr;
 };

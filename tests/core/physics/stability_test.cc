@@ -275,6 +275,46 @@ TEST(StabilityTest, AsapBeamWithoutPostFalls) {
   EXPECT_EQ(report->first_mover, 0);
 }
 
+// Two box-on-box stacks 1 m apart, the far one shifted so that its top box tips when `tips`.
+Scene TwoStacks(bool tips) {
+  Scene scene;
+  scene.name = "two stacks";
+  const Eigen::Vector3d cube(0.1, 0.1, 0.1);
+  scene.bodies.push_back(testing::MakeBox(1, cube, Eigen::Vector3d(0, 0, 0.05)));
+  scene.bodies.push_back(testing::MakeBox(2, cube, Eigen::Vector3d(0.02, 0, 0.15)));
+  scene.bodies.push_back(testing::MakeBox(3, cube, Eigen::Vector3d(1, 0, 0.05)));
+  scene.bodies.push_back(
+      testing::MakeBox(4, cube, Eigen::Vector3d(1 + (tips ? 0.06 : -0.02), 0, 0.15)));
+  return scene;
+}
+
+// Bodies that touch nothing of each other are checked as separate islands: the verdict and the
+// counters of a configuration are those of its islands checked alone, and a stable check always
+// ends at T (a restart never skips ahead).
+TEST(StabilityTest, IslandsAreCheckedApart) {
+  for (bool tips : {false, true}) {
+    const Scene scene = TwoStacks(tips);
+    auto geometry = BuildSceneGeometry(scene);
+    ASSERT_TRUE(geometry.has_value());
+    auto both = CheckStability(scene, **geometry, 0b1111, StabilityOptions{});
+    auto near = CheckStability(scene, **geometry, 0b0011, StabilityOptions{});
+    auto far = CheckStability(scene, **geometry, 0b1100, StabilityOptions{});
+    ASSERT_TRUE(both.has_value() && near.has_value() && far.has_value());
+    EXPECT_TRUE(near->stable) << near->reason;
+    EXPECT_DOUBLE_EQ(near->simulated_time, StabilityOptions{}.simulated_time);
+    EXPECT_EQ(far->stable, !tips) << far->reason;
+    EXPECT_EQ(both->stable, !tips);
+    EXPECT_EQ(both->realizations, near->realizations + far->realizations);
+    EXPECT_EQ(both->steps, near->steps + far->steps);
+    if (tips) {
+      EXPECT_EQ(both->first_mover, 4);
+      EXPECT_EQ(both->reason, far->reason);
+    } else {
+      EXPECT_DOUBLE_EQ(both->simulated_time, StabilityOptions{}.simulated_time);
+    }
+  }
+}
+
 // A ball resting on a box (sphere-polytope contact).
 Scene BallOnBox() {
   Scene scene;
