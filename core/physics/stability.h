@@ -48,8 +48,7 @@ struct StabilityOptions {
   double hunt_crossley = 100.0;        ///< dissipation c, s/m
   double transition_velocity = 1e-4;   ///< friction regularisation, m/s
   double penetration_tolerance = 0.0;  ///< initial overlap ignored by the contact force, m
-  /// Initial pre-load: each body starts this many times its static sink deeper (the load
-  /// through its bottom over its contact stiffness, plus the sink of what it rests on), so the
+  /// Initial pre-load: each body starts this many contact sinks deeper per stack level, so the
   /// contacts are engaged from the first step (0 disables it).
   double initial_preload = 1.0;
   int cylinder_sides = 16;

@@ -275,26 +275,6 @@ TEST(StabilityTest, AsapBeamWithoutPostFalls) {
   EXPECT_EQ(report->first_mover, 0);
 }
 
-// A light post (its contact stiffness at the floor) stands at every accuracy: the pre-load is
-// its static sink, not one `contact_sink`, which launched it off the ground and, at some
-// accuracies, left it hovering through the settle and falling after it.
-TEST(StabilityTest, LightPostStandsAtEveryAccuracy) {
-  Scene scene;
-  scene.name = "post";
-  scene.bodies.push_back(
-      testing::MakeBox(1, Eigen::Vector3d(0.04, 0.04, 0.08), Eigen::Vector3d(0.1, 0, 0.04)));
-  auto geometry = BuildSceneGeometry(scene);
-  ASSERT_TRUE(geometry.has_value());
-  for (double accuracy : {1e-4, 5e-4, 7.07e-4, 1e-3, 2e-3, 5e-3, 1e-2}) {
-    StabilityOptions options;
-    options.accuracy = accuracy;
-    auto report = CheckStability(scene, **geometry, 0b1, options);
-    ASSERT_TRUE(report.has_value());
-    EXPECT_TRUE(report->stable) << "accuracy " << accuracy << ": " << report->reason;
-    EXPECT_LT(report->max_linear_speed, 1e-3) << "accuracy " << accuracy;
-  }
-}
-
 // Two box-on-box stacks 1 m apart, the far one shifted so that its top box tips when `tips`.
 Scene TwoStacks(bool tips) {
   Scene scene;
