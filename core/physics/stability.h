@@ -96,9 +96,11 @@ Result<StabilityReport> CheckStability(const Scene& scene, const SceneGeometry& 
 /// settle damper, Newton-Euler); the audit differences the Simbody system as well, with the same
 /// increments, and compares.
 struct JacobianAudit {
-  int64_t compared = 0;      ///< Newton matrices built both ways
-  int64_t fallbacks = 0;     ///< built by differencing Simbody only: the model disagreed with it
-  double max_error = 0.0;    ///< largest column difference / that column's largest entry
+  int64_t compared = 0;   ///< Newton matrices built both ways
+  int64_t fallbacks = 0;  ///< built by differencing Simbody only: the model disagreed with it
+  /// Largest column difference over (that column's largest entry + 1e-4 x the matrix's largest
+  /// entry): columns far below the matrix's scale are compared at that scale.
+  double max_error = 0.0;
   int64_t realizations = 0;  ///< Simbody evaluations spent on the comparison (not reported)
 };
 

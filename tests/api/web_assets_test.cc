@@ -158,19 +158,25 @@ TEST_F(WebAssetsTest, AssetsHaveTheirContentTypes) {
   EXPECT_EQ(dut.size(), 4u);
 }
 
+// A problem+json answer with this status, urn:dismantle:problem:<type>, and `detail_part` in
+// its detail.
+void ExpectProblem(const HttpResponse& r, int status, const std::string& type,
+                   const std::string& detail_part) {
+  EXPECT_EQ(r.status, status) << r.body;
+  EXPECT_EQ(r.content_type, "application/problem+json");
+  const json problem = json::parse(r.body);
+  EXPECT_EQ(problem["type"], "urn:dismantle:problem:" + type);
+  EXPECT_EQ(problem["status"], status);
+  EXPECT_NE(problem["detail"].get<std::string>().find(detail_part), std::string::npos) << r.body;
+}
+
 // An unknown name is a 404 problem; names that look like paths, hidden files, files without a
 // known extension, files in subfolders and files outside the roots are all unknown names.
 TEST_F(WebAssetsTest, OnlyKnownNamesAreServed) {
   const WebAssets dut = Load();
   Router router;
   dut.Register(router);
-  const HttpResponse r = Get(router, "/assets/missing.js");
-  EXPECT_EQ(r.status, 404);
-  EXPECT_EQ(r.content_type, "application/problem+json");
-  const json problem = json::parse(r.body);
-  EXPECT_EQ(problem["type"], "urn:dismantle:problem:not-found");
-  EXPECT_EQ(problem["status"], 404);
-  EXPECT_NE(problem["detail"].get<std::string>().find("missing.js"), std::string::npos);
+  ExpectProblem(Get(router, "/assets/missing.js"), 404, "not-found", "missing.js");
 
   for (const char* path : kNotServed) {
     const HttpResponse reply = Get(router, path);
@@ -211,13 +217,7 @@ TEST_F(WebAssetsTest, MissingIndexMakesRootUnavailable) {
   EXPECT_NE(dut.problem().find(missing), std::string::npos) << dut.problem();
   Router router;
   dut.Register(router);
-  const HttpResponse r = Get(router, "/");
-  EXPECT_EQ(r.status, 503);
-  EXPECT_EQ(r.content_type, "application/problem+json");
-  const json problem = json::parse(r.body);
-  EXPECT_EQ(problem["type"], "urn:dismantle:problem:viewer-unavailable");
-  EXPECT_EQ(problem["status"], 503);
-  EXPECT_NE(problem["detail"].get<std::string>().find(missing), std::string::npos) << r.body;
+  ExpectProblem(Get(router, "/"), 503, "viewer-unavailable", missing);
   EXPECT_EQ(Get(router, "/assets/app.js").status, 200);
   EXPECT_EQ(Get(router, "/vendor/three.module.js").status, 200);
 }
