@@ -1,7 +1,11 @@
 # Dismantle server image: Debian 12 packages, Release build, `dismantle` as the entry point.
 #   docker build -t dismantle .
-#   docker run --rm -p 8080:8080 -v dismantle-data:/data dismantle   # the server, examples loaded
+#   docker run --rm -p 127.0.0.1:8080:8080 -v dismantle-data:/data dismantle   # the server, examples loaded
 #   docker run --rm -v "$PWD:/work" dismantle check /work/scene.json --json
+# Exposure: the API has no authentication yet. Inside the container the server listens on
+# 0.0.0.0 (it must, for a published port to reach it); publish it on the host's loopback only
+# (127.0.0.1:8080:8080, as above). `-p 8080:8080` or `-P` would open it to every network the
+# host is on: anyone who reaches it can store scenes, run plans and delete everything.
 FROM debian:12
 
 WORKDIR /src
@@ -9,11 +13,10 @@ COPY scripts/install-deps.sh /src/scripts/install-deps.sh
 # Dependencies first, in their own layer, so that source edits do not reinstall packages.
 RUN DISMANTLE_WITH_NODE=1 scripts/install-deps.sh && rm -rf /var/lib/apt/lists/*
 
+# .dockerignore keeps build trees, node_modules and databases out of the context. The viewer's
+# three and cytoscape come from package-lock.json (served from /src/node_modules).
 COPY . /src
-# A host build tree copied along would carry a CMakeCache.txt for another source path. The
-# viewer's three and cytoscape come from package-lock.json (served from /src/node_modules).
-RUN rm -rf /src/build /src/build-* /src/node_modules \
-    && cd /src && npm ci --omit=dev --no-audit --no-fund \
+RUN cd /src && npm ci --omit=dev --no-audit --no-fund \
     && cmake -S /src -B /src/build -G Ninja -DCMAKE_BUILD_TYPE=Release \
        -DDISMANTLE_BUILD_TESTS=OFF -DDISMANTLE_BUILD_BENCH=OFF \
     && cmake --build /src/build -j2 --target dismantle

@@ -14,7 +14,10 @@ export class ApiError extends Error {
 
 async function request(method, path, body, headers = {}) {
   const init = {method, headers: {Accept: 'application/json', ...headers}};
-  if (body !== undefined) {
+  if (body instanceof ArrayBuffer) {
+    init.body = body;
+    init.headers['Content-Type'] = 'application/octet-stream';
+  } else if (body !== undefined) {
     init.body = typeof body === 'string' ? body : JSON.stringify(body);
     init.headers['Content-Type'] = 'application/json';
   }
@@ -40,6 +43,8 @@ async function request(method, path, body, headers = {}) {
 export const api = {
   get: async (path) => (await request('GET', path)).data,
   post: (path, body) => request('POST', path, body),
+  /** POSTs raw bytes (an ArrayBuffer), e.g. a mesh file to /v1/meshes?format=obj. */
+  postBytes: (path, bytes) => request('POST', path, bytes),
   del: (path) => request('DELETE', path),
 
   /** Every item of a paged listing (page_token / next_page_token), up to `limit` items. */

@@ -6,6 +6,7 @@ import {api, ApiError, idFromLocation} from '/assets/api.js';
 import {SceneView} from '/assets/scene3d.js';
 import {GraphView} from '/assets/graphview.js';
 import * as masks from '/assets/masks.js';
+import {matchMeshFiles, meshFileRefs, meshFormat, withMeshIds} from '/assets/meshfiles.js';
 import {buildTimeline, Player} from '/assets/motion.js';
 
 /** Graphs larger than this are shown by their first levels only. */
@@ -32,6 +33,7 @@ const state = {
   planState: null,     // how the last plan started here ended
   progressEvents: 0,   // progress documents received for it
   errors: [],          // messages shown to the user
+  uploadedMeshes: null,  // {file name: mesh id} of the last scene uploaded with its mesh files
 };
 
 const view3d = new SceneView($('view3d'), {onPick: (id) => selectBody(id)});
@@ -129,6 +131,64 @@ async function selectScene(id) {
     if (state.selectedBody !== null) selectBody(state.selectedBody);
   }).catch((e) => showError(e, 'Contacts'));
   await refreshPlans(true);
+}
+
+/**
+ * Stores what the user gave (picked or dropped): one scene JSON, with the OBJ/STL files that its
+ * meshes name by "file". Each such file is uploaded (POST /v1/meshes) and its name replaced by
+ * the mesh id before the scene is posted. Files the scene names but that were not given are
+ * listed by pointer and nothing is stored.
+ */
+async function uploadFiles(fileList) {
+  const files = [...fileList];
+  clearError();
+  const scenes = files.filter((f) => !meshFormat(f.name));
+  if (scenes.length !== 1) {
+    const detail = scenes.length === 0
+        ? 'give a scene JSON together with the mesh files it names'
+        : `give one scene JSON at a time, not ${scenes.length} (${scenes.map((f) => f.name).join(', ')})`;
+    showError(new ApiError(0, {title: 'Nothing uploaded', detail}), 'Upload');
+    return;
+  }
+  const sceneFile = scenes[0];
+  const text = await sceneFile.text();
+  let scene = null;
+  try {
+    scene = JSON.parse(text);
+  } catch {
+    // Not JSON: the server says where it breaks.
+  }
+  const refs = meshFileRefs(scene);
+  if (refs.length === 0) return uploadScene(text, sceneFile.name);
+
+  const {files: meshFiles, missing, unused} = matchMeshFiles(refs, files.filter((f) => f !== sceneFile));
+  if (missing.length > 0) {
+    const names = [...new Set(refs.filter((r) => !meshFiles.has(r.name)).map((r) => r.name))];
+    showError(new ApiError(0, {
+      title: 'Mesh files missing',
+      detail: `${sceneFile.name} names ${names.length} mesh file${names.length > 1 ? 's' : ''} ` +
+              `that ${names.length > 1 ? 'were' : 'was'} not given with it: ${names.join(', ')}. ` +
+              'Pick or drop the scene together with its OBJ/STL files; nothing was stored.',
+      errors: missing,
+    }), `Upload of ${sceneFile.name}`);
+    return;
+  }
+  const ids = new Map();
+  let k = 0;
+  for (const [name, file] of meshFiles) {
+    setStatus(`uploading mesh ${++k} of ${meshFiles.size}: ${name}…`);
+    try {
+      const {data} = await api.postBytes(`/v1/meshes?format=${meshFormat(name)}`, await file.arrayBuffer());
+      ids.set(name, data.id);
+    } catch (e) {
+      setStatus('');
+      showError(e, `Upload of ${name} (no scene stored)`);
+      return;
+    }
+  }
+  state.uploadedMeshes = Object.fromEntries(ids);
+  const note = unused.length ? ` (not named by the scene: ${unused.join(', ')})` : '';
+  await uploadScene(JSON.stringify(withMeshIds(scene, ids)), `${sceneFile.name} with ${ids.size} meshes${note}`);
 }
 
 async function uploadScene(text, filename) {
@@ -604,8 +664,7 @@ function renderMotionFrame(frame, t) {
 function wire() {
   $('scene-select').addEventListener('change', (e) => selectScene(e.target.value).catch((x) => showError(x, 'Scene')));
   $('upload').addEventListener('change', async (e) => {
-    const file = e.target.files[0];
-    if (file) await uploadScene(await file.text(), file.name);
+    if (e.target.files.length) await uploadFiles(e.target.files);
     e.target.value = '';
   });
   let dragDepth = 0;
@@ -622,8 +681,7 @@ function wire() {
     e.preventDefault();
     dragDepth = 0;
     $('drop-overlay').hidden = true;
-    const file = e.dataTransfer.files[0];
-    if (file) await uploadScene(await file.text(), file.name);
+    if (e.dataTransfer.files.length) await uploadFiles(e.dataTransfer.files);
   });
   $('errors-close').addEventListener('click', clearError);
   $('scene-delete').addEventListener('click', deleteScene);

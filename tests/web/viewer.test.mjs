@@ -4,6 +4,7 @@
 // without freezing the page. Every test ends with no console or page errors.
 
 import assert from 'node:assert/strict';
+import {createHash} from 'node:crypto';
 import {readFileSync} from 'node:fs';
 import {join} from 'node:path';
 import {after, before, describe, test} from 'node:test';
@@ -12,6 +13,11 @@ import {apiJson, launchBrowser, openPage, pageState, screenshot, SOURCE_DIR, sta
   from './harness.mjs';
 
 const WAIT = {timeout: 90000};
+
+/** The ASAP beam's five OBJ parts (real CAD data, ../shared/data) and a scene naming them by file. */
+const BEAM_DIR = join(SOURCE_DIR, '../shared/data/asap_beam_assembly');
+const BEAM_PARTS = ['0.obj', '1.obj', '2.obj', '3.obj', '6.obj'];
+const BEAM_SCENE = join(SOURCE_DIR, 'examples/asap_beam.json');
 
 const CUBE_OBJ = 'v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nv 0.1 0.1 0\nv 0 0 0.1\nv 0.1 0 0.1\nv 0 0.1 0.1\n' +
     'v 0.1 0.1 0.1\nf 1 3 4\nf 1 4 2\nf 5 6 8\nf 5 8 7\nf 1 2 6\nf 1 6 5\nf 3 7 8\nf 3 8 4\n' +
@@ -328,6 +334,50 @@ describe('viewer', () => {
                                window.dismantle.state.viewerReady, options, WAIT);
     assert.equal((await apiJson(server.url, 'GET', `/v1/scenes/${shown}`)).status, 404);
     assert.notEqual((await pageState(page)).sceneId, shown);
+    noProblems();
+  });
+
+  test('a scene picked with its OBJ files has each mesh uploaded and named by id; a missing one stores nothing', async () => {
+    const meshRequests = [];
+    const onRequest = (r) => {
+      if (new URL(r.url()).pathname === '/v1/meshes') meshRequests.push(r.url());
+    };
+    page.on('request', onRequest);
+    const before = (await apiJson(server.url, 'GET', '/v1/scenes')).data.items.length;
+
+    // Without 6.obj: the page names it and stores nothing, not even the other meshes.
+    const errorsBefore = (await pageState(page)).errors.length;
+    await page.setInputFiles('#upload', [BEAM_SCENE, ...BEAM_PARTS.slice(0, 4).map((f) => join(BEAM_DIR, f))]);
+    await page.waitForFunction((n) => window.dismantle.state.errors.length > n, errorsBefore, WAIT);
+    const error = (await pageState(page)).errors.at(-1);
+    assert.equal(error.title, 'Mesh files missing');
+    assert.match(error.detail, /names 1 mesh file that was not given with it: 6\.obj\./);
+    assert.deepEqual(error.errors.map((e) => e.pointer), ['/bodies/4/shape/file']);
+    assert.match(await page.textContent('#errors-list'), /\/bodies\/4\/shape\/file.*6\.obj was not given/);
+    assert.deepEqual(meshRequests, []);
+    assert.equal((await apiJson(server.url, 'GET', '/v1/scenes')).data.items.length, before);
+
+    // With all five: five uploads, then the scene, shown in 3D.
+    await page.setInputFiles('#upload', [BEAM_SCENE, ...BEAM_PARTS.map((f) => join(BEAM_DIR, f))]);
+    await page.waitForFunction(() => window.dismantle.state.viewerReady &&
+                               window.dismantle.state.scene.name === 'ASAP beam assembly (CAD, 5 parts)', null, WAIT);
+    page.off('request', onRequest);
+    assert.equal(meshRequests.length, 5);
+    assert.equal(await page.isVisible('#errors'), false);
+    const {sceneId, uploadedMeshes} = await pageState(page);
+    // Content-addressed: each id is the SHA-256 of the file's bytes.
+    const sha = (f) => createHash('sha256').update(readFileSync(join(BEAM_DIR, f))).digest('hex');
+    assert.deepEqual(uploadedMeshes, Object.fromEntries(BEAM_PARTS.map((f) => [f, sha(f)])));
+    const stored = (await apiJson(server.url, 'GET', `/v1/scenes/${sceneId}`)).data;
+    assert.deepEqual(stored.bodies.map((b) => [b.id, b.shape.type, b.shape.mesh, b.shape.scale, b.shape.file]),
+                     [0, 1, 2, 3, 6].map((id) => [id, 'mesh', sha(`${id}.obj`), 0.01, undefined]));
+    assert.equal((await apiJson(server.url, 'GET', '/v1/scenes')).data.items.length, before + 1);
+    const drawn = await page.evaluate(() => [...window.dismantle.view3d.bodies.keys()]);
+    assert.deepEqual(drawn.sort((a, b) => a - b), [0, 1, 2, 3, 6]);
+    await page.click('#plan-start');  // a reason to look at it: the beam's plan, drawn with its graph
+    await page.waitForFunction(() => window.dismantle.state.planState === 'succeeded' &&
+                               window.dismantle.state.graphReady, null, {timeout: 300000});
+    await screenshot(page, '07-asap-beam');
     noProblems();
   });
 
