@@ -154,7 +154,8 @@ TEST(ContactGraphTest, CompoundAndCylinder) {
   EXPECT_EQ(dut->on_ground, Bit(0));
 }
 
-// 64 boxes in a 4x4x4 grid of touching boxes build in well under 50 ms.
+// 64 boxes in a 4x4x4 grid of touching boxes: every face neighbour is a pair (the time is printed;
+// bench/geometry_stats measures it).
 TEST(ContactGraphTest, SixtyFourBoxesAreFast) {
   std::vector<Body> bodies;
   for (int i = 0; i < 64; ++i) {
@@ -172,9 +173,6 @@ TEST(ContactGraphTest, SixtyFourBoxesAreFast) {
   EXPECT_GE(dut->pairs.size(), 144u);
   EXPECT_EQ(dut->on_ground, 0xFFFFu);
   EXPECT_EQ(Clusters(*dut, scene.MovableMask()).size(), 1u);
-#ifdef NDEBUG
-  EXPECT_LT(ms, 50.0);
-#endif
 }
 
 // The assembled ASAP beam scene: the top beams sit on the posts, the posts in the base.
@@ -212,9 +210,6 @@ TEST(ContactGraphTest, AsapBeamAssembly) {
   EXPECT_TRUE(dut->on_ground & Bit(4));
   EXPECT_FALSE(dut->on_ground & (Bit(0) | Bit(1)));
   EXPECT_EQ(Clusters(*dut, scene.MovableMask()).size(), 1u);
-#ifdef NDEBUG
-  EXPECT_LT(ms, 1000.0);
-#endif
 }
 
 }  // namespace

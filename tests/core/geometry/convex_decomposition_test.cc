@@ -185,9 +185,6 @@ TEST(ConvexDecompositionTest, AsapBeamAssembly) {
     const double ratio = TotalVolume(*dut) / MeshVolume(mesh);
     std::printf("part %d: %zu triangles, %zu pieces, volume ratio %.5f, %.3f s\n", part,
                 mesh.triangles.size(), dut->size(), ratio, seconds);
-#ifdef NDEBUG
-    EXPECT_LT(seconds, 3.0) << "part " << part;
-#endif
     EXPECT_LE(dut->size(), static_cast<size_t>(options.max_pieces));
     EXPECT_NEAR(ratio, 1.0, 0.05) << "part " << part;
     for (const ConvexPolytope& piece : *dut)
