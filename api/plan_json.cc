@@ -18,6 +18,11 @@ std::string PlanSummaryObjectJson(const PlanResult& result, const Scene& scene,
   summary["decided_by_B"] = c.decided_by_b;
   summary["decided_by_C"] = c.decided_by_c;
   summary["evaluated"] = c.evaluated;
+  summary["undecided"] = c.undecided;
+  nlohmann::json undecided = nlohmann::json::array();
+  for (uint64_t mask : c.undecided_configurations)
+    undecided.push_back(MaskHex(mask));
+  summary["undecided_configurations"] = std::move(undecided);
   summary["wall_seconds"] = c.wall_seconds;
   summary["truncated"] = c.truncated;
   summary["truncated_reason"] = c.truncated_reason;

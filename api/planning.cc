@@ -168,10 +168,10 @@ Result<PlanResult> RunPlan(const Scene& scene, const std::vector<std::vector<int
   const std::shared_ptr<const SceneGeometry> shared = *geometry;
   const StabilityOptions stability_options = request.stability;
   StabilityFn stability = [&scene, shared, stability_options](
-                              uint64_t mask, const CancelToken& token) -> Result<bool> {
+                              uint64_t mask, const CancelToken& token) -> Result<Verdict> {
     auto report = CheckStability(scene, *shared, mask, stability_options, token);
     if (!report) return tl::unexpected(report.error());
-    return report->stable;
+    return report->verdict;
   };
   return BuildDisassemblyGraph(input, stability, options, runner, progress, cancel);
 }

@@ -45,12 +45,6 @@ json TimeOrNull(int64_t ms) {
   return ms > 0 ? json(Rfc3339(ms)) : json(nullptr);
 }
 
-std::string MaskString(uint64_t mask) {
-  char buf[24];
-  std::snprintf(buf, sizeof(buf), "0x%" PRIx64, mask);
-  return buf;
-}
-
 // "0x1f" (hex) or "31" (decimal).
 std::optional<uint64_t> ParseMaskText(const std::string& text) {
   if (text.empty() || text.size() > 20) return std::nullopt;
@@ -208,7 +202,7 @@ struct Service::LoadedGraph {
   }
   json Node(uint64_t mask) const {
     const NodePosition& p = layout.at(mask);
-    return json{{"mask", MaskString(mask)},
+    return json{{"mask", MaskHex(mask)},
                 {"bodies", Ids(mask)},
                 {"level", p.layer},
                 {"decided_by", DecisionName(graph.Find(mask)->decided_by)},
@@ -742,7 +736,7 @@ HttpResponse Service::GetGraph(const HttpRequest& req) {
   json j{{"id", lg.record.id},
          {"scene", lg.record.scene_id},
          {"job", lg.record.job_id},
-         {"root", MaskString(lg.graph.root())},
+         {"root", MaskHex(lg.graph.root())},
          {"nodes", lg.graph.size()},
          {"bodies", lg.body_ids},
          {"summary", json::parse(lg.record.summary_json, nullptr, false)},
@@ -805,7 +799,7 @@ HttpResponse Service::GetNode(const HttpRequest& req) {
   if (!g) return Problem(g.error());
   const LoadedGraph& lg = **g;
   if (!lg.graph.Contains(*mask)) {
-    return NotFound("configuration " + MaskString(*mask) + " is not a node of this graph");
+    return NotFound("configuration " + MaskHex(*mask) + " is not a node of this graph");
   }
   json j = lg.Node(*mask);
   j["sequences"] = lg.counter->Count(*mask).ToString();
@@ -813,12 +807,11 @@ HttpResponse Service::GetNode(const HttpRequest& req) {
   for (uint64_t c : lg.graph.Children(*mask)) {
     const int removed = __builtin_ctzll(*mask & ~c);
     children.push_back(
-        {{"mask", MaskString(c)}, {"removed", lg.body_ids[static_cast<size_t>(removed)]}});
+        {{"mask", MaskHex(c)}, {"removed", lg.body_ids[static_cast<size_t>(removed)]}});
   }
   for (uint64_t p : lg.graph.Parents(*mask)) {
     const int added = __builtin_ctzll(p & ~*mask);
-    parents.push_back(
-        {{"mask", MaskString(p)}, {"added", lg.body_ids[static_cast<size_t>(added)]}});
+    parents.push_back({{"mask", MaskHex(p)}, {"added", lg.body_ids[static_cast<size_t>(added)]}});
   }
   j["children"] = std::move(children);
   j["parents"] = std::move(parents);
@@ -889,7 +882,7 @@ HttpResponse Service::ListSequences(const HttpRequest& req) {
     from = *v;
   }
   if (!lg.graph.Contains(from)) {
-    return BadParameter("from", MaskString(from) + " is not a node of this graph");
+    return BadParameter("from", MaskHex(from) + " is not a node of this graph");
   }
   std::vector<std::pair<int, int>> before;
   if (const std::string* b = req.Query("before"); b && !b->empty()) {
@@ -933,7 +926,7 @@ HttpResponse Service::ListSequences(const HttpRequest& req) {
     next += BigUint(used);
     scanned += before.empty() ? 1 : used;
   }
-  json j{{"items", items}, {"from", MaskString(from)}};
+  json j{{"items", items}, {"from", MaskHex(from)}};
   if (before.empty()) j["total"] = total.ToString();
   if (next < total) j["next_page_token"] = next.ToString();
   return Json(200, j.dump());
@@ -974,7 +967,7 @@ HttpResponse Service::PostQuery(const HttpRequest& req) {
     if (!m) {
       bad.push_back({pointer, "must be a mask string such as \"0x1f\""});
     } else if (!lg.graph.Contains(*m)) {
-      bad.push_back({pointer, MaskString(*m) + " is not a node of this graph"});
+      bad.push_back({pointer, MaskHex(*m) + " is not a node of this graph"});
       return std::nullopt;
     }
     return m;
@@ -990,11 +983,11 @@ HttpResponse Service::PostQuery(const HttpRequest& req) {
     return index;
   };
   auto path_json = [&](uint64_t from, const Sequence& removals) {
-    json path = json::array({MaskString(from)});
+    json path = json::array({MaskHex(from)});
     uint64_t m = from;
     for (int index : removals) {
       m &= ~(uint64_t{1} << index);
-      if (m != 0) path.push_back(MaskString(m));
+      if (m != 0) path.push_back(MaskHex(m));
     }
     return path;
   };
@@ -1064,7 +1057,7 @@ HttpResponse Service::PostQuery(const HttpRequest& req) {
       out["found"] = true;
       json masks = json::array(), removed = json::array();
       for (size_t i = 0; i < path->size(); ++i) {
-        masks.push_back(MaskString((*path)[i]));
+        masks.push_back(MaskHex((*path)[i]));
         if (i > 0) {
           const int index = __builtin_ctzll((*path)[i - 1] & ~(*path)[i]);
           removed.push_back(lg.body_ids[static_cast<size_t>(index)]);

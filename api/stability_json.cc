@@ -48,6 +48,7 @@ constexpr DoubleField kDoubleFields[] = {
 constexpr IntField kIntFields[] = {
     {"cylinder_sides", &StabilityOptions::cylinder_sides},
     {"bdf_max_order", &StabilityOptions::bdf_max_order},
+    {"max_fallbacks", &StabilityOptions::max_fallbacks},
 };
 
 }  // namespace
@@ -129,6 +130,7 @@ std::string StabilityOptionsToJson(const StabilityOptions& options) {
 
 std::string StabilityReportToJson(const StabilityReport& report, const std::vector<int>& bodies) {
   Json j;
+  j["verdict"] = std::string(VerdictName(report.verdict));
   j["stable"] = report.stable;
   j["first_mover"] = report.first_mover >= 0 ? Json(report.first_mover) : Json(nullptr);
   j["reason"] = report.reason;
@@ -138,6 +140,8 @@ std::string StabilityReportToJson(const StabilityReport& report, const std::vect
   j["wall_time"] = report.wall_time;
   j["steps"] = report.steps;
   j["realizations"] = report.realizations;
+  j["attempts"] = report.attempts;
+  j["fallback"] = report.fallback;
   j["bodies"] = bodies;
   return j.dump();
 }

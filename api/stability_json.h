@@ -26,8 +26,9 @@ Result<StabilityOptions> ParseStabilityOptions(std::string_view json_object,
 /// The options as a JSON object (every field).
 std::string StabilityOptionsToJson(const StabilityOptions& options);
 
-/// The report as one JSON object: stable, first_mover (id or null), reason, max_linear_speed,
-/// max_angular_speed, simulated_time, wall_time, steps, plus `bodies` (the ids checked).
+/// The report as one JSON object: verdict ("stable", "unstable" or "undecided"), stable,
+/// first_mover (id or null), reason, max_linear_speed, max_angular_speed, simulated_time,
+/// wall_time, steps, realizations, attempts, fallback, plus `bodies` (the ids checked).
 std::string StabilityReportToJson(const StabilityReport& report, const std::vector<int>& bodies);
 
 }  // namespace dismantle

@@ -1,7 +1,8 @@
-// Stability-check benchmark: for every family of analytic cases, how many verdicts are right and
-// how long a check takes (mean and max wall time, one thread).
+// Stability-check benchmark: for every family of analytic cases, how many verdicts are right,
+// how many undecided, and how long a check takes (mean, median, p99 and max wall time, one
+// thread). The packed families (Jenga towers of 6, 12 and 18 levels) come after the others.
 //   stability_bench [--random N] [--large N] [--seed S] [--family NAME] [--verbose]
-//                   [--option NAME=VALUE ...] [--before]
+//                   [--packed-levels N] [--option NAME=VALUE ...] [--before]
 // --before also runs every case with the protocol as it was before the settle shortcuts (plain
 // Hunt-Crossley in the settle, no drive test, BDF order 5) and prints both, side by side.
 #include <algorithm>
@@ -24,6 +25,7 @@ int main(int argc, char** argv) {
   std::string only;
   bool verbose = false;
   bool before = false;
+  int packed_levels = 18;  // 0: no packed families
   dismantle::StabilityOptions options;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--random") && i + 1 < argc)
@@ -58,6 +60,8 @@ int main(int argc, char** argv) {
       options.hunt_crossley = std::atof(argv[++i]);
     else if (!std::strcmp(argv[i], "--before"))
       before = true;
+    else if (!std::strcmp(argv[i], "--packed-levels") && i + 1 < argc)
+      packed_levels = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--option") && i + 1 < argc) {
       const std::string arg = argv[++i];
       const size_t eq = arg.find('=');
@@ -74,8 +78,14 @@ int main(int argc, char** argv) {
     }
   }
   struct Row {
-    int cases = 0, correct = 0, false_stable = 0, false_unstable = 0;
+    int cases = 0, correct = 0, undecided = 0, false_stable = 0, false_unstable = 0;
     double sum = 0, max = 0, realizations = 0;
+    std::vector<double> times;
+  };
+  auto quantile = [](std::vector<double> v, double q) {
+    if (v.empty()) return 0.0;
+    std::sort(v.begin(), v.end());
+    return v[static_cast<size_t>(q * static_cast<double>(v.size() - 1) + 0.5)];
   };
   // Column 0: the options given; column 1 (with --before): the same without the shortcuts.
   dismantle::StabilityOptions old_options = options;
@@ -86,7 +96,12 @@ int main(int argc, char** argv) {
   std::map<std::string, Row> rows[2];
   std::vector<std::string> order;
   int wrong_total = 0;
-  for (const dismantle::testing::Case& c : dismantle::testing::AllCases(random, seed, large)) {
+  std::vector<dismantle::testing::Case> cases = dismantle::testing::AllCases(random, seed, large);
+  if (packed_levels > 0) {
+    for (dismantle::testing::Case& c : dismantle::testing::PackedCases(packed_levels))
+      cases.push_back(std::move(c));
+  }
+  for (const dismantle::testing::Case& c : cases) {
     if (!only.empty() && c.family != only) continue;
     auto geometry = dismantle::BuildSceneGeometry(c.scene);
     if (!geometry) {
@@ -104,12 +119,17 @@ int main(int argc, char** argv) {
       }
       Row& r = rows[col][c.family];
       ++r.cases;
-      const bool ok = report->stable == c.expected_stable;
+      const bool undecided = report->verdict == dismantle::Verdict::kUndecided;
+      const bool ok = !undecided && report->stable == c.expected_stable;
       r.correct += ok;
-      if (!ok) {
+      if (undecided) {
+        ++wrong_total;
+        ++r.undecided;
+      } else if (!ok) {
         ++wrong_total;
         (report->stable ? r.false_stable : r.false_unstable)++;
       }
+      r.times.push_back(report->wall_time);
       r.sum += report->wall_time;
       r.max = std::max(r.max, report->wall_time);
       r.realizations += report->realizations;
@@ -117,9 +137,9 @@ int main(int argc, char** argv) {
         std::printf(
             "%-6s %-16s %-22s expect %-8s got %-8s margin %+8.4f  %7.1f ms %6ld steps  %s\n",
             col == 0 ? "" : "before", c.family.c_str(), c.name.c_str(),
-            c.expected_stable ? "stable" : "unstable", report->stable ? "stable" : "unstable",
-            c.margin, report->wall_time * 1e3, static_cast<long>(report->steps),
-            report->reason.c_str());
+            c.expected_stable ? "stable" : "unstable",
+            std::string(dismantle::VerdictName(report->verdict)).c_str(), c.margin,
+            report->wall_time * 1e3, static_cast<long>(report->steps), report->reason.c_str());
       }
     }
   }
@@ -138,14 +158,16 @@ int main(int argc, char** argv) {
     return wrong_total == 0 ? 0 : 1;
   }
   std::printf(
-      "\n| family | cases | correct | false stable | false unstable | mean ms | max ms | mean "
-      "realizations |\n");
-  std::printf("|---|---|---|---|---|---|---|---|\n");
+      "\n| family | cases | correct | undecided | false stable | false unstable | mean ms | median "
+      "ms | p99 ms | max ms | max/median | mean realizations |\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
   for (const std::string& f : order) {
     const Row& r = rows[0][f];
-    std::printf("| %s | %d | %d | %d | %d | %.1f | %.1f | %.0f |\n", f.c_str(), r.cases, r.correct,
-                r.false_stable, r.false_unstable, 1e3 * r.sum / r.cases, 1e3 * r.max,
-                r.realizations / r.cases);
+    const double median = quantile(r.times, 0.5);
+    std::printf("| %s | %d | %d | %d | %d | %d | %.1f | %.1f | %.1f | %.1f | %.1f | %.0f |\n",
+                f.c_str(), r.cases, r.correct, r.undecided, r.false_stable, r.false_unstable,
+                1e3 * r.sum / r.cases, 1e3 * median, 1e3 * quantile(r.times, 0.99), 1e3 * r.max,
+                median > 0 ? r.max / median : 0.0, r.realizations / r.cases);
   }
   return wrong_total == 0 ? 0 : 1;
 }

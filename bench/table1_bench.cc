@@ -81,15 +81,16 @@ int main(int argc, char** argv) {
     input.contact_graph = &*contacts;
     const std::shared_ptr<const SceneGeometry> shared = *geometry;
     const Scene& model = *scene;
-    StabilityFn fn = [&model, shared, trace, stability](uint64_t mask,
-                                                        const CancelToken& token) -> Result<bool> {
+    StabilityFn fn = [&model, shared, trace, stability](
+                         uint64_t mask, const CancelToken& token) -> Result<Verdict> {
       auto report = CheckStability(model, *shared, mask, stability, token);
       if (!report) return tl::unexpected(report.error());
       if (trace) {
         std::fprintf(stderr,
                      "  check %#llx: %s, %lld evaluations (%lld in %lld Jacobians), %lld steps, "
                      "%lld LU, %.0f ms, t=%.2f s %s\n",
-                     static_cast<unsigned long long>(mask), report->stable ? "stable" : "unstable",
+                     static_cast<unsigned long long>(mask),
+                     std::string(VerdictName(report->verdict)).c_str(),
                      static_cast<long long>(report->realizations),
                      static_cast<long long>(report->jacobian_realizations),
                      static_cast<long long>(report->jacobians),
@@ -97,7 +98,7 @@ int main(int argc, char** argv) {
                      static_cast<long long>(report->factorizations), report->wall_time * 1e3,
                      report->simulated_time, report->reason.c_str());
       }
-      return report->stable;
+      return report->verdict;
     };
     ThreadRunner runner(threads);
     std::string row = "| " + std::filesystem::path(file).stem().string();

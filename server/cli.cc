@@ -83,9 +83,15 @@ int RunCheck(const std::string& scene_file, const std::string& bodies, bool json
   if (!geometry) return ReportError(geometry.error());
   auto report = CheckStability(*scene, **geometry, mask, options);
   if (!report) return ReportError(report.error());
+  const int exit_code = report->verdict == Verdict::kUndecided ? kExitUndecided : kExitOk;
   if (json) {
     std::printf("%s\n", StabilityReportToJson(*report, ids).c_str());
-    return kExitOk;
+    return exit_code;
+  }
+  if (report->verdict == Verdict::kUndecided) {
+    std::printf("undecided: %s (%.0f ms, %lld steps, %d attempts)\n", report->reason.c_str(),
+                report->wall_time * 1e3, static_cast<long long>(report->steps), report->attempts);
+    return exit_code;
   }
   if (report->stable) {
     std::printf("stable: %zu bodies stayed put for %.2f s (%.0f ms, %lld steps)\n", ids.size(),
@@ -169,6 +175,15 @@ int RunPlanCommand(const PlanArgs& args) {
               c.wall_seconds, static_cast<long long>(c.attempts),
               static_cast<long long>(c.fully_simulated), static_cast<long long>(c.decided_by_a),
               static_cast<long long>(c.decided_by_b), static_cast<long long>(c.decided_by_c));
+  if (c.undecided > 0) {
+    std::printf("  %lld configurations undecided (treated as not stable):",
+                static_cast<long long>(c.undecided));
+    for (uint64_t mask : c.undecided_configurations)
+      std::printf(" %s", MaskHex(mask).c_str());
+    std::printf("%s\n", c.undecided > static_cast<int64_t>(c.undecided_configurations.size())
+                            ? " ..."
+                            : "");
+  }
   std::printf("  clusters of the root:");
   for (uint64_t cluster : result->root_clusters) {
     std::printf(" {");

@@ -14,6 +14,8 @@ namespace dismantle {
 inline constexpr int kExitOk = 0;        ///< ran; a verdict or a result was printed
 inline constexpr int kExitInternal = 1;  ///< something inside failed
 inline constexpr int kExitBadInput = 2;  ///< the input was refused
+/// `check` ran but could not decide (the integration failed or ran out of budget).
+inline constexpr int kExitUndecided = 3;
 
 /// The bytes of a file. Errors: kNotFound.
 Result<std::string> ReadFile(const std::filesystem::path& path);

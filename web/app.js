@@ -414,7 +414,8 @@ const COUNTERS = [
   ['stable_configurations', 'stable configurations'], ['sequences', 'sequences'],
   ['attempts', 'simulations started'], ['fully_simulated', 'fully simulated'],
   ['decided_by_A', 'decided by A'], ['decided_by_B', 'decided by B'], ['decided_by_C', 'decided by C'],
-  ['evaluated', 'configurations evaluated'], ['wall_seconds', 'wall time, s'],
+  ['evaluated', 'configurations evaluated'], ['undecided', 'undecided (not stable)'],
+  ['wall_seconds', 'wall time, s'],
 ];
 
 async function showPlan(job) {
@@ -430,7 +431,16 @@ async function showPlan(job) {
       (s.truncated ? ` · truncated: ${s.truncated_reason}` : '') +
       ` · clusters ${s.clusters.map((c) => `{${c.join(' ')}}`).join(' ')}`;
   $('counters').innerHTML = COUNTERS.map(([k, label]) =>
-      `<tr><td>${label}</td><td data-counter="${k}">${k === 'wall_seconds' ? fmt(s[k], 3) : escapeHtml(s[k])}</td></tr>`).join('');
+      `<tr${k === 'undecided' && s[k] > 0 ? ' class="warn"' : ''}><td>${label}</td><td data-counter="${k}">` +
+      `${k === 'wall_seconds' ? fmt(s[k], 3) : escapeHtml(s[k] ?? '–')}</td></tr>`).join('');
+  // Checks that could not decide are not stable configurations, and the graph lacks them: say so.
+  const undecided = s.undecided_configurations || [];
+  $('plan-undecided').hidden = !(s.undecided > 0);
+  $('plan-undecided').textContent = s.undecided > 0
+      ? `${s.undecided} configuration${s.undecided > 1 ? 's' : ''} could not be decided (the simulation ` +
+        `failed or ran out of budget) and ${s.undecided > 1 ? 'are' : 'is'} left out of the graph: ` +
+        undecided.join(' ') + (s.undecided > undecided.length ? ' …' : '')
+      : '';
   $('plan-select').value = job.id;
 
   const limit = Math.min(graph.nodes, MAX_GRAPH_NODES);

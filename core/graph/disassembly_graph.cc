@@ -1,6 +1,8 @@
 #include "core/graph/disassembly_graph.h"
 
 #include <bit>
+#include <cinttypes>
+#include <cstdio>
 
 namespace dismantle {
 
@@ -12,6 +14,12 @@ const char* DecisionName(Decision decision) {
     case Decision::kClustersC: return "C";
   }
   return "?";
+}
+
+std::string MaskHex(uint64_t mask) {
+  char buffer[24];
+  std::snprintf(buffer, sizeof(buffer), "0x%" PRIx64, mask);
+  return buffer;
 }
 
 size_t DisassemblyGraph::Add(uint64_t mask, Decision decided_by) {

@@ -5,6 +5,7 @@
 
 #include <cstdint>
 #include <optional>
+#include <string>
 #include <unordered_map>
 #include <vector>
 
@@ -20,6 +21,9 @@ enum class Decision : uint8_t {
 
 /// Returns "simulated", "A", "B" or "C".
 const char* DecisionName(Decision decision);
+
+/// A mask as the API writes it: lower-case hexadecimal with "0x" ("0x1f").
+std::string MaskHex(uint64_t mask);
 
 /// One node: a stable configuration.
 struct GraphNode {

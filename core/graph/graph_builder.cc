@@ -31,7 +31,8 @@ struct Candidate {
   bool precedence_ok = false;      // B holds from at least one stable parent
   std::vector<uint64_t> clusters;  // with C, when there is more than one
   bool decided = false;
-  bool stable = false;
+  bool stable = false;  // verdict == kStable
+  Verdict verdict = Verdict::kUnstable;
   Decision decision = Decision::kSimulated;
 };
 
@@ -137,7 +138,7 @@ Result<PlanResult> BuildDisassemblyGraph(const PlanInput& input, const Stability
 
   // Stability of every configuration simulated so far (clusters included), and of clusters
   // decided by A, so that nothing is simulated twice.
-  std::unordered_map<uint64_t, bool> known;
+  std::unordered_map<uint64_t, Verdict> known;
   const int levels = std::popcount(input.root);
   std::vector<uint64_t> frontier;
   Error failure;
@@ -184,9 +185,11 @@ Result<PlanResult> BuildDisassemblyGraph(const PlanInput& input, const Stability
     for (auto& [mask, c] : candidates) {
       if (opt.a && prefixes.count(mask)) {
         c.decided = c.stable = true;
+        c.verdict = Verdict::kStable;
         c.decision = Decision::kPriorA;
       } else if (c.precedence_ok) {
         c.decided = c.stable = true;
+        c.verdict = Verdict::kStable;
         c.decision = Decision::kPrecedenceB;
       } else if (clustering) {
         std::vector<uint64_t> clusters = Clusters(*input.contact_graph, mask);
@@ -194,7 +197,7 @@ Result<PlanResult> BuildDisassemblyGraph(const PlanInput& input, const Stability
           for (uint64_t cluster : clusters) {
             if (known.count(cluster)) continue;
             if (opt.a && prefixes.count(cluster)) {
-              known[cluster] = true;
+              known[cluster] = Verdict::kStable;
               continue;
             }
             to_simulate.insert(cluster);
@@ -203,7 +206,8 @@ Result<PlanResult> BuildDisassemblyGraph(const PlanInput& input, const Stability
         } else if (auto it = known.find(mask); it != known.end()) {
           // Met before as a cluster of a larger configuration.
           c.decided = true;
-          c.stable = it->second;
+          c.verdict = it->second;
+          c.stable = c.verdict == Verdict::kStable;
           c.decision = Decision::kClustersC;
         } else {
           to_simulate.insert(mask);
@@ -215,7 +219,7 @@ Result<PlanResult> BuildDisassemblyGraph(const PlanInput& input, const Stability
 
     // Simulate (in parallel with D), in a fixed order so results do not depend on scheduling.
     const std::vector<uint64_t> batch(to_simulate.begin(), to_simulate.end());
-    std::vector<Result<bool>> outcomes(batch.size(), false);
+    std::vector<Result<Verdict>> outcomes(batch.size(), Verdict::kUndecided);
     if (!batch.empty()) {
       auto run = [&](size_t i) {
         if (token.cancelled()) {
@@ -256,7 +260,7 @@ Result<PlanResult> BuildDisassemblyGraph(const PlanInput& input, const Stability
         continue;
       }
       ++counters.attempts;
-      if (*outcomes[i]) ++counters.fully_simulated;
+      if (*outcomes[i] == Verdict::kStable) ++counters.fully_simulated;
       known[batch[i]] = *outcomes[i];
     }
     if (failed) return tl::unexpected(failure);
@@ -271,17 +275,30 @@ Result<PlanResult> BuildDisassemblyGraph(const PlanInput& input, const Stability
     for (auto& [mask, c] : candidates) {
       if (!c.decided) {
         if (!c.clusters.empty()) {
-          c.stable = std::all_of(c.clusters.begin(), c.clusters.end(), [&known](uint64_t k) {
-            return known.at(k);
-          });
+          // Unstable if any cluster falls; otherwise undecided if any cluster is.
+          c.verdict = Verdict::kStable;
+          for (uint64_t k : c.clusters) {
+            const Verdict v = known.at(k);
+            if (v == Verdict::kUnstable) {
+              c.verdict = v;
+              break;
+            }
+            if (v == Verdict::kUndecided) c.verdict = v;
+          }
           c.decision = Decision::kClustersC;
         } else {
-          c.stable = known.at(mask);
+          c.verdict = known.at(mask);
           c.decision = Decision::kSimulated;
         }
+        c.stable = c.verdict == Verdict::kStable;
         c.decided = true;
       }
       ++counters.evaluated;
+      if (c.verdict == Verdict::kUndecided) {
+        ++counters.undecided;
+        if (counters.undecided_configurations.size() < PlanCounters::kMaxListedUndecided)
+          counters.undecided_configurations.push_back(mask);
+      }
       switch (c.decision) {
         case Decision::kPriorA: ++counters.decided_by_a; break;
         case Decision::kPrecedenceB: ++counters.decided_by_b; break;

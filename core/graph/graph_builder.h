@@ -11,6 +11,7 @@
 
 #include "core/common/cancel.h"
 #include "core/common/error.h"
+#include "core/common/verdict.h"
 #include "core/geometry/contact_graph.h"
 #include "core/graph/disassembly_graph.h"
 #include "core/graph/task_runner.h"
@@ -33,8 +34,9 @@ struct Optimizations {
 Result<Optimizations> ParseOptimizations(const std::string& text, const std::string& pointer);
 
 /// Decides by simulation whether configuration `mask` is stable; called from several threads at
-/// once when D is on. Returning kCancelled stops the search (truncated).
-using StabilityFn = std::function<Result<bool>(uint64_t mask, const CancelToken& cancel)>;
+/// once when D is on. Returning kCancelled stops the search (truncated). An undecided
+/// configuration is not stable: it is left out of the graph and counted as undecided.
+using StabilityFn = std::function<Result<Verdict>(uint64_t mask, const CancelToken& cancel)>;
 
 /// The problem: the root (all movable bodies, as a mask of body indices), the demonstrations
 /// (body indices in assembly order) and the contact graph (needed by C and D).
@@ -63,6 +65,12 @@ struct PlanCounters {
   int64_t decided_by_c = 0;  ///< merged from clusters, stable or not, without simulation
   int64_t evaluated = 0;     ///< configurations decided, stable or not
   int64_t stable_configurations = 0;
+  /// Configurations evaluated whose check (or one of whose clusters' checks) was undecided;
+  /// they are treated as not stable.
+  int64_t undecided = 0;
+  /// The first kMaxListedUndecided of them, in the order they were evaluated.
+  std::vector<uint64_t> undecided_configurations;
+  static constexpr size_t kMaxListedUndecided = 100;
   std::string sequences = "0";  ///< exact, decimal
   bool truncated = false;
   std::string truncated_reason;

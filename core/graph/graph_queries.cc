@@ -54,12 +54,6 @@ uint64_t LowestBit(uint64_t mask) {
   return mask & (~mask + 1);
 }
 
-std::string Hex(uint64_t mask) {
-  char buffer[32];
-  std::snprintf(buffer, sizeof(buffer), "0x%llx", static_cast<unsigned long long>(mask));
-  return buffer;
-}
-
 // The sequence of rank `rank` from `from`; the rank must be below the count of `from`.
 Sequence Unrank(const SequenceCounter& counter, uint64_t from, BigUint rank) {
   Sequence sequence;
@@ -81,7 +75,7 @@ Sequence Unrank(const SequenceCounter& counter, uint64_t from, BigUint rank) {
     if (!descended) {
       // Only possible if the counter was built for another graph.
       std::fprintf(stderr, "SequencesPage: counter does not match the graph at %s\n",
-                   Hex(mask).c_str());
+                   MaskHex(mask).c_str());
       std::abort();
     }
   }
@@ -292,7 +286,7 @@ Result<std::vector<Sequence>> SequencesPage(const SequenceCounter& counter,
                                             const DisassemblyGraph& graph, uint64_t from,
                                             const BigUint& offset, size_t count) {
   if (!graph.Contains(from)) {
-    return Fail(ErrorCode::kNotFound, "configuration " + Hex(from) + " is not a graph node");
+    return Fail(ErrorCode::kNotFound, "configuration " + MaskHex(from) + " is not a graph node");
   }
   std::vector<Sequence> page;
   const BigUint& total = counter.Count(from);
@@ -366,11 +360,12 @@ Result<Sequence> ConstrainedSequence(const DisassemblyGraph& graph, uint64_t fro
     if ((from & a_bit) != 0 && (from & b_bit) != 0) preds[b] |= a_bit;
   }
   if (!graph.Contains(from)) {
-    return Fail(ErrorCode::kNotFound, "configuration " + Hex(from) + " is not a graph node");
+    return Fail(ErrorCode::kNotFound, "configuration " + MaskHex(from) + " is not a graph node");
   }
   ConstrainedSearch search(graph, preds);
   if (!search.Search(from)) {
-    return Fail(ErrorCode::kNotFound, "no sequence from " + Hex(from) + " meets the constraints");
+    return Fail(ErrorCode::kNotFound,
+                "no sequence from " + MaskHex(from) + " meets the constraints");
   }
   return std::move(search.sequence());
 }
@@ -381,11 +376,11 @@ Result<std::vector<uint64_t>> PathBetween(const DisassemblyGraph& graph, uint64_
     return Fail(ErrorCode::kNotFound, "both ends of a path must be graph nodes");
   }
   if ((to & ~from) != 0) {
-    return Fail(ErrorCode::kNotFound, Hex(to) + " is not a subset of " + Hex(from));
+    return Fail(ErrorCode::kNotFound, MaskHex(to) + " is not a subset of " + MaskHex(from));
   }
   PathSearch search(graph, to);
   if (!search.Search(from)) {
-    return Fail(ErrorCode::kNotFound, "no path from " + Hex(from) + " to " + Hex(to));
+    return Fail(ErrorCode::kNotFound, "no path from " + MaskHex(from) + " to " + MaskHex(to));
   }
   return std::move(search.path());
 }

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstddef>
 #include <limits>
 #include <map>
 #include <utility>
@@ -12,10 +13,13 @@ namespace {
 using Eigen::Vector3d;
 
 constexpr double kParallel = 1e-6;
-// Floor on a clipped point's weight so that a corner or a short edge still carries load; points
-// enter and leave the manifold at the tolerance depth, where their force is zero whatever the
-// weight, so the floor keeps the force continuous.
+// Floor on a contact polygon's total weight (in points of kMinWeight) so that a corner or a short
+// edge still carries load. It applies to the polygon as a whole: a floor per point made the force
+// jump whenever a clip split a loaded corner into two points (0.33 -> 2 x 0.25), which flush
+// edges (a Jenga level's ends, a wall's joints) do at every rounding-level move.
 constexpr double kMinWeight = 0.25;
+// Slop of the clipping planes, m: points within it count as on the plane.
+constexpr double kClipSlop = 1e-12;
 
 double MinDot(const std::vector<Vector3d>& pts, const Vector3d& n) {
   double m = std::numeric_limits<double>::infinity();
@@ -31,8 +35,11 @@ double MaxDot(const std::vector<Vector3d>& pts, const Vector3d& n) {
   return m;
 }
 
-// Keeps the part of `poly` with n.x <= d (Sutherland-Hodgman, one plane). Points on the plane
-// count as inside; the intersection points land exactly on the plane.
+// Keeps the part of `poly` with n.x <= d + kClipSlop (Sutherland-Hodgman, one plane). Points are
+// classified against the plane moved out by the slop and cut at that same plane, so that a cut
+// always lies on its edge. (Classifying with the slop but cutting at the plane itself put
+// t = da / (da - db) outside [0, 1] whenever an endpoint lay within the slop, metres away for an
+// edge nearly parallel to the plane: a flush edge gave points far outside both bodies.)
 void ClipPolygon(const std::vector<Vector3d>& poly, const Vector3d& n, double d,
                  std::vector<Vector3d>* out) {
   out->clear();
@@ -41,10 +48,10 @@ void ClipPolygon(const std::vector<Vector3d>& poly, const Vector3d& n, double d,
   for (size_t i = 0; i < count; ++i) {
     const Vector3d& a = poly[i];
     const Vector3d& b = poly[(i + 1) % count];
-    const double da = n.dot(a) - d;
-    const double db = n.dot(b) - d;
-    const bool a_in = da <= 1e-12;
-    const bool b_in = db <= 1e-12;
+    const double da = n.dot(a) - d - kClipSlop;
+    const double db = n.dot(b) - d - kClipSlop;
+    const bool a_in = da <= 0.0;
+    const bool b_in = db <= 0.0;
     if (a_in) out->push_back(a);
     if (a_in != b_in) {
       const double t = da / (da - db);
@@ -64,6 +71,32 @@ void Dedupe(std::vector<Vector3d>* poly, double eps) {
     kept.pop_back();
   }
   poly->swap(kept);
+}
+
+// Removes vertices within `eps` of the segment between their neighbours. A clip plane nearly
+// parallel to an edge cuts it anywhere along its length on a rounding-level move, and a vertex in
+// the middle of an edge moves the boundary-length weights (hence the moment) along the edge.
+void DropCollinear(std::vector<Vector3d>* poly, double eps) {
+  bool removed = true;
+  while (removed && poly->size() > 3) {
+    removed = false;
+    const size_t count = poly->size();
+    for (size_t k = 0; k < count; ++k) {
+      const Vector3d& a = (*poly)[(k + count - 1) % count];
+      const Vector3d& b = (*poly)[(k + 1) % count];
+      const Vector3d ab = b - a;
+      const double len2 = ab.squaredNorm();
+      if (len2 <= 0.0) continue;
+      const Vector3d ap = (*poly)[k] - a;
+      const double along = ap.dot(ab);
+      if (along <= 0.0 || along >= len2) continue;
+      if (ap.cross(ab).squaredNorm() <= eps * eps * len2) {
+        poly->erase(poly->begin() + static_cast<std::ptrdiff_t>(k));
+        removed = true;
+        break;
+      }
+    }
+  }
 }
 
 // Closest points between segments p0-p1 and q0-q1.
@@ -134,17 +167,26 @@ void FaceContact(const WorldPolytope& ref_poly, int ref, const WorldPolytope& in
   // Keep the part deeper than the tolerance below the reference plane.
   ClipPolygon(poly, n, offset - tolerance, &tmp);
   poly.swap(tmp);
-  Dedupe(&poly, 1e-9 * std::max(reference_length, 1e-6));
+  const double eps = 1e-9 * std::max(reference_length, 1e-6);
+  Dedupe(&poly, eps);
+  DropCollinear(&poly, eps);
   const size_t count = poly.size();
   if (count == 0) return;
+  // Each point gets its share of the boundary (half of each adjacent edge); the polygon's total
+  // is its perimeter over the reference length, at least two kMinWeight. Splitting a vertex into
+  // two close ones then changes no weight sum, so the force stays continuous.
+  double perimeter = 0.0;
+  for (size_t k = 0; k < count; ++k)
+    perimeter += (poly[(k + 1) % count] - poly[k]).norm();
+  const double total = std::max(perimeter / reference_length, 2.0 * kMinWeight);
   for (size_t k = 0; k < count; ++k) {
     const Vector3d& p = poly[k];
     const double depth = offset - n.dot(p);
-    double w = kMinWeight;
-    if (count > 1) {
+    double w = total;
+    if (count > 1 && perimeter > 0.0) {
       const double lp = (p - poly[(k + count - 1) % count]).norm();
       const double ln = (poly[(k + 1) % count] - p).norm();
-      w = std::max(kMinWeight, 0.5 * (lp + ln) / reference_length);
+      w = total * 0.5 * (lp + ln) / perimeter;
     }
     ContactPoint c;
     c.point = p + 0.5 * depth * n;

@@ -45,8 +45,9 @@ void PoseWorldPolytope(const ConvexPolytope& local, const std::vector<PolytopeEd
                        const Eigen::Matrix3d& R, const Eigen::Vector3d& p, WorldPolytope* out);
 
 /// One contact point. The normal points from body A to body B; `depth` > 0 is penetration;
-/// `weight` is the boundary length next to the point divided by the reference length (so that
-/// force stays continuous when clip vertices appear or vanish).
+/// `weight` is the point's share of the polygon's boundary (half of each adjacent edge) times
+/// the polygon's total weight, its perimeter over the reference length (at least 0.5), so that
+/// the force stays continuous when clip vertices appear, vanish or split.
 struct ContactPoint {
   Eigen::Vector3d point;
   Eigen::Vector3d normal;

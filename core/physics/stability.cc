@@ -1219,98 +1219,32 @@ std::vector<uint64_t> Islands(const std::vector<SimBody>& bodies, double margin)
   return islands;
 }
 
-Result<StabilityReport> RunCheck(const Scene& scene, const SceneGeometry& geometry, uint64_t mask,
+// The bodies of configuration `mask` of the scene (fixed bodies always), posed as given.
+std::vector<SimBody> MakeBodies(const Scene& scene, const SceneGeometry& geometry, uint64_t mask,
+                                const StabilityOptions& options);
+
+// One integration attempt of one configuration (Algorithm 2): verdict stable or unstable, or
+// undecided when the integrator fails or the attempt's budget runs out.
+Result<StabilityReport> Simulate(const Scene& scene, const SceneGeometry& geometry, uint64_t mask,
                                  const StabilityOptions& options, const CancelToken& cancel,
-                                 JacobianAudit* audit, bool split = true) {
-  if (auto ok = options.Validate("/stability"); !ok) return tl::unexpected(ok.error());
-  if (geometry.bodies.size() != scene.bodies.size()) {
-    return Fail(ErrorCode::kInvalidArgument, "geometry does not belong to the scene");
-  }
+                                 JacobianAudit* audit) {
   const auto wall_start = std::chrono::steady_clock::now();
   auto wall_seconds = [&wall_start] {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
   };
 
   StabilityReport report;
-  const std::vector<double> loads = EstimateLoads(scene, geometry);
+  report.attempts = 1;
+  std::vector<SimBody> bodies = MakeBodies(scene, geometry, mask, options);
   const double reference_length = ReferenceLength(geometry);
-
-  // The bodies of this configuration; fixed bodies are always present.
-  std::vector<SimBody> bodies;
-  for (size_t i = 0; i < scene.bodies.size(); ++i) {
-    const Body& body = scene.bodies[i];
-    const bool present = body.fixed || (i < 64 && ((mask >> i) & 1u));
-    if (!present) continue;
-    SimBody b;
-    b.scene_index = static_cast<int>(i);
-    b.fixed = body.fixed;
-    b.geometry = &geometry.bodies[i];
-    for (const ConvexPolytope& piece : b.geometry->pieces) {
-      b.edges.push_back(EdgeAdjacency(piece));
-    }
-    b.friction = body.friction;
-    b.stiffness = std::max(options.min_stiffness, loads[i] / (4.0 * options.contact_sink));
-    b.mass = body.mass_properties.mass;
-    b.p_BoBcm = body.mass_properties.p_BoBcm;
-    {
-      const Vector3d& c = b.p_BoBcm;
-      b.inertia_o = body.mass_properties.I_Bcm +
-                    b.mass * (c.squaredNorm() * Matrix3d::Identity() - c * c.transpose());
-    }
-    b.tolerance_scale = std::max(1.0, b.geometry->size / kSizeScaleLength);
-    b.X_WB0 = body.X_WB;
-    b.R = body.X_WB.q.toRotationMatrix();
-    b.p = body.X_WB.p;
-    PoseBody(&b);
-    bodies.push_back(std::move(b));
-  }
   bool any_free = false;
   for (const SimBody& b : bodies)
     any_free = any_free || !b.fixed;
   if (!any_free) {
+    report.verdict = Verdict::kStable;
     report.stable = true;
     report.wall_time = wall_seconds();
     return report;
-  }
-
-  // Bodies that do not touch do not interact until one of them moves, and a configuration is
-  // stable only if nothing moves: each island is checked alone, in order, until one falls.
-  // Checked together, an island would also share the integrator's error norm with the others
-  // (an RMS over all coordinates) and be integrated more loosely than alone; apart, the
-  // verdict of an island is the same with or without optimization C.
-  if (split) {
-    const std::vector<uint64_t> islands = Islands(bodies, 1e-3 * reference_length);
-    if (islands.size() > 1) {
-      report.stable = true;
-      for (uint64_t island : islands) {
-        JacobianAudit part;
-        auto r = RunCheck(scene, geometry, island, options, cancel,
-                          audit != nullptr ? &part : nullptr, false);
-        if (!r) return r;
-        if (audit != nullptr) {
-          audit->compared += part.compared;
-          audit->fallbacks += part.fallbacks;
-          audit->max_error = std::max(audit->max_error, part.max_error);
-          audit->realizations += part.realizations;
-        }
-        report.max_linear_speed = std::max(report.max_linear_speed, r->max_linear_speed);
-        report.max_angular_speed = std::max(report.max_angular_speed, r->max_angular_speed);
-        report.steps += r->steps;
-        report.realizations += r->realizations;
-        report.jacobians += r->jacobians;
-        report.jacobian_realizations += r->jacobian_realizations;
-        report.factorizations += r->factorizations;
-        report.simulated_time = r->simulated_time;
-        if (!r->stable) {
-          report.stable = false;
-          report.first_mover = r->first_mover;
-          report.reason = r->reason;
-          break;
-        }
-      }
-      report.wall_time = wall_seconds();
-      return report;
-    }
   }
 
   const Watchdog watchdog(cancel, options.max_wall_time_s);
@@ -1426,18 +1360,30 @@ Result<StabilityReport> RunCheck(const Scene& scene, const SceneGeometry& geomet
     report.stable = true;
     for (int step = 1; step <= checks && report.stable; ++step) {
       const double t = std::min(options.simulated_time, step * options.check_interval);
-      integ.StepTo(t);
-      report.simulated_time = integ.time();
-      report.steps = integ.steps();
-      report.realizations = integ.realizations() - (audit != nullptr ? audit->realizations : 0);
-      report.jacobians = integ.jacobians();
-      if (audit != nullptr) audit->fallbacks = integ.fallbacks();
-      report.jacobian_realizations = integ.jacobian_realizations();
-      report.factorizations = integ.factorizations();
+      // The counters are read after every step, and also when the step throws, so that a
+      // failed or aborted attempt reports what it cost.
+      auto record = [&] {
+        report.simulated_time = integ.time();
+        report.steps = integ.steps();
+        report.realizations = integ.realizations() - (audit != nullptr ? audit->realizations : 0);
+        report.jacobians = integ.jacobians();
+        if (audit != nullptr) audit->fallbacks = integ.fallbacks();
+        report.jacobian_realizations = integ.jacobian_realizations();
+        report.factorizations = integ.factorizations();
+      };
+      try {
+        integ.StepTo(t);
+      } catch (...) {
+        record();
+        throw;
+      }
+      record();
       if (cancel.cancelled()) return Fail(ErrorCode::kCancelled, "stability check cancelled");
       if (wall_seconds() > options.max_wall_time_s || report.steps > options.max_steps) {
         report.stable = false;
-        report.reason = "watchdog: simulation budget exceeded (treated as unstable)";
+        report.verdict = Verdict::kUndecided;
+        report.reason = "budget exceeded at t=" + Num(report.simulated_time) + " s (" +
+                        std::to_string(report.steps) + " steps)";
         break;
       }
       const SimTK::State& s = integ.state();
@@ -1524,18 +1470,180 @@ Result<StabilityReport> RunCheck(const Scene& scene, const SceneGeometry& geomet
   } catch (const Abort& abort) {
     if (abort.cancelled) return Fail(ErrorCode::kCancelled, "stability check cancelled");
     report.stable = false;
-    report.reason = "watchdog: wall-time budget exceeded (treated as unstable)";
+    report.verdict = Verdict::kUndecided;
+    report.reason = "wall-time budget exceeded at t=" + Num(report.simulated_time) + " s";
   } catch (const std::exception& e) {
     if (watchdog.cancelled()) return Fail(ErrorCode::kCancelled, "stability check cancelled");
     report.stable = false;
+    report.verdict = Verdict::kUndecided;
     if (watchdog.expired()) {
-      report.reason = "watchdog: wall-time budget exceeded (treated as unstable)";
+      report.reason = "wall-time budget exceeded at t=" + Num(report.simulated_time) + " s";
     } else {
-      // The integrator gives up when bodies blow apart; that is a collapse, not a server fault.
-      report.reason = std::string("simulation failed: ") + e.what();
+      report.reason =
+          "integration failed after t=" + Num(report.simulated_time) + " s: " + e.what();
     }
   }
+  if (report.stable) {
+    report.verdict = Verdict::kStable;
+  } else if (report.verdict != Verdict::kUndecided) {
+    report.verdict = Verdict::kUnstable;
+  }
   if (report.first_mover >= 0) report.first_mover = scene.bodies[report.first_mover].id;
+  report.wall_time = wall_seconds();
+  return report;
+}
+
+std::vector<SimBody> MakeBodies(const Scene& scene, const SceneGeometry& geometry, uint64_t mask,
+                                const StabilityOptions& options) {
+  const std::vector<double> loads = EstimateLoads(scene, geometry);
+  // The bodies of this configuration; fixed bodies are always present.
+  std::vector<SimBody> bodies;
+  for (size_t i = 0; i < scene.bodies.size(); ++i) {
+    const Body& body = scene.bodies[i];
+    const bool present = body.fixed || (i < 64 && ((mask >> i) & 1u));
+    if (!present) continue;
+    SimBody b;
+    b.scene_index = static_cast<int>(i);
+    b.fixed = body.fixed;
+    b.geometry = &geometry.bodies[i];
+    for (const ConvexPolytope& piece : b.geometry->pieces) {
+      b.edges.push_back(EdgeAdjacency(piece));
+    }
+    b.friction = body.friction;
+    b.stiffness = std::max(options.min_stiffness, loads[i] / (4.0 * options.contact_sink));
+    b.mass = body.mass_properties.mass;
+    b.p_BoBcm = body.mass_properties.p_BoBcm;
+    {
+      const Vector3d& c = b.p_BoBcm;
+      b.inertia_o = body.mass_properties.I_Bcm +
+                    b.mass * (c.squaredNorm() * Matrix3d::Identity() - c * c.transpose());
+    }
+    b.tolerance_scale = std::max(1.0, b.geometry->size / kSizeScaleLength);
+    b.X_WB0 = body.X_WB;
+    b.R = body.X_WB.q.toRotationMatrix();
+    b.p = body.X_WB.p;
+    PoseBody(&b);
+    bodies.push_back(std::move(b));
+  }
+  return bodies;
+}
+
+// Adds the cost of `part` to `total` (its counters and speeds; not its verdict).
+void AddCost(const StabilityReport& part, StabilityReport* total) {
+  total->max_linear_speed = std::max(total->max_linear_speed, part.max_linear_speed);
+  total->max_angular_speed = std::max(total->max_angular_speed, part.max_angular_speed);
+  total->steps += part.steps;
+  total->realizations += part.realizations;
+  total->jacobians += part.jacobians;
+  total->jacobian_realizations += part.jacobian_realizations;
+  total->factorizations += part.factorizations;
+  total->attempts += part.attempts;
+  total->simulated_time = part.simulated_time;
+}
+
+void AddAudit(const JacobianAudit& part, JacobianAudit* total) {
+  if (total == nullptr) return;
+  total->compared += part.compared;
+  total->fallbacks += part.fallbacks;
+  total->max_error = std::max(total->max_error, part.max_error);
+  total->realizations += part.realizations;
+}
+
+// One island: the first attempt with the options as given, then each fallback while the last
+// attempt could not decide. Every attempt gets half of what is left of the wall-time budget,
+// the last one all of it, so an attempt that runs out still leaves time for the next.
+Result<StabilityReport> DecideIsland(const Scene& scene, const SceneGeometry& geometry,
+                                     uint64_t mask, const StabilityOptions& options,
+                                     const CancelToken& cancel, JacobianAudit* audit,
+                                     double wall_budget_s) {
+  const auto start = std::chrono::steady_clock::now();
+  const std::vector<StabilityFallback>& fallbacks = StabilityFallbacks();
+  const int tries = 1 + std::min<int>(options.max_fallbacks, static_cast<int>(fallbacks.size()));
+  StabilityReport total;
+  std::vector<std::string> failures;
+  StabilityOptions attempt = options;
+  for (int k = 0; k < tries; ++k) {
+    if (k > 0) fallbacks[k - 1].apply(&attempt);
+    const double spent =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    const double left = wall_budget_s - spent;
+    if (left <= 0.0) break;
+    attempt.max_wall_time_s = k + 1 < tries ? left / 2.0 : left;
+    JacobianAudit part_audit;
+    auto r = Simulate(scene, geometry, mask, attempt, cancel, audit ? &part_audit : nullptr);
+    if (!r) return r;
+    AddAudit(part_audit, audit);
+    AddCost(*r, &total);
+    if (r->verdict != Verdict::kUndecided) {
+      total.verdict = r->verdict;
+      total.stable = r->stable;
+      total.first_mover = r->first_mover;
+      total.reason = r->reason;
+      if (k > 0) total.fallback = fallbacks[k - 1].name;
+      total.wall_time =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      return total;
+    }
+    failures.push_back((k == 0 ? std::string("as given") : std::string(fallbacks[k - 1].name)) +
+                       ": " + r->reason);
+  }
+  total.verdict = Verdict::kUndecided;
+  total.stable = false;
+  total.reason = "could not decide";
+  for (size_t k = 0; k < failures.size(); ++k)
+    total.reason += (k == 0 ? " (" : "; ") + failures[k];
+  if (!failures.empty()) total.reason += ")";
+  total.wall_time = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return total;
+}
+
+Result<StabilityReport> RunCheck(const Scene& scene, const SceneGeometry& geometry, uint64_t mask,
+                                 const StabilityOptions& options, const CancelToken& cancel,
+                                 JacobianAudit* audit) {
+  if (auto ok = options.Validate("/stability"); !ok) return tl::unexpected(ok.error());
+  if (geometry.bodies.size() != scene.bodies.size()) {
+    return Fail(ErrorCode::kInvalidArgument, "geometry does not belong to the scene");
+  }
+  const auto wall_start = std::chrono::steady_clock::now();
+  auto wall_seconds = [&wall_start] {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
+  };
+  const std::vector<SimBody> bodies = MakeBodies(scene, geometry, mask, options);
+  const double reference_length = ReferenceLength(geometry);
+
+  // Bodies that do not touch do not interact until one of them moves, and a configuration is
+  // stable only if nothing moves: each island is checked alone, in order, until one falls.
+  // Checked together, an island would also share the integrator's error norm with the others
+  // (an RMS over all coordinates) and be integrated more loosely than alone; apart, the
+  // verdict of an island is the same with or without optimization C. An undecided island does
+  // not stop the others: one that falls still decides the configuration.
+  std::vector<uint64_t> islands = Islands(bodies, 1e-3 * reference_length);
+  if (islands.empty()) islands.push_back(mask);
+  StabilityReport report;
+  report.verdict = Verdict::kStable;
+  std::vector<std::string> fallbacks;
+  std::string undecided;
+  for (uint64_t island : islands) {
+    auto r = DecideIsland(scene, geometry, islands.size() > 1 ? island : mask, options, cancel,
+                          audit, options.max_wall_time_s - wall_seconds());
+    if (!r) return r;
+    AddCost(*r, &report);
+    if (!r->fallback.empty()) fallbacks.push_back(r->fallback);
+    if (r->verdict == Verdict::kUnstable) {
+      report.verdict = Verdict::kUnstable;
+      report.first_mover = r->first_mover;
+      report.reason = r->reason;
+      break;
+    }
+    if (r->verdict == Verdict::kUndecided && undecided.empty()) undecided = r->reason;
+  }
+  if (report.verdict != Verdict::kUnstable && !undecided.empty()) {
+    report.verdict = Verdict::kUndecided;
+    report.reason = undecided;
+  }
+  report.stable = report.verdict == Verdict::kStable;
+  for (size_t k = 0; k < fallbacks.size(); ++k)
+    report.fallback += (k == 0 ? "" : ", ") + fallbacks[k];
   report.wall_time = wall_seconds();
   return report;
 }
@@ -1546,6 +1654,20 @@ Result<StabilityReport> CheckStability(const Scene& scene, const SceneGeometry& 
                                        uint64_t mask, const StabilityOptions& options,
                                        const CancelToken& cancel) {
   return RunCheck(scene, geometry, mask, options, cancel, nullptr);
+}
+
+const std::vector<StabilityFallback>& StabilityFallbacks() {
+  static const std::vector<StabilityFallback> kFallbacks = {
+      {"bdf_max_order=5",
+       [](StabilityOptions* o) {
+         o->bdf_max_order = 5;
+       }},
+      {"transition_velocity x10",
+       [](StabilityOptions* o) {
+         o->transition_velocity = std::min(1.0, 10.0 * o->transition_velocity);
+       }},
+  };
+  return kFallbacks;
 }
 
 Result<StabilityReport> CheckStabilityAudited(const Scene& scene, const SceneGeometry& geometry,

@@ -5,9 +5,11 @@
 
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "core/common/cancel.h"
 #include "core/common/error.h"
+#include "core/common/verdict.h"
 #include "core/geometry/body_geometry.h"
 #include "core/scene/scene.h"
 
@@ -57,8 +59,13 @@ struct StabilityOptions {
   /// Highest BDF order CPodes may use (1-5). Order 2 needs fewer Jacobians than 5 here: contact
   /// points appear and vanish, and higher orders fail more Newton iterations at each change.
   int bdf_max_order = 2;
-  double max_wall_time_s = 60.0;  ///< a check that runs longer is reported as unstable
-  int64_t max_steps = 2000000;    ///< same, in integrator steps
+  /// Wall-time budget of a check, fallbacks included; a check that cannot decide within it is
+  /// reported as undecided.
+  double max_wall_time_s = 60.0;
+  int64_t max_steps = 2000000;  ///< step budget of one integration attempt
+  /// Integration attempts after the first when one fails (solver failure, budget): each uses
+  /// the next fallback of StabilityFallbacks(). 0 disables them.
+  int max_fallbacks = 2;
 
   /// Checks every field; errors name the field as "/<prefix>/<field>" pointers.
   Result<bool> Validate(const std::string& prefix = "") const;
@@ -66,9 +73,16 @@ struct StabilityOptions {
 
 /// The verdict of one check.
 struct StabilityReport {
-  bool stable = false;
-  int first_mover = -1;            ///< body id that violated a bound first, -1 if stable
-  std::string reason;              ///< which bound, in words; empty if stable
+  Verdict verdict = Verdict::kUnstable;
+  bool stable = false;   ///< verdict == kStable
+  int first_mover = -1;  ///< body id that violated a bound first, -1 if none
+  /// Which bound, in words (unstable), or why the check could not decide (undecided); empty if
+  /// stable.
+  std::string reason;
+  /// Integration attempts per island summed (1 when the first attempt decided each island).
+  int attempts = 0;
+  /// The fallbacks that decided islands, by name ("bdf_max_order=5"), joined by ", ".
+  std::string fallback;
   double max_linear_speed = 0.0;   ///< over every checked step (settle included), m/s
   double max_angular_speed = 0.0;  ///< rad/s
   double simulated_time = 0.0;     ///< s, less than T on early exit
@@ -81,6 +95,17 @@ struct StabilityReport {
   int64_t jacobian_realizations = 0;
   int64_t factorizations = 0;  ///< LU factorizations of the Newton matrix
 };
+
+/// One way of integrating again when an attempt fails: a name for reports and the change to the
+/// options. Listed in the order they are tried.
+struct StabilityFallback {
+  const char* name;
+  void (*apply)(StabilityOptions* options);
+};
+/// The fallbacks, in order: the integrator only (higher BDF order: fewer Newton failures where
+/// contacts switch), then the friction regularisation relaxed tenfold (its creep stays within
+/// the drift tolerance up to about 95 % friction use over T).
+const std::vector<StabilityFallback>& StabilityFallbacks();
 
 /// Checks whether configuration `mask` (bit i = body index i present; fixed bodies are always
 /// present, and their bits are ignored) is stable. Owns its own Simbody system, so concurrent

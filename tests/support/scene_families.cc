@@ -1,9 +1,14 @@
 #include "tests/support/scene_families.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <cstdio>
 #include <memory>
 #include <random>
+#include <utility>
+
+#include "core/scene/mass_properties.h"
 
 namespace dismantle::testing {
 namespace {
@@ -261,6 +266,119 @@ Case HarmonicStack(double factor) {
   }
   return Make("harmonic", "factor " + std::to_string(factor), std::move(scene), factor < 1.0,
               worst);
+}
+
+Case JengaTower(int levels, JengaLevel level, bool swapped) {
+  constexpr double kLength = 0.075, kWidth = 0.025, kHeight = 0.015;
+  constexpr double kDensity = 600.0, kFriction = 0.5;
+  const Vector3d origin = swapped ? Vector3d::Zero() : Vector3d(0.1, -0.07, 0.0);
+  const int tested = levels / 2;
+  Scene scene;
+  scene.ground.friction = kFriction;
+  int id = 1;
+  for (int k = 0; k < levels; ++k) {
+    const bool crossed = k % 2 == 1;
+    for (int slot = 0; slot < 3; ++slot) {
+      if (k == tested) {
+        const bool keep = level == JengaLevel::kFull ||
+                          (level == JengaLevel::kMiddleOnly && slot == 1) ||
+                          (level == JengaLevel::kOneSide && slot == 0) ||
+                          (level == JengaLevel::kBothSides && slot != 1);
+        if (!keep) continue;
+      }
+      const double offset = (slot - 1) * kWidth;
+      const double z = (k + 0.5) * kHeight;
+      const Vector3d p = origin + (crossed ? Vector3d(offset, 0, z) : Vector3d(0, offset, z));
+      Vector3d size(kLength, kWidth, kHeight);
+      Vector3d rpy = Vector3d::Zero();
+      if (crossed && swapped) size = Vector3d(kWidth, kLength, kHeight);
+      if (crossed && !swapped) rpy = Vector3d(0, 0, M_PI / 2);
+      scene.bodies.push_back(MakeBox(id++, size, p, kDensity, rpy, kFriction));
+    }
+  }
+  static const char* const kNames[] = {"full", "middle block only", "one side block only",
+                                       "both side blocks"};
+  const std::string name = std::to_string(levels) + " levels, level " + std::to_string(tested) +
+                           ": " + kNames[static_cast<int>(level)] +
+                           (swapped ? " (swapped boxes)" : " (turned, off the origin)");
+  scene.name = "jenga " + name;
+  const bool stable = level != JengaLevel::kOneSide;
+  return Make("jenga", name, std::move(scene), stable, stable ? kWidth / 2 : -kWidth / 2);
+}
+
+Case MasonryArch(int voussoirs, double heyman_factor) {
+  constexpr double kRadius = 1.0, kDepth = 0.5, kDensity = 2500.0, kFriction = 0.9;
+  constexpr double kHeymanRatio = 0.1075;  // minimum t / R of a semicircular arch
+  constexpr double kSpringing = 0.3;       // height of the abutments' tops
+  const double t = heyman_factor * kHeymanRatio * kRadius;
+  const double r_in = kRadius - t / 2, r_out = kRadius + t / 2;
+  Scene scene;
+  scene.ground.friction = kFriction;
+  for (int i = 0; i < voussoirs; ++i) {
+    const double a0 = M_PI * i / voussoirs, a1 = M_PI * (i + 1) / voussoirs;
+    const double am = 0.5 * (a0 + a1);
+    const Vector3d center(kRadius * std::cos(am), 0.0, kSpringing + kRadius * std::sin(am));
+    auto mesh = std::make_shared<TriangleMesh>();
+    // Vertices 0-3 at y = -depth/2 (inner a0, outer a0, outer a1, inner a1), 4-7 at +depth/2.
+    for (double y : {-kDepth / 2, kDepth / 2}) {
+      for (auto [r, a] : {std::pair{r_in, a0}, {r_out, a0}, {r_out, a1}, {r_in, a1}}) {
+        mesh->vertices.push_back(Vector3d(r * std::cos(a), y, kSpringing + r * std::sin(a)) -
+                                 center);
+      }
+    }
+    // Outward triangles: the y faces, then the four sides (inner, outer and the two joints).
+    const int quads[6][4] = {{0, 1, 2, 3}, {4, 7, 6, 5}, {0, 4, 5, 1},
+                             {1, 5, 6, 2}, {2, 6, 7, 3}, {3, 7, 4, 0}};
+    for (const auto& q : quads) {
+      for (const auto& tri : {std::array<int, 3>{q[0], q[1], q[2]}, {q[0], q[2], q[3]}}) {
+        const Vector3d& a = mesh->vertices[tri[0]];
+        const Vector3d n = (mesh->vertices[tri[1]] - a).cross(mesh->vertices[tri[2]] - a);
+        // The centroid is inside: flip triangles that face it.
+        if (n.dot(a) < 0) {
+          mesh->triangles.push_back({tri[0], tri[2], tri[1]});
+        } else {
+          mesh->triangles.push_back({tri[0], tri[1], tri[2]});
+        }
+      }
+    }
+    Body b = MakeBox(i + 1, Vector3d(0.1, 0.1, 0.1), center, kDensity, Vector3d::Zero(), kFriction);
+    b.name = "voussoir " + std::to_string(i + 1);
+    b.mass_properties = ScaleByDensity(*MeshVolumeProperties(*mesh), kDensity);
+    MeshShape shape;
+    shape.mesh = std::move(mesh);
+    b.shape = shape;
+    scene.bodies.push_back(std::move(b));
+  }
+  for (int side : {1, -1}) {
+    Body abutment =
+        MakeBox(voussoirs + (side > 0 ? 1 : 2), Vector3d(0.4, kDepth + 0.1, kSpringing),
+                Vector3d(side * kRadius, 0, kSpringing / 2), kDensity, Vector3d::Zero(), kFriction);
+    abutment.fixed = true;
+    abutment.name = side > 0 ? "abutment +x" : "abutment -x";
+    scene.bodies.push_back(std::move(abutment));
+  }
+  char name[64];
+  std::snprintf(name, sizeof(name), "%d voussoirs, t = %.2f x minimum", voussoirs, heyman_factor);
+  scene.name = std::string("arch ") + name;
+  const bool stable = heyman_factor > 1.0;
+  return Make("arch", name, std::move(scene), stable, heyman_factor - 1.0);
+}
+
+std::vector<Case> PackedCases(int max_levels) {
+  std::vector<Case> cases;
+  for (int levels : {6, 12, 18}) {
+    if (levels > max_levels) continue;
+    for (JengaLevel level : {JengaLevel::kFull, JengaLevel::kMiddleOnly, JengaLevel::kOneSide,
+                             JengaLevel::kBothSides}) {
+      for (bool swapped : {true, false})
+        cases.push_back(JengaTower(levels, level, swapped));
+    }
+  }
+  for (int voussoirs : {11, 13, 17}) {
+    for (double factor : {0.7, 1.4})
+      cases.push_back(MasonryArch(voussoirs, factor));
+  }
+  return cases;
 }
 
 std::vector<Case> AllCases(int random_count, uint32_t seed0, int large_count) {

@@ -60,6 +60,28 @@ Case BoxOnBox(double offset, bool as_mesh);
 /// A harmonic stack of four books with overhangs scaled by `factor` (< 1 stable, > 1 unstable).
 Case HarmonicStack(double factor);
 
+/// How the level under test of a Jenga tower (level levels / 2, counting from 0 at the bottom)
+/// is left.
+enum class JengaLevel { kFull, kMiddleOnly, kOneSide, kBothSides };
+
+/// A Jenga tower: three 75 x 25 x 15 mm blocks per level (600 kg/m^3, friction 0.5), levels
+/// crossed, neighbours in a level touching with zero gap, as a real tower stands. `swapped`:
+/// the crossed levels are 25 x 75 boxes without rotation; otherwise they are 75 x 25 boxes turned
+/// a quarter turn about z, and the tower stands off the origin. Truth: stable, unless the level
+/// under test keeps one side block only: the load above then acts 12.5 mm outside it.
+Case JengaTower(int levels, JengaLevel level, bool swapped);
+
+/// A semicircular masonry arch of `voussoirs` stone wedges (mean radius 1 m, depth 0.5 m,
+/// 2500 kg/m^3, friction 0.9, so that it cannot slide) springing from two fixed abutments, its
+/// thickness `heyman_factor` times Heyman's minimum for a semicircle (t / R = 0.1075). Truth:
+/// stable above 1, a four-hinge mechanism below.
+Case MasonryArch(int voussoirs, double heyman_factor);
+
+/// Packed structures: Jenga towers of 6, 12 and 18 levels, each level kind, both styles
+/// (`max_levels` bounds the towers, for quick runs), and arches of 11, 13 and 17 voussoirs at 0.7
+/// and 1.4 of the minimum thickness.
+std::vector<Case> PackedCases(int max_levels = 18);
+
 /// Every family in the suite: `random_count` random towers from `seed0`, plus the fixed cases.
 /// `large_count` more random towers are built at ten times the size (metre blocks, tonnes).
 std::vector<Case> AllCases(int random_count, uint32_t seed0 = 1, int large_count = 0);

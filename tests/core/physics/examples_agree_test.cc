@@ -50,7 +50,7 @@ struct Example {
   ContactGraph contacts;
   PlanInput input;
   std::mutex mutex;
-  std::unordered_map<uint64_t, bool> memo;
+  std::unordered_map<uint64_t, Verdict> memo;
   std::string load_error;
   std::vector<Outcome> outcomes;  // [0] is "none", then kOptimizationSets in order
 
@@ -77,7 +77,7 @@ struct Example {
     return true;
   }
 
-  Result<bool> Stable(uint64_t mask, const CancelToken& cancel) {
+  Result<Verdict> Check(uint64_t mask, const CancelToken& cancel) {
     {
       std::lock_guard<std::mutex> lock(mutex);
       auto it = memo.find(mask);
@@ -86,8 +86,8 @@ struct Example {
     auto report = CheckStability(scene, *geometry, mask, StabilityOptions{}, cancel);
     if (!report) return tl::unexpected(report.error());
     std::lock_guard<std::mutex> lock(mutex);
-    memo[mask] = report->stable;
-    return report->stable;
+    memo[mask] = report->verdict;
+    return report->verdict;
   }
 
   Outcome Plan(const std::string& opt) {
@@ -101,7 +101,7 @@ struct Example {
     PlanOptions options;
     options.optimizations = *parsed;
     StabilityFn fn = [this](uint64_t mask, const CancelToken& cancel) {
-      return Stable(mask, cancel);
+      return Check(mask, cancel);
     };
     SerialRunner serial;
     ThreadRunner threads(2);

@@ -3,6 +3,8 @@
 #include "core/graph/graph_builder.h"
 
 #include <atomic>
+#include <bit>
+#include <functional>
 #include <chrono>
 #include <map>
 #include <thread>
@@ -39,11 +41,11 @@ struct Planner {
   Result<PlanResult> Plan(const std::string& opt, TaskRunner& runner, PlanOptions options = {},
                           const CancelToken& cancel = CancelToken()) {
     options.optimizations = *ParseOptimizations(opt, "opt");
-    StabilityFn fn = [this](uint64_t mask, const CancelToken& token) -> Result<bool> {
+    StabilityFn fn = [this](uint64_t mask, const CancelToken& token) -> Result<Verdict> {
       ++checks;
       auto report = CheckStability(scene, *geometry, mask, StabilityOptions{}, token);
       if (!report) return tl::unexpected(report.error());
-      return report->stable;
+      return report->verdict;
     };
     return BuildDisassemblyGraph(input, fn, options, runner, {}, cancel);
   }
@@ -198,6 +200,64 @@ TEST(GraphBuilderTest, ThirtyBodiesInSixStacksPlanWithClusters) {
 }
 
 // Bad demonstrations are rejected by pointer.
+// Undecided checks (the simulation could not be carried through) are not stable: they are left
+// out of the graph, counted and listed. With C, a configuration is unstable if any cluster falls,
+// else undecided if any cluster is. Verdicts come from a table here, not from simulation.
+TEST(GraphBuilderTest, UndecidedConfigurationsAreCountedAndLeftOut) {
+  auto scene = testing::LoadExample("experiment3.json");  // nine isolated objects
+  ASSERT_TRUE(scene.has_value()) << scene.error().ToString();
+  Planner dut(*scene);
+  const uint64_t root = dut.input.root;
+  ASSERT_EQ(root, 0x1ffu);
+  SerialRunner serial;
+  auto plan = [&](const std::string& opt, std::function<Verdict(uint64_t)> table) {
+    PlanOptions options;
+    options.optimizations = *ParseOptimizations(opt, "opt");
+    StabilityFn fn = [&table](uint64_t mask, const CancelToken&) -> Result<Verdict> {
+      return table(mask);
+    };
+    return BuildDisassemblyGraph(dut.input, fn, options, serial);
+  };
+
+  // Without optimizations: one undecided configuration one level down.
+  const uint64_t hole = root & ~uint64_t{1};
+  auto none = plan("none", [&](uint64_t m) {
+    return m == hole ? Verdict::kUndecided : Verdict::kStable;
+  });
+  ASSERT_TRUE(none.has_value());
+  EXPECT_EQ(none->counters.undecided, 1);
+  EXPECT_EQ(none->counters.undecided_configurations, std::vector<uint64_t>{hole});
+  EXPECT_FALSE(none->graph.Contains(hole));
+  EXPECT_EQ(none->counters.stable_configurations, 511 - 1);
+  EXPECT_EQ(none->counters.fully_simulated, 510);
+
+  // With C: the cluster of body 0 undecided makes the 256 configurations that hold it undecided.
+  auto undecided = plan("C", [&](uint64_t m) {
+    return m == 1 ? Verdict::kUndecided : Verdict::kStable;
+  });
+  ASSERT_TRUE(undecided.has_value());
+  EXPECT_EQ(undecided->counters.undecided, 1);  // the root: nothing below it is reached
+  EXPECT_EQ(undecided->counters.undecided_configurations, std::vector<uint64_t>{root});
+  EXPECT_EQ(undecided->counters.stable_configurations, 0);
+
+  // A cluster that falls wins over one that is undecided.
+  auto falls = plan("C", [&](uint64_t m) {
+    return m == 1 ? Verdict::kUndecided : m == 2 ? Verdict::kUnstable : Verdict::kStable;
+  });
+  ASSERT_TRUE(falls.has_value());
+  EXPECT_EQ(falls->counters.undecided, 0);
+  EXPECT_TRUE(falls->counters.undecided_configurations.empty());
+  EXPECT_EQ(falls->counters.stable_configurations, 0);
+
+  // The list is capped; the count is not.
+  auto many = plan("none", [&](uint64_t m) {
+    return std::popcount(m) == 5 ? Verdict::kUndecided : Verdict::kStable;
+  });
+  ASSERT_TRUE(many.has_value());
+  EXPECT_EQ(many->counters.undecided, 126);  // C(9, 5) at level 4, and nothing below them
+  EXPECT_EQ(many->counters.undecided_configurations.size(), PlanCounters::kMaxListedUndecided);
+}
+
 TEST(GraphBuilderTest, RejectsBadDemonstrations) {
   Planner dut(testing::PlankOnSupports(0).scene);
   dut.input.demonstrations = {{0, 1, 1}};

@@ -62,6 +62,27 @@ TEST(StabilityTest, RandomTowersMatchAnalyticTruth) {
   EXPECT_LT(stable, 210);
 }
 
+// Packed structures: Jenga towers of 6, 12 and 18 levels whose neighbours touch with zero gap
+// (flush edges everywhere), full, with a level left with its middle block, one side block or
+// both; masonry arches at 0.7 and 1.4 of Heyman's minimum thickness. Every verdict right and
+// none undecided. (Before the clipping fix in polytope_contact, most towers ran into the
+// watchdog.)
+TEST(StabilityTest, PackedStructuresMatchAnalyticTruth) {
+  int wrong = 0;
+  for (const Case& c : testing::PackedCases(18)) {
+    auto report = Check(c);
+    ASSERT_TRUE(report.has_value()) << report.error().ToString();
+    std::printf("%-6s %-55s %-9s %6.0f ms %5lld steps %d attempt(s)\n", c.family.c_str(),
+                c.name.c_str(), std::string(VerdictName(report->verdict)).c_str(),
+                report->wall_time * 1e3, static_cast<long long>(report->steps), report->attempts);
+    if (report->verdict == Verdict::kUndecided || report->stable != c.expected_stable) {
+      ++wrong;
+      ADD_FAILURE() << Describe(c, *report);
+    }
+  }
+  EXPECT_EQ(wrong, 0);
+}
+
 // Towers of 0.4-1.2 m blocks weighing up to tonnes: stiffness scales with load, tolerances with
 // size.
 TEST(StabilityTest, MetreScaleTowersMatchAnalyticTruth) {
@@ -174,15 +195,58 @@ TEST(StabilityTest, CancelStopsPromptly) {
   EXPECT_LT(seconds, 1.0);
 }
 
-// A check over its wall-time budget ends as unstable, saying why.
-TEST(StabilityTest, WatchdogEndsRunawayChecks) {
+// A check over its wall-time budget is undecided, not unstable, and says why; the fallbacks
+// share the budget, so the whole check still ends within it.
+TEST(StabilityTest, WatchdogEndsRunawayChecksUndecided) {
   StabilityOptions options;
   options.max_wall_time_s = 0.002;
   options.simulated_time = 30.0;
+  const auto start = std::chrono::steady_clock::now();
   auto report = Check(testing::HarmonicStack(0.9), options);
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   ASSERT_TRUE(report.has_value());
+  EXPECT_EQ(report->verdict, Verdict::kUndecided);
   EXPECT_FALSE(report->stable);
-  EXPECT_NE(report->reason.find("watchdog"), std::string::npos);
+  EXPECT_EQ(report->first_mover, -1);
+  EXPECT_NE(report->reason.find("could not decide"), std::string::npos) << report->reason;
+  EXPECT_NE(report->reason.find("budget exceeded"), std::string::npos) << report->reason;
+  EXPECT_LT(seconds, 0.5);
+}
+
+// A step budget that every attempt exceeds: the check tries the configuration as given and then
+// each fallback, names every failure, and stays undecided, never unstable. Without fallbacks it
+// tries once. A budget large enough decides on the first attempt.
+TEST(StabilityTest, FallbacksAreTriedBeforeUndecided) {
+  const testing::Case tower = testing::HarmonicStack(0.5);
+  StabilityOptions options;
+  options.max_steps = 3;
+  auto report = Check(tower, options);
+  ASSERT_TRUE(report.has_value());
+  EXPECT_EQ(report->verdict, Verdict::kUndecided);
+  const int tries = 1 + static_cast<int>(StabilityFallbacks().size());
+  EXPECT_EQ(report->attempts, tries);
+  // The step budget stops CPodes itself (its mxstep), or the check at its next check time.
+  EXPECT_EQ(report->reason.rfind("could not decide (as given: ", 0), 0u) << report->reason;
+  for (const StabilityFallback& f : StabilityFallbacks())
+    EXPECT_NE(report->reason.find(std::string("; ") + f.name + ": "), std::string::npos)
+        << report->reason;
+  EXPECT_GT(report->steps, 0);  // the attempts' cost is counted even though each one failed
+  EXPECT_TRUE(report->fallback.empty());
+
+  options.max_fallbacks = 0;
+  auto once = Check(tower, options);
+  ASSERT_TRUE(once.has_value());
+  EXPECT_EQ(once->verdict, Verdict::kUndecided);
+  EXPECT_EQ(once->attempts, 1);
+  EXPECT_LT(once->steps, report->steps);
+
+  auto decided = Check(tower, StabilityOptions{});
+  ASSERT_TRUE(decided.has_value());
+  EXPECT_EQ(decided->verdict, Verdict::kStable) << decided->reason;
+  EXPECT_TRUE(decided->stable);
+  EXPECT_EQ(decided->attempts, 1);
+  EXPECT_TRUE(decided->fallback.empty());
 }
 
 // Bad options are rejected by field pointer before any simulation.
@@ -312,6 +376,34 @@ TEST(StabilityTest, IslandsAreCheckedApart) {
     } else {
       EXPECT_DOUBLE_EQ(both->simulated_time, StabilityOptions{}.simulated_time);
     }
+  }
+}
+
+// Islands: one that falls decides the configuration even when another could not be decided;
+// an undecided island with the others stable leaves the whole undecided.
+TEST(StabilityTest, UndecidedIslandDoesNotHideAFall) {
+  for (bool tips : {false, true}) {
+    const Scene scene = TwoStacks(tips);
+    auto geometry = BuildSceneGeometry(scene);
+    ASSERT_TRUE(geometry.has_value());
+    StabilityOptions options;
+    options.max_steps = 3;  // too few for the first island's settle
+    options.max_fallbacks = 0;
+    auto near = CheckStability(scene, **geometry, 0b0011, options);
+    ASSERT_TRUE(near.has_value());
+    ASSERT_EQ(near->verdict, Verdict::kUndecided);
+    // The tipping stack falls within its first steps, before any budget.
+    auto far = CheckStability(scene, **geometry, 0b1100, options);
+    auto both = CheckStability(scene, **geometry, 0b1111, options);
+    ASSERT_TRUE(far.has_value() && both.has_value());
+    if (far->verdict == Verdict::kUnstable) {
+      EXPECT_EQ(both->verdict, Verdict::kUnstable) << both->reason;
+      EXPECT_EQ(both->first_mover, far->first_mover);
+    } else {
+      EXPECT_EQ(both->verdict, Verdict::kUndecided) << both->reason;
+      EXPECT_EQ(both->reason, near->reason);
+    }
+    EXPECT_EQ(both->attempts, 2);
   }
 }
 
