@@ -4,8 +4,8 @@
 
 #include <atomic>
 #include <bit>
-#include <functional>
 #include <chrono>
+#include <functional>
 #include <map>
 #include <thread>
 
