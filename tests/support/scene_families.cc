@@ -364,6 +364,56 @@ Case MasonryArch(int voussoirs, double heyman_factor) {
   return Make("arch", name, std::move(scene), stable, heyman_factor - 1.0);
 }
 
+Case BrickWall(int per_row, WallRemoval removal) {
+  constexpr double kLength = 0.2, kDepth = 0.1, kHeight = 0.06;
+  constexpr double kDensity = 1800.0, kFriction = 0.6;
+  Scene scene;
+  scene.ground.friction = kFriction;
+  const double x0 = -(per_row - 1) * kLength / 2;
+  struct Brick {
+    int row;
+    double x, length;
+  };
+  std::vector<Brick> bricks;
+  for (int row = 0; row < 3; ++row) {
+    if (row == 1) {
+      bricks.push_back({row, x0 - kLength / 4, kLength / 2});
+      for (int i = 0; i + 1 < per_row; ++i)
+        bricks.push_back({row, x0 + kLength / 2 + i * kLength, kLength});
+      bricks.push_back({row, x0 + (per_row - 1) * kLength + kLength / 4, kLength / 2});
+    } else {
+      for (int i = 0; i < per_row; ++i)
+        bricks.push_back({row, x0 + i * kLength, kLength});
+    }
+  }
+  // Bricks by row and index: bottom row 0 .. per_row - 1, then the middle row, then the top.
+  std::vector<bool> removed(bricks.size(), false);
+  const int middle = per_row / 2;
+  switch (removal) {
+    case WallRemoval::kNone: break;
+    case WallRemoval::kTopBrick: removed[bricks.size() - 1 - middle] = true; break;
+    case WallRemoval::kBottomEndBrick: removed[0] = true; break;
+    case WallRemoval::kTwoBottomBricks: removed[middle - 1] = removed[middle] = true; break;
+  }
+  int id = 1;
+  for (size_t k = 0; k < bricks.size(); ++k) {
+    if (removed[k]) continue;
+    const Brick& b = bricks[k];
+    scene.bodies.push_back(MakeBox(id++, Vector3d(b.length, kDepth, kHeight),
+                                   Vector3d(b.x, 0, (b.row + 0.5) * kHeight), kDensity,
+                                   Vector3d::Zero(), kFriction));
+  }
+  static const char* const kNames[] = {"whole", "without a top brick",
+                                       "without the bottom end brick", "without two bottom bricks"};
+  const std::string name =
+      std::to_string(bricks.size()) + " bricks, " + kNames[static_cast<int>(removal)];
+  scene.name = "brick wall " + name;
+  const bool stable = removal == WallRemoval::kNone || removal == WallRemoval::kTopBrick;
+  // The unstable cases leave a brick with no support: its centre is a quarter brick (or more)
+  // from anything under it.
+  return Make("wall", name, std::move(scene), stable, stable ? kLength / 4 : -kLength / 4);
+}
+
 std::vector<Case> PackedCases(int max_levels) {
   std::vector<Case> cases;
   for (int levels : {6, 12, 18}) {
@@ -373,6 +423,11 @@ std::vector<Case> PackedCases(int max_levels) {
       for (bool swapped : {true, false})
         cases.push_back(JengaTower(levels, level, swapped));
     }
+  }
+  for (int per_row : {3, 5}) {
+    for (WallRemoval removal : {WallRemoval::kNone, WallRemoval::kTopBrick,
+                                WallRemoval::kBottomEndBrick, WallRemoval::kTwoBottomBricks})
+      cases.push_back(BrickWall(per_row, removal));
   }
   for (int voussoirs : {11, 13, 17}) {
     for (double factor : {0.7, 1.4})

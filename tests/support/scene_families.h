@@ -77,8 +77,19 @@ Case JengaTower(int levels, JengaLevel level, bool swapped);
 /// stable above 1, a four-hinge mechanism below.
 Case MasonryArch(int voussoirs, double heyman_factor);
 
+/// What is taken out of a running-bond brick wall.
+enum class WallRemoval { kNone, kTopBrick, kBottomEndBrick, kTwoBottomBricks };
+
+/// A running-bond wall of three rows of 200 x 100 x 60 mm bricks (1800 kg/m^3, friction 0.6),
+/// `per_row` bricks in the bottom and top rows and half bricks at the ends of the middle row, all
+/// touching with zero gap. Truth, with no knife edge: whole, or without a top brick, it stands;
+/// without the bottom row's end brick, the half brick above has nothing under it; without two
+/// neighbouring bottom bricks, the middle-row brick over their joint has nothing under it.
+Case BrickWall(int per_row, WallRemoval removal);
+
 /// Packed structures: Jenga towers of 6, 12 and 18 levels, each level kind, both styles
-/// (`max_levels` bounds the towers, for quick runs), and arches of 11, 13 and 17 voussoirs at 0.7
+/// (`max_levels` bounds the towers, for quick runs), running-bond walls of 10 and 16 bricks with
+/// each removal, and arches of 11, 13 and 17 voussoirs at 0.7
 /// and 1.4 of the minimum thickness.
 std::vector<Case> PackedCases(int max_levels = 18);
 
