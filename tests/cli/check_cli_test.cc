@@ -328,6 +328,28 @@ TEST_F(CheckCliTest, ShippedExamples) {
   EXPECT_EQ(report["first_mover"], 3) << overhang.out;
 }
 
+// A check that cannot decide (here: a step budget every attempt exceeds) says so, with exit code
+// 3, and is not reported unstable; in words too.
+TEST_F(CheckCliTest, UndecidedCheckExitsThree) {
+  const fs::path tower = fs::path(DISMANTLE_SOURCE_DIR) / "examples" / "tower.json";
+  const Outcome dut = Run({"check", tower.string(), "--json", "--option", "max_steps=2"});
+  ASSERT_EQ(dut.exit_code, 3) << dut.err;
+  const json report = ParseOut(dut);
+  EXPECT_EQ(report["verdict"], "undecided") << dut.out;
+  EXPECT_EQ(report["stable"], false);
+  EXPECT_EQ(report["first_mover"], nullptr);
+  EXPECT_EQ(report["attempts"], 6);  // two islands (the tower, the can), three attempts each
+  EXPECT_THAT(report["reason"].get<std::string>(), HasSubstr("could not decide"));
+
+  const Outcome words = Run({"check", tower.string(), "--option", "max_steps=2"});
+  EXPECT_EQ(words.exit_code, 3);
+  EXPECT_THAT(words.out, HasSubstr("undecided: could not decide"));
+
+  const Outcome decided = Run({"check", tower.string(), "--json"});
+  ASSERT_EQ(decided.exit_code, 0) << decided.err;
+  EXPECT_EQ(ParseOut(decided)["verdict"], "stable");
+}
+
 // `plan --json` prints the summary of Table I's counters for experiment 3.
 TEST_F(CheckCliTest, PlanPrintsSummary) {
   const fs::path scene = fs::path(DISMANTLE_SOURCE_DIR) / "examples" / "experiment3.json";
