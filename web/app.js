@@ -442,6 +442,13 @@ async function showPlan(job) {
         undecided.join(' ') + (s.undecided > undecided.length ? ' …' : '')
       : '';
   $('plan-select').value = job.id;
+  if (graph.nodes === 0) {
+    // Not even the whole assembly is stable (or decided): no graph, sequences or motions.
+    $('graph-text').textContent = 'no stable configuration: nothing to draw';
+    $('sequence-total').textContent = '(0)';
+    state.graphReady = true;
+    return;
+  }
 
   const limit = Math.min(graph.nodes, MAX_GRAPH_NODES);
   $('graph-text').textContent = `loading ${limit} of ${graph.nodes} configurations…`;

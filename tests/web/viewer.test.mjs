@@ -381,6 +381,33 @@ describe('viewer', () => {
     noProblems();
   });
 
+  test('a plan whose checks could not decide shows them as undecided, in red', async () => {
+    // A step budget no check can keep: the root is undecided, so the graph is empty.
+    const posted = await apiJson(server.url, 'POST', `/v1/scenes/${scenes.tower}/plans`,
+                                 {optimizations: ['C', 'D'], stability: {max_steps: 2}});
+    assert.equal(posted.status, 202, JSON.stringify(posted.data));
+    let job;
+    for (let i = 0; i < 300; ++i) {
+      job = (await apiJson(server.url, 'GET', `/v1/jobs/${posted.data.id}`)).data;
+      if (job.state !== 'queued' && job.state !== 'running') break;
+      await new Promise((r) => setTimeout(r, 100));
+    }
+    assert.equal(job.state, 'succeeded');
+    assert.equal(job.summary.undecided, 1);
+    assert.deepEqual(job.summary.undecided_configurations, ['0xf']);
+    assert.equal(job.summary.stable_configurations, 0);
+
+    await page.selectOption('#scene-select', scenes.tower);  // shows its newest plan: this one
+    await page.waitForFunction(() => !document.querySelector('#plan-undecided').hidden, null, WAIT);
+    assert.match(await page.textContent('#plan-undecided'),
+                 /^1 configuration could not be decided .* left out of the graph: 0xf$/);
+    assert.equal(await page.textContent('td[data-counter="undecided"]'), '1');
+    assert.equal(await page.getAttribute('tr:has(td[data-counter="undecided"])', 'class'), 'warn');
+    await page.waitForFunction(() => window.dismantle.state.graphReady, null, WAIT);
+    assert.equal(await page.textContent('#graph-text'), 'no stable configuration: nothing to draw');
+    noProblems();
+  });
+
   test('cancels a long plan from the page', async () => {
     await page.selectOption('#scene-select', scenes.stacks);
     await page.waitForFunction((id) => window.dismantle.state.sceneId === id && window.dismantle.state.viewerReady,
