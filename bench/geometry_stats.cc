@@ -8,7 +8,7 @@
 #include <sstream>
 
 #include "core/geometry/body_geometry.h"
-#include "core/physics/polytope_contact.h"
+#include "core/geometry/polytope_contact.h"
 #include "tests/support/scene_files.h"
 
 int main(int argc, char** argv) {

@@ -17,7 +17,7 @@
 #include <utility>
 #include <vector>
 
-#include "core/physics/polytope_contact.h"
+#include "core/geometry/polytope_contact.h"
 
 namespace dismantle {
 namespace {

@@ -1,7 +1,7 @@
 #pragma once
 // Contact manifolds between convex polytopes, spheres and the ground plane: separating-axis
 // test plus face clipping, so that a resting face gets its exact contact polygon. Pure Eigen,
-// no Simbody; the stability check turns the points into forces. C++17.
+// no Simbody (part of the core library); the stability check turns the points into forces.
 
 #include <vector>
 
@@ -31,6 +31,7 @@ struct WorldPolytope {
   double radius = 0.0;
   Eigen::Vector3d lo = Eigen::Vector3d::Zero();  ///< world bounding box
   Eigen::Vector3d hi = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();  ///< the rotation it was posed at
 };
 
 /// The axis that separated a pair last time, tried first next time (temporal coherence).
@@ -38,6 +39,16 @@ struct SatHint {
   enum class Kind { kNone, kFaceA, kFaceB, kEdge } kind = Kind::kNone;
   int index = 0;
   Eigen::Vector3d axis = Eigen::Vector3d::Zero();  ///< for edge axes, A to B
+  /// Overlapping pairs: a lower bound on the penetration depth (every axis separates them by
+  /// at most -depth) at the poses below (rotations, piece centres), from the last full test. A
+  /// rigid move of a piece displaces its points by at most |dR|_F radius + |d centre|, and
+  /// lowers the depth by at most that: while what is left certifies that no edge axis can
+  /// separate the pair or beat the best face axis, the edge-edge loop is skipped (the manifold
+  /// is then the one the full test gives).
+  bool depth_valid = false;
+  double depth = 0.0;
+  Eigen::Matrix3d Ra, Rb;
+  Eigen::Vector3d ca, cb;
 };
 
 /// Poses `local` at rotation R and translation p into `out` (reusing its storage).

@@ -1,5 +1,5 @@
 // Contact manifolds: exact contact polygons for resting faces, none for separated shapes.
-#include "core/physics/polytope_contact.h"
+#include "core/geometry/polytope_contact.h"
 
 #include <gtest/gtest.h>
 

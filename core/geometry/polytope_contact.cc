@@ -1,4 +1,4 @@
-#include "core/physics/polytope_contact.h"
+#include "core/geometry/polytope_contact.h"
 
 #include <algorithm>
 #include <cmath>
@@ -235,6 +235,7 @@ void PoseWorldPolytope(const ConvexPolytope& local, const std::vector<PolytopeEd
     out->offsets[i] = local.faces[i].offset + out->normals[i].dot(p);
   }
   out->edges = &edges;
+  out->R = R;
   out->center = R * local.centroid + p;
   out->radius = local.radius;
   out->lo = Vector3d::Constant(std::numeric_limits<double>::infinity());
@@ -298,6 +299,23 @@ void CollidePolytopes(const WorldPolytope& a, const WorldPolytope& b, double tol
       face_b = static_cast<int>(j);
     }
   }
+  const double best_face = std::max(best_a, best_b);
+  const double edge_threshold = best_face + edge_slop + 0.05 * std::abs(best_face);
+  if (hint != nullptr && hint->depth_valid) {
+    const double move_a = (a.R - hint->Ra).norm() * a.radius + (a.center - hint->ca).norm();
+    const double move_b = (b.R - hint->Rb).norm() * b.radius + (b.center - hint->cb).norm();
+    const double depth = hint->depth - move_a - move_b;
+    // Every edge axis then separates by at most -depth: less than -tolerance (no separation)
+    // and not more than the threshold (no edge contact).
+    if (depth > tolerance && -depth <= edge_threshold) {
+      if (best_b <= best_a + 0.1 * edge_slop + 0.02 * std::abs(best_a)) {
+        FaceContact(a, face_a, b, false, tolerance, reference_length, out);
+      } else {
+        FaceContact(b, face_b, a, true, tolerance, reference_length, out);
+      }
+      return;
+    }
+  }
   // Edge-edge axes, only for pairs whose arcs cross on the Gauss map (the pairs that form a
   // face of the Minkowski difference); the others cannot give the separating axis.
   double best_e = -std::numeric_limits<double>::infinity();
@@ -325,7 +343,13 @@ void CollidePolytopes(const WorldPolytope& a, const WorldPolytope& b, double tol
       if (len < kParallel * da.norm() * db.norm()) continue;
       n /= len;
       if (n.dot(pa0 - a.center) < 0.0) n = -n;
-      const double s = n.dot(pb0 - pa0);
+      double s = n.dot(pb0 - pa0);
+      // The edge lines' distance is the separation along n only when both edges support their
+      // polytopes along n. The Gauss-map test above passed for edges that do not (on the ASAP
+      // beam's pieces: +3 mm claimed, -2.6 mm true), which dropped resting contacts at random
+      // and made the integrator fail Newton iterations. Confirm a separation with the support
+      // points.
+      if (s > -tolerance) s = std::min(s, MinDot(b.vertices, n) - MaxDot(a.vertices, n));
       if (s > -tolerance) {
         if (hint != nullptr) *hint = SatHint{SatHint::Kind::kEdge, 0, n};
         return;
@@ -341,8 +365,18 @@ void CollidePolytopes(const WorldPolytope& a, const WorldPolytope& b, double tol
       }
     }
   }
-  const double best_face = std::max(best_a, best_b);
-  if (have_edge && best_e > best_face + edge_slop + 0.05 * std::abs(best_face)) {
+  if (hint != nullptr) {
+    // Overlapping: store the certificate. Near-parallel edge pairs are not tested; their
+    // Minkowski facets are slivers under 1e-6 x the edge lengths wide, hence the margin.
+    hint->depth_valid = true;
+    hint->depth =
+        -(have_edge ? std::max(best_face, best_e) : best_face) - 2e-6 * (a.radius + b.radius);
+    hint->Ra = a.R;
+    hint->Rb = b.R;
+    hint->ca = a.center;
+    hint->cb = b.center;
+  }
+  if (have_edge && best_e > edge_threshold) {
     Vector3d pa, pb;
     ClosestSegmentPoints(edge_a0, edge_a1, edge_b0, edge_b1, &pa, &pb);
     ContactPoint c;
