@@ -21,6 +21,15 @@ constexpr double kMinWeight = 0.25;
 // Slop of the clipping planes, m: points within it count as on the plane.
 constexpr double kClipSlop = 1e-12;
 
+// The hint of a pair that `axis` (or face `index` of A or B) separated: no depth bound.
+SatHint SeparatedBy(SatHint::Kind kind, int index, const Vector3d& axis) {
+  SatHint hint;
+  hint.kind = kind;
+  hint.index = index;
+  hint.axis = axis;
+  return hint;
+}
+
 double MinDot(const std::vector<Vector3d>& pts, const Vector3d& n) {
   double m = std::numeric_limits<double>::infinity();
   for (const Vector3d& p : pts)
@@ -277,7 +286,7 @@ void CollidePolytopes(const WorldPolytope& a, const WorldPolytope& b, double tol
     const double s = MinDot(b.vertices, a.normals[i]) - a.offsets[i];
     if (s > -tolerance) {
       if (hint != nullptr)
-        *hint = SatHint{SatHint::Kind::kFaceA, static_cast<int>(i), Vector3d::Zero()};
+        *hint = SeparatedBy(SatHint::Kind::kFaceA, static_cast<int>(i), Vector3d::Zero());
       return;
     }
     if (s > best_a) {
@@ -291,7 +300,7 @@ void CollidePolytopes(const WorldPolytope& a, const WorldPolytope& b, double tol
     const double s = MinDot(a.vertices, b.normals[j]) - b.offsets[j];
     if (s > -tolerance) {
       if (hint != nullptr)
-        *hint = SatHint{SatHint::Kind::kFaceB, static_cast<int>(j), Vector3d::Zero()};
+        *hint = SeparatedBy(SatHint::Kind::kFaceB, static_cast<int>(j), Vector3d::Zero());
       return;
     }
     if (s > best_b) {
@@ -351,7 +360,7 @@ void CollidePolytopes(const WorldPolytope& a, const WorldPolytope& b, double tol
       // points.
       if (s > -tolerance) s = std::min(s, MinDot(b.vertices, n) - MaxDot(a.vertices, n));
       if (s > -tolerance) {
-        if (hint != nullptr) *hint = SatHint{SatHint::Kind::kEdge, 0, n};
+        if (hint != nullptr) *hint = SeparatedBy(SatHint::Kind::kEdge, 0, n);
         return;
       }
       if (s > best_e) {

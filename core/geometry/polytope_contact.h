@@ -47,8 +47,8 @@ struct SatHint {
   /// is then the one the full test gives).
   bool depth_valid = false;
   double depth = 0.0;
-  Eigen::Matrix3d Ra, Rb;
-  Eigen::Vector3d ca, cb;
+  Eigen::Matrix3d Ra = Eigen::Matrix3d::Identity(), Rb = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d ca = Eigen::Vector3d::Zero(), cb = Eigen::Vector3d::Zero();
 };
 
 /// Poses `local` at rotation R and translation p into `out` (reusing its storage).
