@@ -9,7 +9,6 @@ PACKAGES="
   ca-certificates git build-essential cmake ninja-build pkg-config
   clang-format
   libsimbody-dev libeigen3-dev libfcl-dev libccd-dev libompl-dev
-  libopenblas0-serial
   libboost-serialization-dev libboost-filesystem-dev libboost-system-dev
   libcpp-httplib-dev nlohmann-json3-dev libsqlite3-dev sqlite3
   libexpected-dev libspdlog-dev libfmt-dev libcli11-dev
