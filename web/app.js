@@ -290,6 +290,7 @@ function resetGraph() {
   state.motion = null;
   $('counters').innerHTML = '';
   $('plan-text').textContent = '';
+  $('plan-undecided').hidden = true;
   $('plan-progress').value = 0;
   $('node-info').hidden = true;
   $('sequence-list').innerHTML = '';

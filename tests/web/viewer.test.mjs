@@ -405,6 +405,11 @@ describe('viewer', () => {
     assert.equal(await page.getAttribute('tr:has(td[data-counter="undecided"])', 'class'), 'warn');
     await page.waitForFunction(() => window.dismantle.state.graphReady, null, WAIT);
     assert.equal(await page.textContent('#graph-text'), 'no stable configuration: nothing to draw');
+    // Another scene's plan has no such warning.
+    await page.selectOption('#scene-select', scenes.experiment2);
+    await page.waitForFunction(() => window.dismantle.state.graphReady &&
+                               window.dismantle.state.sceneId !== null, null, WAIT);
+    assert.equal(await page.isHidden('#plan-undecided'), true);
     noProblems();
   });
 
