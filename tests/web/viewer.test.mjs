@@ -407,8 +407,11 @@ describe('viewer', () => {
     assert.equal(await page.textContent('#graph-text'), 'no stable configuration: nothing to draw');
     // Another scene's plan has no such warning.
     await page.selectOption('#scene-select', scenes.experiment2);
-    await page.waitForFunction(() => window.dismantle.state.graphReady &&
-                               window.dismantle.state.sceneId !== null, null, WAIT);
+    // Its own graph on screen (the tower's was empty): the scene switch is complete.
+    await page.waitForFunction((id) => {
+      const st = window.dismantle.state;
+      return st.sceneId === id && st.graphReady && st.graph && st.graph.nodes > 0;
+    }, scenes.experiment2, WAIT);
     assert.equal(await page.isHidden('#plan-undecided'), true);
     noProblems();
   });
