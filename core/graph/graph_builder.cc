@@ -31,7 +31,6 @@ struct Candidate {
   bool precedence_ok = false;      // B holds from at least one stable parent
   std::vector<uint64_t> clusters;  // with C, when there is more than one
   bool decided = false;
-  bool stable = false;  // verdict == kStable
   Verdict verdict = Verdict::kUnstable;
   Decision decision = Decision::kSimulated;
 };
@@ -184,11 +183,11 @@ Result<PlanResult> BuildDisassemblyGraph(const PlanInput& input, const Stability
     std::set<uint64_t> to_simulate;
     for (auto& [mask, c] : candidates) {
       if (opt.a && prefixes.count(mask)) {
-        c.decided = c.stable = true;
+        c.decided = true;
         c.verdict = Verdict::kStable;
         c.decision = Decision::kPriorA;
       } else if (c.precedence_ok) {
-        c.decided = c.stable = true;
+        c.decided = true;
         c.verdict = Verdict::kStable;
         c.decision = Decision::kPrecedenceB;
       } else if (clustering) {
@@ -207,7 +206,6 @@ Result<PlanResult> BuildDisassemblyGraph(const PlanInput& input, const Stability
           // Met before as a cluster of a larger configuration.
           c.decided = true;
           c.verdict = it->second;
-          c.stable = c.verdict == Verdict::kStable;
           c.decision = Decision::kClustersC;
         } else {
           to_simulate.insert(mask);
@@ -290,7 +288,6 @@ Result<PlanResult> BuildDisassemblyGraph(const PlanInput& input, const Stability
           c.verdict = known.at(mask);
           c.decision = Decision::kSimulated;
         }
-        c.stable = c.verdict == Verdict::kStable;
         c.decided = true;
       }
       ++counters.evaluated;
@@ -305,7 +302,7 @@ Result<PlanResult> BuildDisassemblyGraph(const PlanInput& input, const Stability
         case Decision::kClustersC: ++counters.decided_by_c; break;
         case Decision::kSimulated: break;
       }
-      if (c.stable) {
+      if (c.verdict == Verdict::kStable) {
         result.graph.Add(mask, c.decision);
         next.push_back(mask);
       }
