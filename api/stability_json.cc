@@ -49,6 +49,7 @@ constexpr IntField kIntFields[] = {
     {"cylinder_sides", &StabilityOptions::cylinder_sides},
     {"bdf_max_order", &StabilityOptions::bdf_max_order},
     {"max_fallbacks", &StabilityOptions::max_fallbacks},
+    {"band_newton", &StabilityOptions::band_newton},
 };
 
 }  // namespace

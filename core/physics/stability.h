@@ -59,6 +59,10 @@ struct StabilityOptions {
   /// Highest BDF order CPodes may use (1-5). Order 2 needs fewer Jacobians than 5 here: contact
   /// points appear and vanish, and higher orders fail more Newton iterations at each change.
   int bdf_max_order = 2;
+  /// 1: CPodes factors the Newton matrix as a band of the state ordered body by body along the
+  /// contacts when that is cheaper than dense (large packed structures: 54 blocks, 702 x 702);
+  /// 0: always dense. The verdicts do not depend on it, only the cost of a check.
+  int band_newton = 1;
   /// Wall-time budget of a check, fallbacks included; a check that cannot decide within it is
   /// reported as undecided.
   double max_wall_time_s = 60.0;
