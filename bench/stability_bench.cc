@@ -135,11 +135,14 @@ int main(int argc, char** argv) {
       r.realizations += report->realizations;
       if (verbose || !ok) {
         std::printf(
-            "%-6s %-16s %-22s expect %-8s got %-8s margin %+8.4f  %7.1f ms %6ld steps  %s\n",
+            "%-6s %-16s %-22s expect %-8s got %-8s margin %+8.4f  %7.1f ms %6ld steps %4ld jac "
+            "%4ld lu %5ld evals  %s\n",
             col == 0 ? "" : "before", c.family.c_str(), c.name.c_str(),
             c.expected_stable ? "stable" : "unstable",
             std::string(dismantle::VerdictName(report->verdict)).c_str(), c.margin,
-            report->wall_time * 1e3, static_cast<long>(report->steps), report->reason.c_str());
+            report->wall_time * 1e3, static_cast<long>(report->steps),
+            static_cast<long>(report->jacobians), static_cast<long>(report->factorizations),
+            static_cast<long>(report->realizations), report->reason.c_str());
       }
     }
   }

@@ -178,6 +178,7 @@ Result<StabilityReport> SimulateOnce(const Scene& scene, const SceneGeometry& ge
     settings.jacobian = audit != nullptr ? NewtonJacobian::kAudited : NewtonJacobian::kModel;
     BodyIntegrator integ(sim.system, sim.matter, bodies, mobods, &watchdog, settings);
     integ.Initialize(state, TouchingFree(bodies, given, params.edge_slop));
+    report.band_newton = integ.layout().solver == NewtonSolver::kBand;
     JacobianModel model(bodies, integ.columns(), sim.contact_force->model(), scene.gravity,
                         DamperRates{options.settle_damping, options.settle_angular_damping});
     model.SetSettling(settling);

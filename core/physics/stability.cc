@@ -32,6 +32,7 @@ void AddCost(const StabilityReport& part, StabilityReport* total) {
   total->jacobian_realizations += part.jacobian_realizations;
   total->factorizations += part.factorizations;
   total->attempts += part.attempts;
+  total->band_newton = total->band_newton || part.band_newton;
   total->simulated_time = part.simulated_time;
 }
 

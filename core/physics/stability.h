@@ -98,6 +98,8 @@ struct StabilityReport {
   /// when the contact model cannot, see JacobianAudit).
   int64_t jacobian_realizations = 0;
   int64_t factorizations = 0;  ///< LU factorizations of the Newton matrix
+  /// The Newton matrix of some attempt was factored as a band (see band_newton).
+  bool band_newton = false;
 };
 
 /// One way of integrating again when an attempt fails: a name for reports and the change to the

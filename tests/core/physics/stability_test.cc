@@ -83,6 +83,33 @@ TEST(StabilityTest, PackedStructuresMatchAnalyticTruth) {
   EXPECT_EQ(wrong, 0);
 }
 
+// The band Newton matrix changes the cost of a check, not its verdict: the same verdicts as
+// dense on a 12-level tower (each level kind) and the largest arch, and the band is what large
+// packed structures get by default.
+TEST(StabilityTest, BandAndDenseNewtonMatricesAgree) {
+  StabilityOptions dense;
+  dense.band_newton = 0;
+  int banded = 0;
+  for (const Case& c : testing::PackedCases(12)) {
+    const bool jenga12 = c.family == "jenga" && c.name.rfind("12 levels", 0) == 0 &&
+                         c.name.find("swapped") != std::string::npos;
+    const bool arch17 = c.family == "arch" && c.name.rfind("17 voussoirs", 0) == 0;
+    if (!jenga12 && !arch17) continue;
+    auto band = Check(c);
+    auto full = Check(c, dense);
+    ASSERT_TRUE(band && full);
+    EXPECT_EQ(band->verdict, full->verdict) << Describe(c, *band);
+    EXPECT_EQ(band->verdict, c.expected_stable ? Verdict::kStable : Verdict::kUnstable)
+        << Describe(c, *band);
+    EXPECT_FALSE(full->band_newton);
+    if (jenga12) {
+      EXPECT_TRUE(band->band_newton) << c.name;
+      ++banded;
+    }
+  }
+  EXPECT_EQ(banded, 4);
+}
+
 // Towers of 0.4-1.2 m blocks weighing up to tonnes: stiffness scales with load, tolerances with
 // size.
 TEST(StabilityTest, MetreScaleTowersMatchAnalyticTruth) {
