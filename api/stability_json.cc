@@ -141,6 +141,9 @@ std::string StabilityReportToJson(const StabilityReport& report, const std::vect
   j["wall_time"] = report.wall_time;
   j["steps"] = report.steps;
   j["realizations"] = report.realizations;
+  j["jacobians"] = report.jacobians;
+  j["factorizations"] = report.factorizations;
+  j["newton_matrix"] = report.band_newton ? "band" : "dense";
   j["attempts"] = report.attempts;
   j["fallback"] = report.fallback;
   j["bodies"] = bodies;

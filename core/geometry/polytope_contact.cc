@@ -13,6 +13,9 @@ namespace {
 using Eigen::Vector3d;
 
 constexpr double kParallel = 1e-6;
+// Minkowski facets of near-parallel edge pairs (not tested) are slivers under this fraction of
+// the pieces' radii wide.
+constexpr double kSliver = 2e-6;
 // Floor on a contact polygon's total weight (in points of kMinWeight) so that a corner or a short
 // edge still carries load. It applies to the polygon as a whole: a floor per point made the force
 // jump whenever a clip split a loaded corner into two points (0.33 -> 2 x 0.25), which flush
@@ -325,6 +328,21 @@ void CollidePolytopes(const WorldPolytope& a, const WorldPolytope& b, double tol
       return;
     }
   }
+  // Faces touching within a sliver (packed neighbours, flush CAD parts, where the depth
+  // certificate below cannot hold): the face contact is taken without the edge-edge loop, which
+  // was most of the cost of a check on the ASAP beam (35k loops of about 3,600 edge pairs). An
+  // edge contact would have to beat the faces by edge_slop, so it would be a separation; and the
+  // face contact's points are at most -best_face deep, so where an edge axis would have
+  // separated the pair the force added is at most that of a sliver's sink.
+  if (best_face >= -(tolerance + kSliver * (a.radius + b.radius))) {
+    if (hint != nullptr) hint->depth_valid = false;
+    if (best_b <= best_a + 0.1 * edge_slop + 0.02 * std::abs(best_a)) {
+      FaceContact(a, face_a, b, false, tolerance, reference_length, out);
+    } else {
+      FaceContact(b, face_b, a, true, tolerance, reference_length, out);
+    }
+    return;
+  }
   // Edge-edge axes, only for pairs whose arcs cross on the Gauss map (the pairs that form a
   // face of the Minkowski difference); the others cannot give the separating axis.
   double best_e = -std::numeric_limits<double>::infinity();
@@ -379,7 +397,7 @@ void CollidePolytopes(const WorldPolytope& a, const WorldPolytope& b, double tol
     // Minkowski facets are slivers under 1e-6 x the edge lengths wide, hence the margin.
     hint->depth_valid = true;
     hint->depth =
-        -(have_edge ? std::max(best_face, best_e) : best_face) - 2e-6 * (a.radius + b.radius);
+        -(have_edge ? std::max(best_face, best_e) : best_face) - kSliver * (a.radius + b.radius);
     hint->Ra = a.R;
     hint->Rb = b.R;
     hint->ca = a.center;
