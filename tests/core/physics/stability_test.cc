@@ -241,6 +241,27 @@ TEST(StabilityTest, WatchdogEndsRunawayChecksUndecided) {
   EXPECT_LT(seconds, 0.5);
 }
 
+// A fallback that rescues a real integration: at BDF order 1 the falling 6-level tower needs
+// about 600 steps, at order 5 (the first fallback) about 270. With a budget of 420 steps the
+// first attempt runs out and the fallback decides, with the verdict physics gives.
+TEST(StabilityTest, AFallbackDecidesWhatTheFirstAttemptCouldNot) {
+  const testing::Case tower = testing::JengaTower(6, testing::JengaLevel::kOneSide, false);
+  StabilityOptions options;
+  options.bdf_max_order = 1;
+  options.max_steps = 420;
+  auto report = Check(tower, options);
+  ASSERT_TRUE(report.has_value());
+  EXPECT_EQ(report->verdict, Verdict::kUnstable) << report->reason;
+  EXPECT_EQ(report->attempts, 2);
+  EXPECT_EQ(report->fallback, "bdf_max_order=5");
+  EXPECT_NE(report->reason.find("angular speed"), std::string::npos) << report->reason;
+  options.max_fallbacks = 0;
+  auto alone = Check(tower, options);
+  ASSERT_TRUE(alone.has_value());
+  EXPECT_EQ(alone->verdict, Verdict::kUndecided) << alone->reason;
+  EXPECT_NE(alone->reason.find("budget exceeded"), std::string::npos) << alone->reason;
+}
+
 // A step budget that every attempt exceeds: the check tries the configuration as given and then
 // each fallback, names every failure, and stays undecided, never unstable. Without fallbacks it
 // tries once. A budget large enough decides on the first attempt.
