@@ -37,6 +37,8 @@ SimTK::Vector& VectorOf(void* n_vector) {
 }
 
 constexpr int kFreeQ = 7;
+// The absolute tolerance is this fraction of the relative one (as SimTK::CPodesIntegrator).
+constexpr double kAbsoluteAccuracy = 0.1;
 constexpr int kFreeU = 6;
 // CPodes' Newton iteration converges when the correction is below this fraction of the
 // error test's tolerance (Simbody's CPodesIntegrator uses the same).
@@ -45,6 +47,11 @@ constexpr double kNonlinearConvergence = 0.01;
 // of 1e-8 body sizes keep eight digits of the vertices; velocity changes of a thousandth of the
 // friction's transition speed keep the friction linear and well above the rounding.
 constexpr double kVelocityIncrement = 1e-3;
+// Bodies smaller than this (m) get the increments of a body this size.
+constexpr double kSmallestBody = 1e-4;
+// CPodes' own increments (cpDlsDenseDQJac): srur |y_j|, at least this x |h| uround n fnorm /
+// ewt_j, or 1 / ewt_j when f vanishes.
+constexpr double kMinIncrementFactor = 1000.0;
 
 void CheckStatus(int status, const char* what) {
   if (status != SimTK::CPodes::Success) {
@@ -66,7 +73,7 @@ BodyIntegrator::BodyIntegrator(const SimTK::MultibodySystem& system,
       watchdog_(watchdog),
       settings_(settings),
       rel_tol_(settings.accuracy),
-      abs_tol_(0.1 * settings.accuracy),
+      abs_tol_(kAbsoluteAccuracy * settings.accuracy),
       cpodes_(SimTK::CPodes::ExplicitODE, SimTK::CPodes::BDF, SimTK::CPodes::Newton) {
   cpodes_.setMaxOrd(settings.max_order);
 }
@@ -89,7 +96,7 @@ void BodyIntegrator::Initialize(const SimTK::State& state,
     // the step and vanishes for coordinates that are zero (a quaternion component, a body at
     // x = 0, a body at rest), and a change below the rounding of the contact geometry or of the
     // summed forces differences noise.
-    const double size = std::max(b.geometry->radius, 1e-4);
+    const double size = std::max(b.geometry->radius, kSmallestBody);
     const double srur = std::sqrt(std::numeric_limits<double>::epsilon());
     if (c.nq == kFreeQ && c.nu == kFreeU) {
       for (int i = 0; i < 4; ++i)
@@ -339,7 +346,7 @@ int BodyIntegrator::DoJacobian(double t, const SimTK::Vector& y, const SimTK::Ve
   for (int i = 0; i < n; ++i)
     fnorm += (fy[i] * ewt[i]) * (fy[i] * ewt[i]);
   fnorm = std::sqrt(fnorm / n);
-  const double min_inc = fnorm != 0.0 ? 1000.0 * std::abs(h) * uround * n * fnorm : 1.0;
+  const double min_inc = fnorm != 0.0 ? kMinIncrementFactor * std::abs(h) * uround * n * fnorm : 1.0;
   ToState(y, y_state_);
   ToState(fy, fy_state_);
   for (int j = 0; j < n; ++j) {

@@ -30,6 +30,8 @@ using Eigen::Vector3d;
 
 // Contact slops are this fraction of the scene's reference length.
 constexpr double kEdgeSlopFraction = 1e-3;
+// Slack on simulated times compared with check times (rounding of step * interval), s.
+constexpr double kTimeSlack = 1e-9;
 
 ContactParams MakeContactParams(const Scene& scene, const StabilityOptions& options,
                                 double reference_length) {
@@ -187,7 +189,7 @@ Result<StabilityReport> SimulateOnce(const Scene& scene, const SceneGeometry& ge
 
     bool in_settle = settling;
     const int checks =
-        static_cast<int>(std::ceil(options.simulated_time / options.check_interval - 1e-9));
+        static_cast<int>(std::ceil(options.simulated_time / options.check_interval - kTimeSlack));
     for (int step = 1; step <= checks && !violation; ++step) {
       const double t = std::min(options.simulated_time, step * options.check_interval);
       // The counters are read after every step, and also when the step throws, so that a
@@ -223,7 +225,7 @@ Result<StabilityReport> SimulateOnce(const Scene& scene, const SceneGeometry& ge
       if (violation) break;
       // The settle ends at the first check at or after settle_time, or when a body is driven:
       // start again from rest without the damper.
-      if (in_settle && (t >= options.settle_time - 1e-12 || judge.driven())) {
+      if (in_settle && (t >= options.settle_time - kTimeSlack || judge.driven())) {
         SimTK::State& us = integ.ReportedState();
         us.updU() = 0;
         sim.damper->disable(us);
