@@ -1,7 +1,12 @@
-// Prints the contact geometry of a scene (pieces, vertices, faces, edges per body) and the cost
-// of one contact evaluation pass over every pair, to find what makes a scene's checks slow.
+// Prints the contact geometry of a scene (pieces, vertices, faces, edges per body), how well the
+// convex pieces of each mesh body fit the mesh (volume error, how deep the pieces reach outside
+// it) and the cost of one contact evaluation pass over every pair, to find what makes a scene's
+// checks slow.
 //   geometry_stats SCENE.json
+#include <algorithm>
+#include <array>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -9,7 +14,81 @@
 
 #include "core/geometry/body_geometry.h"
 #include "core/geometry/polytope_contact.h"
+#include "core/scene/mass_properties.h"
 #include "tests/support/scene_files.h"
+
+namespace {
+
+using Eigen::Vector3d;
+
+// Closest point to p on the triangle abc (by the triangle's Voronoi regions).
+Vector3d ClosestOnTriangle(const Vector3d& p, const Vector3d& a, const Vector3d& b,
+                           const Vector3d& c) {
+  const Vector3d ab = b - a, ac = c - a, ap = p - a;
+  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0 && d2 <= 0) return a;
+  const Vector3d bp = p - b;
+  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0 && d4 <= d3) return b;
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) return a + d1 / (d1 - d3) * ab;
+  const Vector3d cp = p - c;
+  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0 && d5 <= d6) return c;
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) return a + d2 / (d2 - d6) * ac;
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && d4 - d3 >= 0 && d5 - d6 >= 0) {
+    return b + (d4 - d3) / ((d4 - d3) + (d5 - d6)) * (c - b);
+  }
+  const double denom = 1.0 / (va + vb + vc);
+  return a + ab * (vb * denom) + ac * (vc * denom);
+}
+
+// Generalised winding number of a closed mesh at p (1 inside, 0 outside).
+double Winding(const dismantle::TriangleMesh& mesh, const Vector3d& p) {
+  double total = 0.0;
+  for (const auto& t : mesh.triangles) {
+    const Vector3d a = mesh.vertices[t[0]] - p, b = mesh.vertices[t[1]] - p,
+                   c = mesh.vertices[t[2]] - p;
+    const double la = a.norm(), lb = b.norm(), lc = c.norm();
+    total += 2.0 * std::atan2(a.dot(b.cross(c)),
+                              la * lb * lc + a.dot(b) * lc + b.dot(c) * la + c.dot(a) * lb);
+  }
+  return total / (4.0 * M_PI);
+}
+
+// How far the pieces reach outside the mesh: the largest distance to the mesh of a sample point
+// (face centroids, and points halfway from each centroid to the face's corners) that lies
+// outside it. The penetration a contact may report between two touching parts is up to this.
+double OutsideDepth(const dismantle::TriangleMesh& mesh,
+                    const std::vector<dismantle::ConvexPolytope>& pieces) {
+  double worst = 0.0;
+  for (const auto& piece : pieces) {
+    for (const auto& face : piece.faces) {
+      Vector3d centroid = Vector3d::Zero();
+      for (int v : face.loop)
+        centroid += piece.vertices[v];
+      centroid /= static_cast<double>(face.loop.size());
+      std::vector<Vector3d> samples{centroid};
+      for (int v : face.loop)
+        samples.push_back(0.5 * (centroid + piece.vertices[v]));
+      for (const Vector3d& p : samples) {
+        if (Winding(mesh, p) > 0.5) continue;
+        double d = 1e300;
+        for (const auto& t : mesh.triangles) {
+          d = std::min(d, (p - ClosestOnTriangle(p, mesh.vertices[t[0]], mesh.vertices[t[1]],
+                                                 mesh.vertices[t[2]]))
+                              .norm());
+        }
+        worst = std::max(worst, d);
+      }
+    }
+  }
+  return worst;
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   if (argc != 2) {
@@ -42,6 +121,21 @@ int main(int argc, char** argv) {
     }
     std::printf("body %d: %zu pieces, %d vertices, %d faces, %d edges, size %.4f m\n",
                 scene->bodies[i].id, g.pieces.size(), v, f, e, g.size);
+    // Fit of a mesh body's pieces (the body frame is the mesh frame for a plain mesh shape).
+    if (const auto* mesh = std::get_if<dismantle::MeshShape>(&scene->bodies[i].shape)) {
+      auto props = dismantle::MeshVolumeProperties(*mesh->mesh);
+      double pieces_volume = 0.0;
+      for (const auto& piece : g.pieces)
+        pieces_volume += dismantle::PolytopeVolume(piece);
+      if (props) {
+        std::printf(
+            "  fit: mesh volume %.4g cm^3, pieces %.4g cm^3, volume error %+.2f %%, "
+            "outside depth %.3f mm\n",
+            props->mass * 1e6, pieces_volume * 1e6,
+            100.0 * (pieces_volume - props->mass) / props->mass,
+            OutsideDepth(*mesh->mesh, g.pieces) * 1e3);
+      }
+    }
     edges[i].resize(g.pieces.size());
     world[i].resize(g.pieces.size());
     for (size_t k = 0; k < g.pieces.size(); ++k) {

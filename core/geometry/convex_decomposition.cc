@@ -20,6 +20,7 @@
 #include <Eigen/Geometry>
 
 #include "core/geometry/convex_polytope.h"
+#include "core/geometry/hull_volume.h"
 
 extern "C" {
 #include <libqhull_r/qhull_ra.h>
@@ -236,6 +237,8 @@ struct Piece {
   std::vector<Eigen::Vector3d> pts;
   std::vector<Eigen::Vector3d> unique;   // distinct vertices of the real polygons
   std::vector<Eigen::Vector3d> corners;  // cell corners inside the solid (no surface there)
+  ConvexPolytope hull;                   // hull of unique + corners
+  std::vector<int> hull_face;  // per point of unique + corners: a hull face it lies on, or -1
   double volume = 0.0;
   double hull_volume = 0.0;
   double concavity = 0.0;
@@ -418,15 +421,73 @@ void Split(const Piece& piece, const Plane& plane, const MeshInfo& info, Piece* 
   }
 }
 
+// Keeps the corners of the 2-d convex hull of `points`, which lie in a plane of normal `n`
+// (Andrew's monotone chain on the points projected to the plane; collinear points dropped).
+void PlanarHullCorners(const Eigen::Vector3d& n, std::vector<Eigen::Vector3d>* points) {
+  if (points->size() <= 3) return;
+  const Eigen::Vector3d u = n.unitOrthogonal();
+  const Eigen::Vector3d v = n.cross(u);
+  struct Projected {
+    double x;
+    double y;
+    int index;
+  };
+  std::vector<Projected> q;
+  q.reserve(points->size());
+  for (size_t i = 0; i < points->size(); ++i) {
+    const Eigen::Vector3d& p = (*points)[i];
+    q.push_back({u.dot(p), v.dot(p), static_cast<int>(i)});
+  }
+  std::sort(q.begin(), q.end(), [](const Projected& a, const Projected& b) {
+    return a.x < b.x || (a.x == b.x && (a.y < b.y || (a.y == b.y && a.index < b.index)));
+  });
+  auto turn = [](const Projected& o, const Projected& a, const Projected& b) {
+    return (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x);
+  };
+  std::vector<Projected> chain(2 * q.size());
+  size_t k = 0;
+  for (size_t i = 0; i < q.size(); ++i) {
+    while (k >= 2 && turn(chain[k - 2], chain[k - 1], q[i]) <= 0.0)
+      --k;
+    chain[k++] = q[i];
+  }
+  for (size_t i = q.size() - 1, lower = k + 1; i-- > 0;) {
+    while (k >= lower && turn(chain[k - 2], chain[k - 1], q[i]) <= 0.0)
+      --k;
+    chain[k++] = q[i];
+  }
+  std::vector<Eigen::Vector3d> corners;
+  corners.reserve(k);
+  for (size_t i = 0; i + 1 < k; ++i)
+    corners.push_back((*points)[chain[i].index]);
+  *points = std::move(corners);
+}
+
 // Summed hull volume of the two sides of `plane` (real points plus edge crossings).
 double SplitCost(const Piece& piece, const Plane& plane, const MeshInfo& info) {
-  std::vector<Eigen::Vector3d> below;
-  std::vector<Eigen::Vector3d> above;
+  // Only the corners of each side's hull count, and most points are not corners: the points
+  // lying on a face of the piece's hull (a supporting plane of both sides' hulls too) count only
+  // when they are corners of their own 2-d hull in that face, and so do the points on the cut
+  // plane with the surface's crossings. The rest of a finely tessellated planar face would only
+  // cost qhull time (it merges them back into one facet).
+  std::array<std::vector<Eigen::Vector3d>, 2> side;
+  std::array<std::map<int, std::vector<Eigen::Vector3d>>, 2> on_face;
+  std::vector<Eigen::Vector3d> cap;
+  size_t index = 0;
   for (const auto* points : {&piece.unique, &piece.corners}) {
     for (const Eigen::Vector3d& p : *points) {
+      const int face = piece.hull_face[index++];
       const double s = plane.n.dot(p) - plane.d;
-      if (s <= info.eps) below.push_back(p);
-      if (s >= -info.eps) above.push_back(p);
+      if (std::abs(s) <= info.eps) {
+        cap.push_back(p);
+        continue;
+      }
+      const int k = s < 0.0 ? 0 : 1;
+      if (face < 0) {
+        side[k].push_back(p);
+      } else {
+        on_face[k][face].push_back(p);
+      }
     }
   }
   for (size_t k = 0; k + 1 < piece.start.size(); ++k) {
@@ -439,47 +500,64 @@ double SplitCost(const Piece& piece, const Plane& plane, const MeshInfo& info) {
       const double sa = plane.n.dot(a) - plane.d;
       const double sb = plane.n.dot(b) - plane.d;
       if ((sa < -info.eps && sb > info.eps) || (sa > info.eps && sb < -info.eps)) {
-        const Eigen::Vector3d x = a + (sa / (sa - sb)) * (b - a);
-        below.push_back(x);
-        above.push_back(x);
+        cap.push_back(a + (sa / (sa - sb)) * (b - a));
       }
     }
   }
-  return HullVolume(below) + HullVolume(above);
+  PlanarHullCorners(plane.n, &cap);
+  double cost = 0.0;
+  for (int k = 0; k < 2; ++k) {
+    for (auto& [face, points] : on_face[k]) {
+      PlanarHullCorners(piece.hull.faces[face].normal, &points);
+      side[k].insert(side[k].end(), points.begin(), points.end());
+    }
+    side[k].insert(side[k].end(), cap.begin(), cap.end());
+    std::optional<double> volume = QuickHullVolume(side[k], 0.1 * info.eps);
+    cost += volume ? *volume : HullVolume(side[k]);
+  }
+  return cost;
 }
 
-// Deepest point of the piece's surface below its hull: vertices and polygon centroids.
-double Concavity(const Piece& piece, const ConvexPolytope& hull) {
-  auto depth = [&hull](const Eigen::Vector3d& p) {
-    double d = 1e300;
-    for (const ConvexPolytope::Face& face : hull.faces) {
-      d = std::min(d, face.offset - face.normal.dot(p));
-    }
-    return d;
-  };
+// Deepest point of the piece's surface below its hull: vertices and polygon centroids. Also
+// notes, for each vertex and corner, a hull face whose plane it lies on (within eps).
+double Concavity(Piece* piece, const ConvexPolytope& hull, double eps) {
   double worst = 0.0;
-  for (const Eigen::Vector3d& p : piece.unique)
-    worst = std::max(worst, depth(p));
-  for (size_t k = 0; k + 1 < piece.start.size(); ++k) {
-    if (piece.tri[k] < 0) continue;
+  auto visit = [&hull, eps, &worst](const Eigen::Vector3d& p) {
+    double d = 1e300;
+    for (size_t f = 0; f < hull.faces.size(); ++f) {
+      d = std::min(d, hull.faces[f].offset - hull.faces[f].normal.dot(p));
+      // On the hull's surface: it adds nothing to the concavity.
+      if (d <= eps) return static_cast<int>(f);
+    }
+    worst = std::max(worst, d);
+    return -1;
+  };
+  piece->hull_face.clear();
+  for (const auto* points : {&piece->unique, &piece->corners}) {
+    for (const Eigen::Vector3d& p : *points)
+      piece->hull_face.push_back(visit(p));
+  }
+  for (size_t k = 0; k + 1 < piece->start.size(); ++k) {
+    if (piece->tri[k] < 0) continue;
     Eigen::Vector3d c = Eigen::Vector3d::Zero();
-    for (int i = piece.start[k]; i < piece.start[k + 1]; ++i)
-      c += piece.pts[i];
-    c /= static_cast<double>(piece.start[k + 1] - piece.start[k]);
-    worst = std::max(worst, depth(c));
+    for (int i = piece->start[k]; i < piece->start[k + 1]; ++i)
+      c += piece->pts[i];
+    c /= static_cast<double>(piece->start[k + 1] - piece->start[k]);
+    visit(c);
   }
   return worst;
 }
 
 // Computes the volume, hull volume and concavity of a fresh piece. False if it is degenerate.
-bool Measure(Piece* piece) {
+bool Measure(Piece* piece, double eps) {
   FinishPoints(piece);
   std::vector<Eigen::Vector3d> points = piece->unique;
   points.insert(points.end(), piece->corners.begin(), piece->corners.end());
   Result<ConvexPolytope> hull = ConvexHull(points);
   if (!hull) return false;
   piece->hull_volume = PolytopeVolume(*hull);
-  piece->concavity = Concavity(*piece, *hull);
+  piece->concavity = Concavity(piece, *hull, eps);
+  piece->hull = std::move(*hull);
   return true;
 }
 
@@ -648,7 +726,8 @@ Result<std::vector<ConvexPolytope>> DecomposeConvex(const TriangleMesh& mesh,
                                     mesh.vertices[mesh.triangles[t][2]]};
     pieces[0].Add(static_cast<int>(t), tri, 3);
   }
-  if (!Measure(&pieces[0])) return Fail(ErrorCode::kInternal, "cannot measure the mesh hull");
+  if (!Measure(&pieces[0], info.eps))
+    return Fail(ErrorCode::kInternal, "cannot measure the mesh hull");
 
   // Split the worst piece until all are convex within tolerance or the budget is spent.
   while (pieces.size() < max_pieces) {
@@ -667,7 +746,8 @@ Result<std::vector<ConvexPolytope>> DecomposeConvex(const TriangleMesh& mesh,
     if (worst < 0) break;
     Piece below;
     Piece above;
-    if (!SplitBest(pieces[worst], info, &below, &above) || !Measure(&below) || !Measure(&above)) {
+    if (!SplitBest(pieces[worst], info, &below, &above) || !Measure(&below, info.eps) ||
+        !Measure(&above, info.eps)) {
       pieces[worst].done = true;
       continue;
     }
@@ -676,12 +756,9 @@ Result<std::vector<ConvexPolytope>> DecomposeConvex(const TriangleMesh& mesh,
   }
 
   std::vector<ConvexPolytope> out;
-  for (Piece& piece : pieces) {
-    std::vector<Eigen::Vector3d> points = piece.unique;
-    points.insert(points.end(), piece.corners.begin(), piece.corners.end());
-    Result<ConvexPolytope> piece_hull = ConvexHull(points);
-    if (piece_hull) out.push_back(std::move(*piece_hull));
-  }
+  // Every piece was measured, so its hull is at hand.
+  for (Piece& piece : pieces)
+    out.push_back(std::move(piece.hull));
   if (out.empty()) return Fail(ErrorCode::kInternal, "convex decomposition produced no piece");
   return out;
 }
