@@ -2,15 +2,33 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <map>
 #include <string>
 
 namespace dismantle {
 namespace {
 
+// Simplified convex pieces of each mesh already decomposed while building one scene, in the
+// mesh's frame, by MeshKey.
+using PieceMemo = std::map<std::string, std::vector<ConvexPolytope>>;
+
+// Names the mesh a shape uses: its stored id or file with the scale (both are immutable for the
+// scene's lifetime), else the loaded mesh itself.
+std::string MeshKey(const MeshShape& mesh) {
+  char scale[32];
+  std::snprintf(scale, sizeof(scale), "%.17g", mesh.scale);
+  if (!mesh.mesh_id.empty()) return "id:" + mesh.mesh_id + "@" + scale;
+  if (!mesh.file.empty()) return "file:" + mesh.file + "@" + scale;
+  char address[32];
+  std::snprintf(address, sizeof(address), "%p", static_cast<const void*>(mesh.mesh.get()));
+  return std::string("loaded:") + address;
+}
+
 // Appends the contact geometry of one primitive, posed at X_BP in the body frame.
 Result<bool> AddPrimitive(const PrimitiveShape& shape, const Pose& X_BP,
                           const GeometryOptions& options, const std::string& pointer,
-                          BodyGeometry* out) {
+                          PieceMemo* memo, BodyGeometry* out) {
   auto place = [&X_BP](ConvexPolytope poly) {
     std::vector<Eigen::Vector3d> v;
     v.reserve(poly.vertices.size());
@@ -30,14 +48,23 @@ Result<bool> AddPrimitive(const PrimitiveShape& shape, const Pose& X_BP,
         place(MakeCylinderPolytope(cyl->radius, cyl->length, options.cylinder_sides)));
   } else if (const auto* mesh = std::get_if<MeshShape>(&shape)) {
     if (!mesh->mesh) return FailField(pointer, "mesh is not resolved");
-    auto pieces = DecomposeConvex(*mesh->mesh, options.decomposition);
-    if (!pieces) {
-      return FailField(pointer, "cannot build convex contact geometry: " + pieces.error().message);
+    const std::string key = MeshKey(*mesh);
+    auto found = memo->find(key);
+    if (found == memo->end()) {
+      auto pieces = DecomposeConvex(*mesh->mesh, options.decomposition);
+      if (!pieces) {
+        return FailField(pointer,
+                         "cannot build convex contact geometry: " + pieces.error().message);
+      }
+      std::vector<ConvexPolytope> simplified;
+      for (ConvexPolytope& piece : *pieces) {
+        auto simple = SimplifyPolytope(piece, options.simplify_angle_deg * M_PI / 180.0);
+        simplified.push_back(simple ? std::move(*simple) : std::move(piece));
+      }
+      found = memo->emplace(key, std::move(simplified)).first;
     }
-    for (ConvexPolytope& piece : *pieces) {
-      auto simple = SimplifyPolytope(piece, options.simplify_angle_deg * M_PI / 180.0);
-      out->pieces.push_back(place(simple ? std::move(*simple) : std::move(piece)));
-    }
+    for (const ConvexPolytope& piece : found->second)
+      out->pieces.push_back(place(piece));
   }
   return true;
 }
@@ -49,6 +76,7 @@ Result<std::shared_ptr<const SceneGeometry>> BuildSceneGeometry(const Scene& sce
   auto geometry = std::make_shared<SceneGeometry>();
   geometry->bodies.resize(scene.bodies.size());
   std::vector<FieldViolation> violations;
+  PieceMemo memo;
   for (size_t i = 0; i < scene.bodies.size(); ++i) {
     const Body& body = scene.bodies[i];
     BodyGeometry& out = geometry->bodies[i];
@@ -57,7 +85,7 @@ Result<std::shared_ptr<const SceneGeometry>> BuildSceneGeometry(const Scene& sce
     if (const auto* compound = std::get_if<CompoundShape>(&body.shape)) {
       for (size_t k = 0; k < compound->parts.size() && added; ++k) {
         added = AddPrimitive(compound->parts[k].shape, compound->parts[k].X_BP, options,
-                             pointer + "/parts/" + std::to_string(k) + "/shape", &out);
+                             pointer + "/parts/" + std::to_string(k) + "/shape", &memo, &out);
       }
     } else {
       PrimitiveShape primitive;
@@ -67,7 +95,7 @@ Result<std::shared_ptr<const SceneGeometry>> BuildSceneGeometry(const Scene& sce
             if constexpr (!std::is_same_v<S, CompoundShape>) primitive = s;
           },
           body.shape);
-      added = AddPrimitive(primitive, Pose{}, options, pointer, &out);
+      added = AddPrimitive(primitive, Pose{}, options, pointer, &memo, &out);
     }
     if (!added) {
       for (FieldViolation& v : added.error().violations)
@@ -102,6 +130,34 @@ Result<std::shared_ptr<const SceneGeometry>> BuildSceneGeometry(const Scene& sce
     return Fail(ErrorCode::kInvalidArgument, "contact geometry failed", std::move(violations));
   }
   return std::shared_ptr<const SceneGeometry>(std::move(geometry));
+}
+
+std::string GeometryOptionsKey(const GeometryOptions& options) {
+  // %.17g: every double round-trips, so equal keys mean equal options.
+  char key[256];
+  std::snprintf(key, sizeof(key),
+                "geometry-v%d cylinder_sides=%d simplify_angle_deg=%.17g "
+                "convexity_tolerance=%.17g max_pieces=%d max_concavity=%.17g",
+                kGeometryAlgorithmVersion, options.cylinder_sides, options.simplify_angle_deg,
+                options.decomposition.convexity_tolerance, options.decomposition.max_pieces,
+                options.decomposition.max_concavity);
+  return key;
+}
+
+size_t SceneGeometryBytes(const SceneGeometry& geometry) {
+  size_t bytes = sizeof(SceneGeometry) + geometry.bodies.capacity() * sizeof(BodyGeometry);
+  for (const BodyGeometry& body : geometry.bodies) {
+    bytes += body.spheres.capacity() * sizeof(BodySphere);
+    bytes += body.pieces.capacity() * sizeof(ConvexPolytope);
+    for (const ConvexPolytope& piece : body.pieces) {
+      bytes += piece.vertices.capacity() * sizeof(Eigen::Vector3d);
+      bytes += piece.edges.capacity() * sizeof(std::array<int, 2>);
+      bytes += piece.faces.capacity() * sizeof(ConvexPolytope::Face);
+      for (const ConvexPolytope::Face& face : piece.faces)
+        bytes += face.loop.capacity() * sizeof(int);
+    }
+  }
+  return bytes;
 }
 
 }  // namespace dismantle

@@ -2,7 +2,9 @@
 // The contact geometry of every body of a scene, prepared once and shared read-only by all
 // stability checks: convex pieces and spheres in body frames.
 
+#include <cstddef>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include <Eigen/Core>
@@ -42,8 +44,22 @@ struct SceneGeometry {
   std::vector<BodyGeometry> bodies;
 };
 
-/// Builds the contact geometry of a validated scene. Errors: kInvalidArgument (naming the body's
-/// shape by JSON pointer) when a mesh cannot be made convex or decomposed.
+/// Version of the algorithms that turn shapes into contact geometry (decomposition,
+/// simplification). Part of GeometryOptionsKey, so geometry kept by an older build is not
+/// reused once they change; bump it with any change of their output.
+inline constexpr int kGeometryAlgorithmVersion = 2;
+
+/// A canonical text naming every option that changes the geometry, and the algorithm version:
+/// two option sets give the same key exactly when they build the same geometry. For cache keys.
+std::string GeometryOptionsKey(const GeometryOptions& options);
+
+/// Approximate heap and inline bytes of `geometry` (for memory budgets).
+size_t SceneGeometryBytes(const SceneGeometry& geometry);
+
+/// Builds the contact geometry of a validated scene. Mesh shapes that name the same mesh (same
+/// mesh id, or file, and scale; or the same loaded mesh) are decomposed once.
+/// Errors: kInvalidArgument (naming the body's shape by JSON pointer) when a mesh cannot be made
+/// convex or decomposed.
 Result<std::shared_ptr<const SceneGeometry>> BuildSceneGeometry(
     const Scene& scene, const GeometryOptions& options = {});
 
