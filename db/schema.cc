@@ -83,7 +83,21 @@ CREATE INDEX jobs_by_state ON jobs (state, created_at_ms);
 CREATE INDEX jobs_by_graph ON jobs (graph_id);
 )sql";
 
-constexpr std::array<const char*, 1> kMigrations = {kMigration1};
+// Prepared contact geometry of a scene (api/geometry_cache), one row per set of geometry
+// options. Only a cache: a row may be dropped or replaced at any time, and a blob whose format
+// the binary does not read is rebuilt. It goes with its scene.
+constexpr const char* kMigration2 = R"sql(
+CREATE TABLE scene_geometry (
+  scene_id TEXT NOT NULL REFERENCES scenes (id) ON DELETE CASCADE,
+  options_key TEXT NOT NULL,
+  format INTEGER NOT NULL,
+  created_at_ms INTEGER NOT NULL,
+  data BLOB NOT NULL,
+  PRIMARY KEY (scene_id, options_key)
+) STRICT;
+)sql";
+
+constexpr std::array<const char*, 2> kMigrations = {kMigration1, kMigration2};
 
 Result<int> UserVersion(sqlite3* db) {
   Result<Statement> stmt = Statement::Prepare(db, "PRAGMA user_version");

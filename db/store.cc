@@ -693,6 +693,44 @@ class SqliteStore final : public Store {
     return *row && stmt->Int64(0) == 0;
   }
 
+  Result<std::optional<StoredGeometry>> GetSceneGeometry(const std::string& scene_id,
+                                                         const std::string& options_key) override {
+    return Read([&](sqlite3* db) -> Result<std::optional<StoredGeometry>> {
+      Result<Statement> stmt = Query(db,
+                                     "SELECT format, data FROM scene_geometry "
+                                     "WHERE scene_id = ? AND options_key = ?",
+                                     scene_id, options_key);
+      if (!stmt) return tl::unexpected(stmt.error());
+      Result<bool> row = stmt->Step();
+      if (!row) return tl::unexpected(row.error());
+      if (!*row) return std::optional<StoredGeometry>();
+      StoredGeometry geometry;
+      geometry.format = stmt->Int64(0);
+      geometry.data = stmt->BlobBytes(1);
+      return std::optional<StoredGeometry>(std::move(geometry));
+    });
+  }
+
+  Result<bool> PutSceneGeometry(const std::string& scene_id, const std::string& options_key,
+                                const StoredGeometry& geometry) override {
+    const int64_t created = Now();
+    return Write(Sync::kNormal, [&](sqlite3* db) -> Result<bool> {
+      Result<bool> scene = Exists(db, "SELECT 1 FROM scenes WHERE id = ?", scene_id);
+      if (!scene) return tl::unexpected(scene.error());
+      if (!*scene) return false;
+      Result<int> changed =
+          Change(db,
+                 "INSERT INTO scene_geometry (scene_id, options_key, format, "
+                 "created_at_ms, data) VALUES (?, ?, ?, ?, ?) "
+                 "ON CONFLICT (scene_id, options_key) DO UPDATE SET "
+                 "format = excluded.format, created_at_ms = "
+                 "excluded.created_at_ms, data = excluded.data",
+                 scene_id, options_key, geometry.format, created, Blob{geometry.data});
+      if (!changed) return tl::unexpected(changed.error());
+      return true;
+    });
+  }
+
  private:
   int64_t Now() const { return options_.now_ms ? options_.now_ms() : NowMs(); }
 

@@ -111,6 +111,12 @@ struct RecoveryReport {
   int cancelled = 0;  ///< running jobs whose cancel had been requested, marked cancelled
 };
 
+/// A scene's prepared geometry as bytes of some format (core/geometry/geometry_codec.h).
+struct StoredGeometry {
+  int64_t format = 0;
+  std::string data;
+};
+
 struct StoreOptions {
   int max_attempts = 3;        ///< a job started this many times and lost again is failed
   int busy_timeout_ms = 5000;  ///< SQLite busy timeout
@@ -216,6 +222,15 @@ class Store {
   virtual Result<GraphRecord> GetGraph(const std::string& id) = 0;
   /// The summary only (no nodes; node_count set). Errors: kNotFound.
   virtual Result<GraphRecord> GetGraphSummary(const std::string& id) = 0;
+
+  // Prepared scene geometry (a cache of derived data, keyed by scene and geometry options).
+  /// The stored blob and its format for (`scene_id`, `options_key`), or nullopt if none.
+  virtual Result<std::optional<StoredGeometry>> GetSceneGeometry(
+      const std::string& scene_id, const std::string& options_key) = 0;
+  /// Stores or replaces the blob of (`scene_id`, `options_key`) (synchronous=NORMAL: a lost row
+  /// is only rebuilt). Returns false, storing nothing, if the scene no longer exists.
+  virtual Result<bool> PutSceneGeometry(const std::string& scene_id, const std::string& options_key,
+                                        const StoredGeometry& geometry) = 0;
 
   // Maintenance.
   /// Checkpoints the WAL into the database and truncates it (call when idle). Returns false if

@@ -80,17 +80,55 @@ class StoreTest : public ::testing::Test {
   std::unique_ptr<Store> dut_;
 };
 
-// Open creates the folder, enables WAL and applies migration 1; reopening keeps the version.
+// Open creates the folder, enables WAL and applies migrations 1 and 2 (scene_geometry);
+// reopening keeps the version.
 TEST_F(StoreTest, OpenAppliesSchemaAndWal) {
-  EXPECT_EQ(dut_->schema_version(), 1);
+  EXPECT_EQ(dut_->schema_version(), 2);
   EXPECT_EQ(RawQuery(path(), "PRAGMA journal_mode"), "wal");
-  EXPECT_EQ(RawQuery(path(), "PRAGMA user_version"), "1");
+  EXPECT_EQ(RawQuery(path(), "PRAGMA user_version"), "2");
   Reopen();
-  EXPECT_EQ(dut_->schema_version(), 1);
+  EXPECT_EQ(dut_->schema_version(), 2);
   DB_ASSERT_OK_AND_ASSIGN(check, dut_->IntegrityCheck());
   EXPECT_EQ(check, "ok");
   DB_ASSERT_OK_AND_ASSIGN(checkpointed, dut_->CheckpointWal());
   EXPECT_TRUE(checkpointed);
+}
+
+// A database of schema 1 (before scene_geometry) keeps its scenes and gains the table.
+TEST_F(StoreTest, SchemaOneMigratesToTwo) {
+  DB_ASSERT_OK(dut_->PutScene(MakeScene("s1")));
+  dut_.reset();
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open(path().c_str(), &db), SQLITE_OK);
+  ASSERT_EQ(sqlite3_exec(db, "DROP TABLE scene_geometry; PRAGMA user_version = 1", nullptr, nullptr,
+                         nullptr),
+            SQLITE_OK);
+  sqlite3_close(db);
+  Reopen();
+  EXPECT_EQ(dut_->schema_version(), 2);
+  DB_ASSERT_OK(dut_->GetScene("s1"));
+  DB_ASSERT_OK_AND_ASSIGN(put, dut_->PutSceneGeometry("s1", "k", StoredGeometry{1, "bytes"}));
+  EXPECT_TRUE(put);
+}
+
+// Scene geometry rows: absent until put, replaced by a second put, refused for a missing
+// scene, and deleted with their scene.
+TEST_F(StoreTest, SceneGeometryRows) {
+  DB_ASSERT_OK(dut_->PutScene(MakeScene("s1")));
+  DB_ASSERT_OK_AND_ASSIGN(none, dut_->GetSceneGeometry("s1", "k"));
+  EXPECT_FALSE(none.has_value());
+  DB_ASSERT_OK(dut_->PutSceneGeometry("s1", "k", StoredGeometry{1, std::string("a\0b", 3)}));
+  DB_ASSERT_OK(dut_->PutSceneGeometry("s1", "k", StoredGeometry{2, "second"}));
+  DB_ASSERT_OK(dut_->PutSceneGeometry("s1", "other", StoredGeometry{1, "other"}));
+  DB_ASSERT_OK_AND_ASSIGN(row, dut_->GetSceneGeometry("s1", "k"));
+  ASSERT_TRUE(row.has_value());
+  EXPECT_EQ(row->format, 2);
+  EXPECT_EQ(row->data, "second");
+  DB_ASSERT_OK_AND_ASSIGN(missing, dut_->PutSceneGeometry("nope", "k", StoredGeometry{1, "x"}));
+  EXPECT_FALSE(missing);
+  DB_ASSERT_OK(dut_->DeleteScene("s1"));
+  DB_ASSERT_OK_AND_ASSIGN(gone, dut_->GetSceneGeometry("s1", "other"));
+  EXPECT_FALSE(gone.has_value());
 }
 
 // A database from a newer binary is refused rather than misread.
