@@ -1,7 +1,10 @@
 #include "api/planning.h"
 
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <memory>
+#include <utility>
 
 #include <nlohmann/json.hpp>
 
@@ -147,13 +150,28 @@ Result<std::vector<std::vector<int>>> DemonstrationIndices(const Scene& scene,
   return out;
 }
 
+GeometryOptions PlanGeometryOptions(const PlanRequest& request) {
+  GeometryOptions options;
+  options.cylinder_sides = request.stability.cylinder_sides;
+  return options;
+}
+
 Result<PlanResult> RunPlan(const Scene& scene, const std::vector<std::vector<int>>& demonstrations,
                            const PlanRequest& request, TaskRunner& runner,
                            const ProgressFn& progress, const CancelToken& cancel) {
-  GeometryOptions geometry_options;
-  geometry_options.cylinder_sides = request.stability.cylinder_sides;
-  auto geometry = BuildSceneGeometry(scene, geometry_options);
+  auto geometry = BuildSceneGeometry(scene, PlanGeometryOptions(request));
   if (!geometry) return tl::unexpected(geometry.error());
+  return RunPlan(scene, *geometry, demonstrations, request, runner, progress, cancel);
+}
+
+Result<PlanResult> RunPlan(const Scene& scene, std::shared_ptr<const SceneGeometry> geometry,
+                           const std::vector<std::vector<int>>& demonstrations,
+                           const PlanRequest& request, TaskRunner& runner,
+                           const ProgressFn& progress, const CancelToken& cancel) {
+  if (!geometry || geometry->bodies.size() != scene.bodies.size()) {
+    std::fprintf(stderr, "RunPlan: geometry does not belong to the scene\n");
+    std::abort();
+  }
   auto contacts = BuildContactGraph(scene);
   if (!contacts) return tl::unexpected(contacts.error());
 
@@ -165,7 +183,7 @@ Result<PlanResult> RunPlan(const Scene& scene, const std::vector<std::vector<int
   options.optimizations = request.optimizations;
   options.max_configurations = request.max_configurations;
   options.time_limit_s = request.time_limit_s;
-  const std::shared_ptr<const SceneGeometry> shared = *geometry;
+  const std::shared_ptr<const SceneGeometry> shared = std::move(geometry);
   const StabilityOptions stability_options = request.stability;
   StabilityFn stability = [&scene, shared, stability_options](
                               uint64_t mask, const CancelToken& token) -> Result<Verdict> {

@@ -3,12 +3,14 @@
 // against the server's limits, and the one function that turns a scene plus a request into a
 // disassembly graph (used by the server's workers and by `dismantle plan`).
 
+#include <memory>
 #include <string>
 #include <string_view>
 #include <vector>
 
 #include "core/common/cancel.h"
 #include "core/common/error.h"
+#include "core/geometry/body_geometry.h"
 #include "core/graph/graph_builder.h"
 #include "core/graph/task_runner.h"
 #include "core/physics/stability.h"
@@ -46,10 +48,22 @@ Result<std::vector<std::vector<int>>> DemonstrationIndices(const Scene& scene,
                                                            const std::vector<std::vector<int>>& ids,
                                                            const std::string& prefix);
 
+/// The options the contact geometry of a plan with `request` is built with.
+GeometryOptions PlanGeometryOptions(const PlanRequest& request);
+
 /// Builds the geometry and contact graph of `scene` and runs Algorithm 1 with `request`.
 /// `demonstrations` are body indices. Errors: those of BuildDisassemblyGraph and of the
 /// geometry; a cancel is not an error (the result is truncated).
 Result<PlanResult> RunPlan(const Scene& scene, const std::vector<std::vector<int>>& demonstrations,
+                           const PlanRequest& request, TaskRunner& runner,
+                           const ProgressFn& progress = {},
+                           const CancelToken& cancel = CancelToken());
+
+/// As above, on `geometry` already built for `scene` with PlanGeometryOptions(request) (a
+/// server's GeometryCache keeps it between plans). Precondition: `geometry` is not null and has
+/// one entry per body of `scene`.
+Result<PlanResult> RunPlan(const Scene& scene, std::shared_ptr<const SceneGeometry> geometry,
+                           const std::vector<std::vector<int>>& demonstrations,
                            const PlanRequest& request, TaskRunner& runner,
                            const ProgressFn& progress = {},
                            const CancelToken& cancel = CancelToken());

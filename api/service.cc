@@ -217,8 +217,13 @@ struct Service::LoadedGraph {
   }
 };
 
-Service::Service(db::Store& store, JobControl& jobs, ServiceLimits limits, Metrics& metrics)
-    : store_(store), jobs_(jobs), limits_(std::move(limits)), metrics_(metrics) {}
+Service::Service(db::Store& store, JobControl& jobs, ServiceLimits limits, Metrics& metrics,
+                 GeometryCache* geometry)
+    : store_(store),
+      jobs_(jobs),
+      limits_(std::move(limits)),
+      metrics_(metrics),
+      geometry_(geometry) {}
 
 Service::~Service() = default;
 
@@ -396,6 +401,8 @@ HttpResponse Service::DeleteScene(const HttpRequest& req) {
       return g->record.scene_id == req.params[0];
     });
   }
+  // So is its prepared geometry (the stored rows went with the scene's row).
+  if (geometry_ != nullptr) geometry_->Evict(req.params[0]);
   HttpResponse r;
   r.status = 204;
   r.content_type.clear();
@@ -1152,6 +1159,21 @@ HttpResponse Service::MetricsText(const HttpRequest&) {
   gauges += "# HELP dismantle_event_streams Open server-sent event streams.\n";
   gauges += "# TYPE dismantle_event_streams gauge\n";
   gauges += "dismantle_event_streams " + std::to_string(streams_.load()) + "\n";
+  if (geometry_ != nullptr) {
+    // Where plans got their scene's contact geometry: memory, the store, or a fresh build.
+    const GeometryCacheStats g = geometry_->stats();
+    gauges += "# HELP dismantle_geometry_requests_total Scene geometry requests by source.\n";
+    gauges += "# TYPE dismantle_geometry_requests_total counter\n";
+    gauges +=
+        "dismantle_geometry_requests_total{source=\"memory\"} " + std::to_string(g.hits) + "\n";
+    gauges +=
+        "dismantle_geometry_requests_total{source=\"store\"} " + std::to_string(g.loads) + "\n";
+    gauges +=
+        "dismantle_geometry_requests_total{source=\"build\"} " + std::to_string(g.builds) + "\n";
+    gauges += "# HELP dismantle_geometry_cache_bytes Prepared scene geometry held in memory.\n";
+    gauges += "# TYPE dismantle_geometry_cache_bytes gauge\n";
+    gauges += "dismantle_geometry_cache_bytes " + std::to_string(g.bytes) + "\n";
+  }
   HttpResponse r;
   r.content_type = "text/plain; version=0.0.4";
   r.body = metrics_.Render(gauges);

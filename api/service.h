@@ -10,6 +10,7 @@
 #include <optional>
 #include <string>
 
+#include "api/geometry_cache.h"
 #include "api/http.h"
 #include "api/metrics.h"
 #include "api/planning.h"
@@ -47,7 +48,10 @@ struct ServiceLimits {
 
 class Service {
  public:
-  Service(db::Store& store, JobControl& jobs, ServiceLimits limits, Metrics& metrics);
+  /// `geometry` (may be null) is the server's cache of prepared scene geometry: a deleted
+  /// scene's entries are dropped from it.
+  Service(db::Store& store, JobControl& jobs, ServiceLimits limits, Metrics& metrics,
+          GeometryCache* geometry = nullptr);
   ~Service();
   Service(const Service&) = delete;
   Service& operator=(const Service&) = delete;
@@ -103,6 +107,7 @@ class Service {
   JobControl& jobs_;
   ServiceLimits limits_;
   Metrics& metrics_;
+  GeometryCache* const geometry_;
   std::atomic<bool> ready_{false};
   std::atomic<bool> stopping_{false};
   std::atomic<int> streams_{0};

@@ -304,6 +304,18 @@ int RunCli(int argc, char** argv) {
       ->envname("DISMANTLE_MAX_THREADS")
       ->check(CLI::Range(1, 1024))
       ->capture_default_str();
+  serve
+      ->add_option("--geometry-cache-bytes", serve_config.geometry_cache.max_bytes,
+                   "memory for prepared scene geometry (convex pieces), least recently used "
+                   "dropped first")
+      ->envname("DISMANTLE_GEOMETRY_CACHE_BYTES")
+      ->capture_default_str();
+  serve
+      ->add_option("--geometry-cache-entries", serve_config.geometry_cache.max_entries,
+                   "scenes (x geometry options) whose prepared geometry is kept in memory")
+      ->envname("DISMANTLE_GEOMETRY_CACHE_ENTRIES")
+      ->check(CLI::Range(size_t{1}, size_t{1} << 20))
+      ->capture_default_str();
   serve->add_option("--max-body-bytes", serve_config.limits.max_body_bytes, "largest JSON body")
       ->envname("DISMANTLE_MAX_BODY_BYTES")
       ->capture_default_str();

@@ -11,8 +11,9 @@
 
 namespace dismantle {
 
-JobRunner::JobRunner(db::Store& store, api::Metrics& metrics, JobRunnerOptions options)
-    : store_(store), metrics_(metrics), options_(options) {}
+JobRunner::JobRunner(db::Store& store, api::Metrics& metrics, JobRunnerOptions options,
+                     api::GeometryCache* geometry)
+    : store_(store), metrics_(metrics), options_(options), geometry_(geometry) {}
 
 JobRunner::~JobRunner() {
   Stop();
@@ -189,7 +190,12 @@ void JobRunner::RunJob(const db::JobRecord& job) {
         (void)store_.UpdateJobProgress(job.id, text);
       }
     };
-    auto result = RunPlan(*scene, *indices, *request, runner, progress, cancel);
+    // The scene's geometry is prepared once and shared by its plans (api/geometry_cache.h).
+    const GeometryOptions geometry_options = PlanGeometryOptions(*request);
+    auto geometry = geometry_ != nullptr ? geometry_->Get(job.scene_id, *scene, geometry_options)
+                                         : BuildSceneGeometry(*scene, geometry_options);
+    if (!geometry) return fail(geometry.error());
+    auto result = RunPlan(*scene, *geometry, *indices, *request, runner, progress, cancel);
     if (!result) return fail(result.error());
     metrics_.AddSimulations(result->counters.attempts);
     const auto [user_cancel, shutdown] = stopped_by();

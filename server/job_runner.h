@@ -13,6 +13,7 @@
 #include <thread>
 #include <vector>
 
+#include "api/geometry_cache.h"
 #include "api/metrics.h"
 #include "api/service.h"
 #include "core/common/cancel.h"
@@ -28,7 +29,9 @@ struct JobRunnerOptions {
 
 class JobRunner final : public api::JobControl {
  public:
-  JobRunner(db::Store& store, api::Metrics& metrics, JobRunnerOptions options);
+  /// Plans take their scene's geometry from `geometry` (may be null: built per plan).
+  JobRunner(db::Store& store, api::Metrics& metrics, JobRunnerOptions options,
+            api::GeometryCache* geometry = nullptr);
   ~JobRunner() override;
 
   /// Starts the workers.
@@ -53,6 +56,7 @@ class JobRunner final : public api::JobControl {
   db::Store& store_;
   api::Metrics& metrics_;
   JobRunnerOptions options_;
+  api::GeometryCache* const geometry_;
   std::mutex mu_;
   std::condition_variable wake_;
   bool stopping_ = false;

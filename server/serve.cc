@@ -157,8 +157,11 @@ int RunServe(const ServeConfig& config) {
   api::Metrics metrics;
   JobRunnerOptions runner_options;
   runner_options.workers = std::max(1, config.workers);
-  JobRunner runner(**store, metrics, runner_options);
-  api::Service service(**store, runner, config.limits, metrics);
+  // Prepared scene geometry, shared by the plans of a scene and kept in the store across
+  // restarts.
+  api::GeometryCache geometry(config.geometry_cache, store->get());
+  JobRunner runner(**store, metrics, runner_options, &geometry);
+  api::Service service(**store, runner, config.limits, metrics, &geometry);
   api::Router router;
   service.Register(router);
   const api::WebAssets web = api::WebAssets::Load({config.web_root, config.vendor_root});

@@ -16,6 +16,8 @@ struct ServeConfig {
   std::string db_path = "data/dismantle.db";
   int workers = 1;  ///< plan jobs run at once
   api::ServiceLimits limits;
+  /// Bounds of the in-memory cache of prepared scene geometry.
+  api::GeometryCacheLimits geometry_cache;
   std::string log_level = "info";
   /// Scene files stored at start-up unless a scene of the same name exists (the examples).
   std::vector<std::string> load_scenes;
