@@ -1,8 +1,10 @@
 // Prints the contact geometry of a scene (pieces, vertices, faces, edges per body), how well the
 // convex pieces of each mesh body fit the mesh (volume error, how deep the pieces reach outside
 // it) and the cost of one contact evaluation pass over every pair, to find what makes a scene's
-// checks slow.
+// checks slow; and what the server's geometry cache saves (first plan, next plan, restart).
 //   geometry_stats SCENE.json
+#include <stdlib.h>
+
 #include <algorithm>
 #include <array>
 #include <chrono>
@@ -11,10 +13,13 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <string>
 
+#include "api/geometry_cache.h"
 #include "core/geometry/body_geometry.h"
 #include "core/geometry/polytope_contact.h"
 #include "core/scene/mass_properties.h"
+#include "db/store.h"
 #include "tests/support/scene_files.h"
 
 namespace {
@@ -88,6 +93,55 @@ double OutsideDepth(const dismantle::TriangleMesh& mesh,
   return worst;
 }
 
+double SecondsSince(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+// The scene's geometry through the server's cache, side by side: the first plan (built and
+// stored), a second plan (memory), and the first plan after a restart (read from the store).
+void PrintCacheTimes(const dismantle::Scene& scene) {
+  char dir[] = "/tmp/geometry-stats-XXXXXX";
+  if (::mkdtemp(dir) == nullptr) return;
+  {
+    auto store = dismantle::db::Store::Open(std::string(dir) + "/cache.db");
+    if (!store) {
+      std::fprintf(stderr, "%s\n", store.error().ToString().c_str());
+      return;
+    }
+    dismantle::db::SceneRecord record;
+    record.id = "bench";
+    record.name = "bench";
+    record.bodies = static_cast<int>(scene.bodies.size());
+    record.json = "{}";
+    (void)(*store)->PutScene(record);
+    double first_s = 0.0;
+    double cached_s = 0.0;
+    double restart_s = 0.0;
+    {
+      dismantle::api::GeometryCache cache({}, store->get());
+      auto t = std::chrono::steady_clock::now();
+      auto first = cache.Get("bench", scene, {});
+      first_s = SecondsSince(t);
+      t = std::chrono::steady_clock::now();
+      auto again = cache.Get("bench", scene, {});
+      cached_s = SecondsSince(t);
+      if (!first || !again || *first != *again) std::fprintf(stderr, "cache miss on reuse\n");
+    }
+    dismantle::api::GeometryCache restarted({}, store->get());
+    auto t = std::chrono::steady_clock::now();
+    auto loaded = restarted.Get("bench", scene, {});
+    restart_s = SecondsSince(t);
+    auto blob = (*store)->GetSceneGeometry("bench", dismantle::GeometryOptionsKey({}));
+    const size_t blob_bytes = blob && *blob ? (*blob)->data.size() : 0;
+    std::printf(
+        "geometry via the cache: first plan %.3f s (built, stored), next plan %.6f s "
+        "(memory), after a restart %.4f s (store, %zu-byte blob, %s)\n",
+        first_s, cached_s, restart_s, blob_bytes,
+        loaded && restarted.stats().loads == 1 ? "not rebuilt" : "REBUILT");
+  }
+  std::filesystem::remove_all(dir);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -109,6 +163,7 @@ int main(int argc, char** argv) {
     return 2;
   }
   std::printf("geometry built in %.3f s\n", build_s);
+  PrintCacheTimes(*scene);
   std::vector<std::vector<dismantle::WorldPolytope>> world(scene->bodies.size());
   std::vector<std::vector<std::vector<dismantle::PolytopeEdge>>> edges(scene->bodies.size());
   for (size_t i = 0; i < scene->bodies.size(); ++i) {
