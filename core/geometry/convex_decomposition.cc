@@ -289,8 +289,11 @@ void ClipPolygon(const Eigen::Vector3d* in, int count, const Plane& plane, doubl
   }
 }
 
-bool LexLess(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
-  return std::lexicographical_compare(a.data(), a.data() + 3, b.data(), b.data() + 3);
+// Inline (the sort of every piece's points calls it millions of times).
+inline bool LexLess(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  if (a.x() != b.x()) return a.x() < b.x();
+  if (a.y() != b.y()) return a.y() < b.y();
+  return a.z() < b.z();
 }
 
 // Fills the distinct real points and the exact volume of the piece.
@@ -308,7 +311,10 @@ void FinishPoints(Piece* piece) {
                            piece->pts.begin() + end);
     }
   }
-  std::sort(piece->unique.begin(), piece->unique.end(), LexLess);
+  std::sort(piece->unique.begin(), piece->unique.end(),
+            [](const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+              return LexLess(a, b);
+            });
   piece->unique.erase(std::unique(piece->unique.begin(), piece->unique.end()), piece->unique.end());
 }
 
