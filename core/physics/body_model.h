@@ -31,8 +31,8 @@ struct BodyModel {
   double mass = 0.0;
   Eigen::Vector3d p_BoBcm = Eigen::Vector3d::Zero();
   Eigen::Matrix3d inertia_o = Eigen::Matrix3d::Identity();  ///< about the body origin, body frame
-  double tolerance_scale = 1.0;  ///< max(1, size / kSizeScaleLength)
-  Pose X_WB0;                    ///< the given pose
+  double tolerance_scale = 1.0;                             ///< max(1, size / kSizeScaleLength)
+  Pose X_WB0;                                               ///< the given pose
 };
 
 /// Where a body is and how it moves (ground frame), with its geometry posed there.

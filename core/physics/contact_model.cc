@@ -5,15 +5,15 @@ namespace dismantle {
 using Eigen::Vector3d;
 
 const std::vector<ContactPoint>& ContactModel::Points(const std::vector<BodyModel>& bodies,
-                                                      const std::vector<BodyPose>& poses,
-                                                      size_t i, size_t j) {
+                                                      const std::vector<BodyPose>& poses, size_t i,
+                                                      size_t j) {
   const size_t n = bodies.size();
   if (pairs_.size() != n * n) pairs_.assign(n * n, PairCache());
   PairCache& cache = pairs_[i * n + j];  // the diagonal holds the ground pairs
   const BodyPose& a = poses[i];
   const BodyPose& b = poses[j];
-  const bool same = cache.valid && a.R == cache.Ra && a.p == cache.pa && b.R == cache.Rb &&
-                    b.p == cache.pb;
+  const bool same =
+      cache.valid && a.R == cache.Ra && a.p == cache.pa && b.R == cache.Rb && b.p == cache.pb;
   if (!same) {
     cache.valid = true;
     cache.Ra = a.R;
@@ -38,8 +38,8 @@ void ContactModel::ComputePoints(const std::vector<BodyModel>& bodies,
 }
 
 // Two bodies can touch: not both fixed, and bounding spheres within a reference length.
-bool ContactModel::Reaches(const std::vector<BodyModel>& bodies,
-                           const std::vector<BodyPose>& poses, size_t i, size_t j) const {
+bool ContactModel::Reaches(const std::vector<BodyModel>& bodies, const std::vector<BodyPose>& poses,
+                           size_t i, size_t j) const {
   const BodyModel& a = bodies[i];
   const BodyModel& b = bodies[j];
   if (a.fixed && b.fixed) return false;
@@ -47,9 +47,9 @@ bool ContactModel::Reaches(const std::vector<BodyModel>& bodies,
   return (poses[i].center - poses[j].center).squaredNorm() <= reach * reach;
 }
 
-void ContactModel::Compute(const std::vector<BodyModel>& bodies,
-                           const std::vector<BodyPose>& poses, size_t i, size_t j,
-                           std::vector<ContactPoint>* points, std::vector<SatHint>* hints) const {
+void ContactModel::Compute(const std::vector<BodyModel>& bodies, const std::vector<BodyPose>& poses,
+                           size_t i, size_t j, std::vector<ContactPoint>* points,
+                           std::vector<SatHint>* hints) const {
   const BodyModel& a = bodies[i];
   if (i == j) {
     if (!params_.ground || a.fixed) return;

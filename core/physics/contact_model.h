@@ -80,8 +80,8 @@ class ContactModel {
   /// the ground or a fixed body): Hunt-Crossley normal force k weight depth (1 - c vn) and
   /// Coulomb friction regularised by the transition velocity. False when the point does not
   /// press.
-  bool PointForce(const ContactPoint& c, double k, double mu, const BodyPose* a,
-                  const BodyPose* b, Eigen::Vector3d* f) const {
+  bool PointForce(const ContactPoint& c, double k, double mu, const BodyPose* a, const BodyPose* b,
+                  Eigen::Vector3d* f) const {
     Eigen::Vector3d v_b = Eigen::Vector3d::Zero();
     if (b != nullptr) v_b = b->v + b->w.cross(c.point - b->p);
     Eigen::Vector3d v_a = Eigen::Vector3d::Zero();
@@ -110,11 +110,10 @@ class ContactModel {
     std::vector<SatHint> hints;  // per piece pair
   };
 
-  bool Reaches(const std::vector<BodyModel>& bodies, const std::vector<BodyPose>& poses,
-               size_t i, size_t j) const;
-  void Compute(const std::vector<BodyModel>& bodies, const std::vector<BodyPose>& poses,
-               size_t i, size_t j, std::vector<ContactPoint>* points,
-               std::vector<SatHint>* hints) const;
+  bool Reaches(const std::vector<BodyModel>& bodies, const std::vector<BodyPose>& poses, size_t i,
+               size_t j) const;
+  void Compute(const std::vector<BodyModel>& bodies, const std::vector<BodyPose>& poses, size_t i,
+               size_t j, std::vector<ContactPoint>* points, std::vector<SatHint>* hints) const;
   void Collide(const BodyModel& ma, const BodyPose& a, const BodyModel& mb, const BodyPose& b,
                std::vector<ContactPoint>* points, std::vector<SatHint>* hints) const;
 

@@ -109,8 +109,8 @@ void BodyIntegrator::Initialize(const SimTK::State& state,
       }
     }
   }
-  layout_ = settings_.band ? NewtonLayout::Cheapest(ny, columns_, touching)
-                           : NewtonLayout::Dense(ny);
+  layout_ =
+      settings_.band ? NewtonLayout::Cheapest(ny, columns_, touching) : NewtonLayout::Dense(ny);
   y_.resize(ny);
   yp_.resize(ny);
   y_state_.resize(ny);
@@ -131,14 +131,14 @@ void BodyIntegrator::Initialize(const SimTK::State& state,
                 "dlsSetJacFn");
   } else {
     CheckStatus(cpodes_.lapackDense(ny), "lapackDense");
-    CheckStatus(
-        cpodes_.dlsSetJacFn(reinterpret_cast<void*>(&BodyIntegrator::DenseJacobian), this),
-        "dlsSetJacFn");
+    CheckStatus(cpodes_.dlsSetJacFn(reinterpret_cast<void*>(&BodyIntegrator::DenseJacobian), this),
+                "dlsSetJacFn");
   }
   CheckStatus(cpodes_.setNonlinConvCoef(kNonlinearConvergence), "setNonlinConvCoef");
   CheckStatus(cpodes_.projDefine(), "projDefine");
-  CheckStatus(cpodes_.setMaxNumSteps(static_cast<int>(std::min<int64_t>(settings_.max_steps, 1 << 30))),
-              "setMaxNumSteps");
+  CheckStatus(
+      cpodes_.setMaxNumSteps(static_cast<int>(std::min<int64_t>(settings_.max_steps, 1 << 30))),
+      "setMaxNumSteps");
   CheckStatus(cpodes_.setEwtFn(), "setEwtFn");
   y_ = y0;
   time_ = state_.getTime();
@@ -191,15 +191,13 @@ int64_t BodyIntegrator::steps() {
   return steps_before_ + n;
 }
 
-void BodyIntegrator::ToSolver(const SimTK::Vector& state_order,
-                              SimTK::Vector& solver_order) const {
+void BodyIntegrator::ToSolver(const SimTK::Vector& state_order, SimTK::Vector& solver_order) const {
   solver_order.resize(state_order.size());
   for (int k = 0; k < state_order.size(); ++k)
     solver_order[layout_.to_solver[k]] = state_order[k];
 }
 
-void BodyIntegrator::ToState(const SimTK::Vector& solver_order,
-                             SimTK::Vector& state_order) const {
+void BodyIntegrator::ToState(const SimTK::Vector& solver_order, SimTK::Vector& state_order) const {
   state_order.resize(solver_order.size());
   for (int k = 0; k < solver_order.size(); ++k)
     state_order[k] = solver_order[layout_.to_solver[k]];
@@ -293,8 +291,7 @@ void BodyIntegrator::Report() {
 }
 
 int BodyIntegrator::DenseJacobian(int n, double t, void* y_vector, void* fy_vector,
-                                  void* jac_matrix, void* self_pointer, void* tmp1, void*,
-                                  void*) {
+                                  void* jac_matrix, void* self_pointer, void* tmp1, void*, void*) {
   auto* self = static_cast<BodyIntegrator*>(self_pointer);
   auto* jac = static_cast<DlsMatLayout*>(jac_matrix);
   // The layouts above are Simbody 3.7's; a SimTKmath built otherwise fails here, loudly (the
@@ -312,17 +309,16 @@ int BodyIntegrator::DenseJacobian(int n, double t, void* y_vector, void* fy_vect
 }
 
 int BodyIntegrator::BandJacobian(int n, int mupper, int mlower, double t, void* y_vector,
-                                 void* fy_vector, void* jac_matrix, void* self_pointer,
-                                 void* tmp1, void*, void*) {
+                                 void* fy_vector, void* jac_matrix, void* self_pointer, void* tmp1,
+                                 void*, void*) {
   auto* self = static_cast<BodyIntegrator*>(self_pointer);
   auto* jac = static_cast<DlsMatLayout*>(jac_matrix);
   const NewtonLayout& layout = self->layout_;
-  if (layout.solver != NewtonSolver::kBand || mupper != layout.upper ||
-      mlower != layout.lower || jac->m != n || jac->n != n || jac->mu != mupper ||
-      jac->ml != mlower || jac->s_mu != std::min(n - 1, mupper + mlower) ||
-      jac->ldim != jac->s_mu + mlower + 1 || jac->cols == nullptr || jac->cols[0] != jac->data ||
-      VectorOf(y_vector).size() != n || VectorOf(fy_vector).size() != n ||
-      VectorOf(tmp1).size() != n) {
+  if (layout.solver != NewtonSolver::kBand || mupper != layout.upper || mlower != layout.lower ||
+      jac->m != n || jac->n != n || jac->mu != mupper || jac->ml != mlower ||
+      jac->s_mu != std::min(n - 1, mupper + mlower) || jac->ldim != jac->s_mu + mlower + 1 ||
+      jac->cols == nullptr || jac->cols[0] != jac->data || VectorOf(y_vector).size() != n ||
+      VectorOf(fy_vector).size() != n || VectorOf(tmp1).size() != n) {
     std::fprintf(stderr,
                  "dismantle: CPodes' band Jacobian arguments do not have Simbody 3.7's layout\n");
     return SimTK::CPodes::UnrecoverableError;
@@ -346,7 +342,8 @@ int BodyIntegrator::DoJacobian(double t, const SimTK::Vector& y, const SimTK::Ve
   for (int i = 0; i < n; ++i)
     fnorm += (fy[i] * ewt[i]) * (fy[i] * ewt[i]);
   fnorm = std::sqrt(fnorm / n);
-  const double min_inc = fnorm != 0.0 ? kMinIncrementFactor * std::abs(h) * uround * n * fnorm : 1.0;
+  const double min_inc =
+      fnorm != 0.0 ? kMinIncrementFactor * std::abs(h) * uround * n * fnorm : 1.0;
   ToState(y, y_state_);
   ToState(fy, fy_state_);
   for (int j = 0; j < n; ++j) {
@@ -484,7 +481,9 @@ int BodyIntegrator::DifferenceSimbody(double t, const std::vector<std::vector<bo
         const double inv = 1.0 / inc_[j];
         for (size_t r = 0; r < nb; ++r) {
           if (!touching[owners[k]][r]) continue;
-          for_rows(r, [&](int i) { matrix->Set(i, j, (f_state_[i] - fy_state_[i]) * inv); });
+          for_rows(r, [&](int i) {
+            matrix->Set(i, j, (f_state_[i] - fy_state_[i]) * inv);
+          });
         }
       }
     }

@@ -31,17 +31,18 @@ struct IntegratorSettings {
   double accuracy = 1e-3;  ///< relative; absolute is a tenth of it
   int max_order = 2;
   int64_t max_steps = 2000000;
-  double touch_margin = 1e-4;          ///< bodies whose boxes are this close touch, m
-  double transition_velocity = 1e-4;   ///< sets the smallest velocity increments, m/s
-  bool band = true;                    ///< a band Newton matrix when cheaper (else dense)
+  double touch_margin = 1e-4;         ///< bodies whose boxes are this close touch, m
+  double transition_velocity = 1e-4;  ///< sets the smallest velocity increments, m/s
+  bool band = true;                   ///< a band Newton matrix when cheaper (else dense)
   NewtonJacobian jacobian = NewtonJacobian::kModel;
 };
 
 class BodyIntegrator final : public SimTK::CPodesSystem {
  public:
   BodyIntegrator(const SimTK::MultibodySystem& system, const SimTK::SimbodyMatterSubsystem& matter,
-                 const std::vector<BodyModel>& bodies, const std::vector<SimTK::MobilizedBodyIndex>& mobods,
-                 const Watchdog* watchdog, const IntegratorSettings& settings);
+                 const std::vector<BodyModel>& bodies,
+                 const std::vector<SimTK::MobilizedBodyIndex>& mobods, const Watchdog* watchdog,
+                 const IntegratorSettings& settings);
 
   /// Starts from `state` (realized to Velocity at least); `touching` (over the free bodies)
   /// orders the band.
@@ -114,10 +115,10 @@ class BodyIntegrator final : public SimTK::CPodesSystem {
   std::vector<double> inc_;             // per state entry, scratch
   std::vector<double> position_scale_;  // per free body: its size, m
   SimTK::CPodes cpodes_;
-  std::vector<BodyColumns> columns_;  // per free body, in body order
-  mutable SimTK::State state_;        // every evaluation's state
-  SimTK::State report_;               // the reported state
-  SimTK::Vector y_, yp_;              // solver order
+  std::vector<BodyColumns> columns_;                   // per free body, in body order
+  mutable SimTK::State state_;                         // every evaluation's state
+  SimTK::State report_;                                // the reported state
+  SimTK::Vector y_, yp_;                               // solver order
   mutable SimTK::Vector y_state_, f_state_, scratch_;  // state order
   SimTK::Vector fy_state_;
   std::vector<double> y_model_, fy_model_;

@@ -62,8 +62,8 @@ class Judge {
   const std::vector<BodyModel>& bodies_;
   StabilityOptions options_;
   double rotation_tolerance_rad_;
-  double drive_w_;                           // rad/s, infinite when the drive test is off
-  std::vector<double> z_run_;                // per body
+  double drive_w_;                              // rad/s, infinite when the drive test is off
+  std::vector<double> z_run_;                   // per body
   std::vector<std::array<double, 3>> history_;  // |w| at the last three settle checks, newest first
   bool driven_ = false;
   double max_linear_speed_ = 0.0;

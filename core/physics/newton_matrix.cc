@@ -39,8 +39,9 @@ std::vector<int> ReverseCuthillMcKee(const std::vector<std::vector<bool>>& adjac
       for (int b = 0; b < n; ++b) {
         if (!placed[b] && adjacency[a][b]) next.push_back(b);
       }
-      std::stable_sort(next.begin(), next.end(),
-                       [&degree](int x, int y) { return degree[x] < degree[y]; });
+      std::stable_sort(next.begin(), next.end(), [&degree](int x, int y) {
+        return degree[x] < degree[y];
+      });
       for (int b : next) {
         placed[b] = true;
         order.push_back(b);

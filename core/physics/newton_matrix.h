@@ -61,7 +61,10 @@ class NewtonMatrix {
  public:
   NewtonMatrix(const NewtonLayout& layout, double* const* cols, int column_length,
                int storage_upper)
-      : layout_(layout), cols_(cols), column_length_(column_length), storage_upper_(storage_upper) {}
+      : layout_(layout),
+        cols_(cols),
+        column_length_(column_length),
+        storage_upper_(storage_upper) {}
 
   /// Zeroes the whole storage.
   void Clear();
@@ -86,8 +89,7 @@ class NewtonMatrix {
 
  private:
   double& At(int i, int j) {
-    return layout_.solver == NewtonSolver::kDense ? cols_[j][i]
-                                                  : cols_[j][i - j + storage_upper_];
+    return layout_.solver == NewtonSolver::kDense ? cols_[j][i] : cols_[j][i - j + storage_upper_];
   }
 
   const NewtonLayout& layout_;

@@ -61,8 +61,8 @@ struct SimbodyScene {
   SimbodyScene(const Scene& scene, const std::vector<BodyModel>& bodies, Mobods* mobods,
                const ContactParams& params, const StabilityOptions& options,
                const Watchdog* watchdog) {
-    gravity = std::make_unique<SimTK::Force::UniformGravity>(forces, matter,
-                                                             ToSimTK(scene.gravity));
+    gravity =
+        std::make_unique<SimTK::Force::UniformGravity>(forces, matter, ToSimTK(scene.gravity));
     mobods->assign(bodies.size(), SimTK::MobilizedBodyIndex());
     for (size_t k = 0; k < bodies.size(); ++k) {
       if (bodies[k].fixed) continue;
@@ -89,8 +89,7 @@ struct SimbodyScene {
 
 // The initial state: every free body at its given pose, lowered by its pre-load sink, at rest.
 SimTK::State InitialState(SimbodyScene& sim, const std::vector<BodyModel>& bodies,
-                          const Mobods& mobods, const std::vector<double>& sinks,
-                          bool settling) {
+                          const Mobods& mobods, const std::vector<double>& sinks, bool settling) {
   SimTK::State state = sim.system.realizeTopology();
   if (!settling) sim.damper->disable(state);
   for (size_t k = 0; k < bodies.size(); ++k) {
@@ -98,8 +97,8 @@ SimTK::State InitialState(SimbodyScene& sim, const std::vector<BodyModel>& bodie
     const Eigen::Quaterniond& q = bodies[k].X_WB0.q;
     const SimTK::Rotation R(SimTK::Quaternion(q.w(), q.x(), q.y(), q.z()));
     const Vector3d p0 = bodies[k].X_WB0.p - Vector3d(0, 0, sinks[k]);
-    sim.matter.getMobilizedBody(mobods[k])
-        .setQToFitTransform(state, SimTK::Transform(R, ToSimTK(p0)));
+    sim.matter.getMobilizedBody(mobods[k]).setQToFitTransform(state,
+                                                              SimTK::Transform(R, ToSimTK(p0)));
   }
   sim.system.realize(state, SimTK::Stage::Velocity);
   return state;
@@ -123,9 +122,8 @@ std::vector<BodyMotion> Motions(const SimbodyScene& sim, const std::vector<BodyM
 }
 
 // The mass-centre heights in a state (realized to Position).
-std::vector<double> MassCentreHeights(const SimbodyScene& sim,
-                                      const std::vector<BodyModel>& bodies, const Mobods& mobods,
-                                      const SimTK::State& s) {
+std::vector<double> MassCentreHeights(const SimbodyScene& sim, const std::vector<BodyModel>& bodies,
+                                      const Mobods& mobods, const SimTK::State& s) {
   std::vector<double> z(bodies.size(), 0.0);
   for (size_t k = 0; k < bodies.size(); ++k) {
     if (bodies[k].fixed) continue;
@@ -246,8 +244,7 @@ Result<StabilityReport> SimulateOnce(const Scene& scene, const SceneGeometry& ge
     if (watchdog.cancelled()) return Fail(ErrorCode::kCancelled, "stability check cancelled");
     report.verdict = Verdict::kUndecided;
     if (watchdog.expired()) {
-      report.reason =
-          "wall-time budget exceeded at t=" + ShortNumber(report.simulated_time) + " s";
+      report.reason = "wall-time budget exceeded at t=" + ShortNumber(report.simulated_time) + " s";
     } else {
       report.reason =
           "integration failed after t=" + ShortNumber(report.simulated_time) + " s: " + e.what();

@@ -147,7 +147,10 @@ Result<StabilityReport> CheckStability(const Scene& scene, const SceneGeometry& 
 
 const std::vector<StabilityFallback>& StabilityFallbacks() {
   static const std::vector<StabilityFallback> kFallbacks = {
-      {"bdf_max_order=5", [](StabilityOptions* o) { o->bdf_max_order = 5; }},
+      {"bdf_max_order=5",
+       [](StabilityOptions* o) {
+         o->bdf_max_order = 5;
+       }},
       {"transition_velocity x10",
        [](StabilityOptions* o) {
          o->transition_velocity = std::min(1.0, 10.0 * o->transition_velocity);

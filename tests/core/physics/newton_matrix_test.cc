@@ -40,8 +40,9 @@ TEST(NewtonMatrixTest, CuthillMcKeeFollowsAShuffledChain) {
 
 TEST(NewtonMatrixTest, BandOfAChainIsTwoBodiesWide) {
   const int bodies = 20, n = 13 * bodies;
-  const NewtonLayout layout = NewtonLayout::Band(n, FreeColumns(bodies), Chain(bodies, {
-      0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19}));
+  const NewtonLayout layout = NewtonLayout::Band(
+      n, FreeColumns(bodies),
+      Chain(bodies, {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19}));
   ASSERT_EQ(layout.solver, NewtonSolver::kBand);
   // Neighbours' blocks are adjacent: the farthest entry is 2 x 13 - 1 from the diagonal.
   EXPECT_EQ(layout.lower, 25);
@@ -53,7 +54,9 @@ TEST(NewtonMatrixTest, BandOfAChainIsTwoBodiesWide) {
     ++seen[layout.to_solver[k]];
     EXPECT_EQ(layout.to_state[layout.to_solver[k]], k);
   }
-  EXPECT_TRUE(std::all_of(seen.begin(), seen.end(), [](int c) { return c == 1; }));
+  EXPECT_TRUE(std::all_of(seen.begin(), seen.end(), [](int c) {
+    return c == 1;
+  }));
   const std::vector<BodyColumns> columns = FreeColumns(bodies);
   for (const BodyColumns& c : columns) {
     std::vector<int> at;
@@ -65,10 +68,11 @@ TEST(NewtonMatrixTest, BandOfAChainIsTwoBodiesWide) {
               12);
   }
   // Large and narrow: the band is the cheaper; two bodies all touching: dense.
-  EXPECT_EQ(NewtonLayout::Cheapest(n, columns, Chain(bodies, {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10,
-                                                              11, 12, 13, 14, 15, 16, 17, 18, 19}))
-                .solver,
-            NewtonSolver::kBand);
+  EXPECT_EQ(
+      NewtonLayout::Cheapest(n, columns, Chain(bodies, {0,  1,  2,  3,  4,  5,  6,  7,  8,  9,
+                                                        10, 11, 12, 13, 14, 15, 16, 17, 18, 19}))
+          .solver,
+      NewtonSolver::kBand);
   EXPECT_EQ(NewtonLayout::Cheapest(26, FreeColumns(2), Chain(2, {0, 1})).solver,
             NewtonSolver::kDense);
 }
@@ -82,7 +86,8 @@ TEST(NewtonMatrixTest, ColumnsThatMissTheStateGiveDense) {
 TEST(NewtonMatrixTest, BandStorageIsLapacksAndDropsWhatItCannotHold) {
   // 4 bodies in a chain: n = 52, half-bandwidth 25, LAPACK band storage with room for the fill.
   const int bodies = 4, n = 52;
-  const NewtonLayout layout = NewtonLayout::Band(n, FreeColumns(bodies), Chain(bodies, {0, 1, 2, 3}));
+  const NewtonLayout layout =
+      NewtonLayout::Band(n, FreeColumns(bodies), Chain(bodies, {0, 1, 2, 3}));
   ASSERT_EQ(layout.solver, NewtonSolver::kBand);
   const int storage_upper = layout.lower + layout.upper;
   const int column_length = storage_upper + layout.lower + 1;
@@ -92,7 +97,9 @@ TEST(NewtonMatrixTest, BandStorageIsLapacksAndDropsWhatItCannotHold) {
     cols[j] = data.data() + static_cast<size_t>(j) * column_length;
   NewtonMatrix matrix(layout, cols.data(), column_length, storage_upper);
   matrix.Clear();
-  EXPECT_TRUE(std::all_of(data.begin(), data.end(), [](double x) { return x == 0.0; }));
+  EXPECT_TRUE(std::all_of(data.begin(), data.end(), [](double x) {
+    return x == 0.0;
+  }));
   const std::vector<BodyColumns> columns = FreeColumns(bodies);
   // Row: body 0's first velocity; column: body 1's quaternion w (neighbours).
   const int row = columns[0].u, col = columns[1].q;
