@@ -51,6 +51,14 @@ target_link_libraries(dismantle_motion
   PUBLIC dismantle_core
   PRIVATE fcl ${DISMANTLE_OMPL_LIB} dismantle_warnings)
 
+# --- planning: orchestration of core parts (plans, goals, motion jobs), no I/O --------------
+file(GLOB DISMANTLE_PLANNING_SOURCES CONFIGURE_DEPENDS core/planning/*.cc)
+add_library(dismantle_planning STATIC ${DISMANTLE_PLANNING_SOURCES})
+add_library(dismantle::planning ALIAS dismantle_planning)
+target_link_libraries(dismantle_planning
+  PUBLIC dismantle_core dismantle_physics dismantle_motion
+  PRIVATE dismantle_warnings)
+
 # --- api: JSON codecs, handlers and problem+json (nlohmann), HTTP as plain data -------------
 # The OpenAPI document is embedded in the binary, regenerated when api/openapi.json changes.
 set(DISMANTLE_OPENAPI_CC ${CMAKE_CURRENT_BINARY_DIR}/generated/openapi_document.cc)
@@ -65,7 +73,7 @@ file(GLOB DISMANTLE_API_SOURCES CONFIGURE_DEPENDS api/*.cc)
 add_library(dismantle_api STATIC ${DISMANTLE_API_SOURCES} ${DISMANTLE_OPENAPI_CC})
 add_library(dismantle::api ALIAS dismantle_api)
 target_link_libraries(dismantle_api
-  PUBLIC dismantle_core dismantle_physics dismantle_motion dismantle_db
+  PUBLIC dismantle_core dismantle_physics dismantle_motion dismantle_planning dismantle_db
   PRIVATE nlohmann_json::nlohmann_json dismantle_warnings)
 
 # --- db: the SQLite store (schema, jobs, graphs), no JSON, no HTTP ---------------------------

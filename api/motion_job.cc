@@ -4,7 +4,6 @@
 
 #include "api/json_parse.h"
 #include "api/motion_json.h"
-#include "core/motion/removal.h"
 
 namespace dismantle {
 
@@ -89,14 +88,8 @@ Result<bool> ValidateMotionSequence(const Scene& scene, const std::vector<int>& 
   return true;
 }
 
-Result<std::string> RunMotionJob(const Scene& scene, const MotionRequest& request,
-                                 TaskRunner& runner, const CancelToken& cancel) {
-  RemovalOptions options;
-  options.seed = request.seed;
-  options.rrt_time_limit_s = request.time_limit_s;
-  auto plan = PlanRemovalSequence(scene, nullptr, request.sequence, options, runner, cancel);
-  if (!plan) return tl::unexpected(plan.error());
-  return MotionPlanToJson(*plan, options.nominal_speed);
+std::string MotionResultToJson(const MotionPlan& plan, const MotionRequest& request) {
+  return MotionPlanToJson(plan, MotionOptions(request).nominal_speed);
 }
 
 }  // namespace dismantle

@@ -44,4 +44,73 @@ std::string PlanSummaryToJson(const PlanResult& result, const Scene& scene,
   return "{\"summary\":" + PlanSummaryObjectJson(result, scene, optimizations) + "}";
 }
 
+namespace {
+
+nlohmann::json Ids(const Scene& scene, const std::vector<int>& bodies) {
+  nlohmann::json ids = nlohmann::json::array();
+  for (int b : bodies)
+    ids.push_back(scene.bodies[b].id);
+  return ids;
+}
+
+nlohmann::json MaskIds(const Scene& scene, uint64_t mask) {
+  nlohmann::json ids = nlohmann::json::array();
+  for (uint64_t rest = mask; rest != 0; rest &= rest - 1)
+    ids.push_back(scene.bodies[std::countr_zero(rest)].id);
+  return ids;
+}
+
+nlohmann::json GoalCounters(const PlanCounters& c) {
+  nlohmann::json j;
+  j["attempts"] = c.attempts;
+  j["evaluated"] = c.evaluated;
+  j["stable_configurations"] = c.stable_configurations;
+  j["undecided"] = c.undecided;
+  nlohmann::json undecided = nlohmann::json::array();
+  for (uint64_t mask : c.undecided_configurations)
+    undecided.push_back(MaskHex(mask));
+  j["undecided_configurations"] = std::move(undecided);
+  j["wall_seconds"] = c.wall_seconds;
+  j["truncated"] = c.truncated;
+  j["truncated_reason"] = c.truncated_reason;
+  return j;
+}
+
+}  // namespace
+
+std::string RemovableResultToJson(const RemovableResult& result, const Scene& scene) {
+  nlohmann::json j;
+  j["goal"] = "removable";
+  j["from"] = MaskIds(scene, result.from);
+  j["from_verdict"] = std::string(VerdictName(result.from_verdict));
+  j["removable"] = Ids(scene, result.removable);
+  nlohmann::json verdicts = nlohmann::json::array();
+  for (const BodyVerdict& v : result.verdicts) {
+    verdicts.push_back(
+        {{"body", scene.bodies[v.body].id}, {"rest", std::string(VerdictName(v.rest))}});
+  }
+  j["verdicts"] = std::move(verdicts);
+  j["counters"] = GoalCounters(result.counters);
+  return j.dump();
+}
+
+std::string SequenceResultToJson(const SequenceResult& result, const Scene& scene) {
+  nlohmann::json j;
+  j["goal"] = "sequence";
+  j["found"] = result.found;
+  j["sequence"] = Ids(scene, result.sequence);
+  j["counters"] = GoalCounters(result.counters);
+  return j.dump();
+}
+
+std::string FreeResultToJson(const FreeResult& result, const Scene& scene) {
+  nlohmann::json j;
+  j["goal"] = "free";
+  j["found"] = result.found;
+  j["target"] = scene.bodies[result.target].id;
+  j["removals"] = Ids(scene, result.removals);
+  j["counters"] = GoalCounters(result.counters);
+  return j.dump();
+}
+
 }  // namespace dismantle

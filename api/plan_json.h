@@ -4,6 +4,7 @@
 #include <string>
 
 #include "core/graph/graph_builder.h"
+#include "core/planning/goals.h"
 #include "core/scene/scene.h"
 
 namespace dismantle {
@@ -18,5 +19,12 @@ std::string PlanSummaryToJson(const PlanResult& result, const Scene& scene,
 /// The summary object alone (a job's and a graph's `summary` field).
 std::string PlanSummaryObjectJson(const PlanResult& result, const Scene& scene,
                                   const Optimizations& optimizations);
+
+/// The goals' results, body indices turned into ids: {"goal", "found", ..., "counters": {...}}.
+/// removable: {"from": [ids], "from_verdict", "removable": [ids], "verdicts": [{"body", "rest"}]};
+/// sequence: {"found", "sequence": [ids]}; free: {"found", "target": id, "removals": [ids]}.
+std::string RemovableResultToJson(const RemovableResult& result, const Scene& scene);
+std::string SequenceResultToJson(const SequenceResult& result, const Scene& scene);
+std::string FreeResultToJson(const FreeResult& result, const Scene& scene);
 
 }  // namespace dismantle

@@ -11,7 +11,6 @@
 #include "api/json_parse.h"
 #include "api/stability_json.h"
 #include "core/geometry/body_geometry.h"
-#include "core/geometry/contact_graph.h"
 
 namespace dismantle {
 
@@ -148,50 +147,6 @@ Result<std::vector<std::vector<int>>> DemonstrationIndices(const Scene& scene,
   }
   if (!bad.empty()) return Fail(ErrorCode::kInvalidArgument, "invalid demonstrations", bad);
   return out;
-}
-
-GeometryOptions PlanGeometryOptions(const PlanRequest& request) {
-  GeometryOptions options;
-  options.cylinder_sides = request.stability.cylinder_sides;
-  return options;
-}
-
-Result<PlanResult> RunPlan(const Scene& scene, const std::vector<std::vector<int>>& demonstrations,
-                           const PlanRequest& request, TaskRunner& runner,
-                           const ProgressFn& progress, const CancelToken& cancel) {
-  auto geometry = BuildSceneGeometry(scene, PlanGeometryOptions(request));
-  if (!geometry) return tl::unexpected(geometry.error());
-  return RunPlan(scene, *geometry, demonstrations, request, runner, progress, cancel);
-}
-
-Result<PlanResult> RunPlan(const Scene& scene, std::shared_ptr<const SceneGeometry> geometry,
-                           const std::vector<std::vector<int>>& demonstrations,
-                           const PlanRequest& request, TaskRunner& runner,
-                           const ProgressFn& progress, const CancelToken& cancel) {
-  if (!geometry || geometry->bodies.size() != scene.bodies.size()) {
-    std::fprintf(stderr, "RunPlan: geometry does not belong to the scene\n");
-    std::abort();
-  }
-  auto contacts = BuildContactGraph(scene);
-  if (!contacts) return tl::unexpected(contacts.error());
-
-  PlanInput input;
-  input.root = scene.MovableMask();
-  input.demonstrations = demonstrations;
-  input.contact_graph = &*contacts;
-  PlanOptions options;
-  options.optimizations = request.optimizations;
-  options.max_configurations = request.max_configurations;
-  options.time_limit_s = request.time_limit_s;
-  const std::shared_ptr<const SceneGeometry> shared = std::move(geometry);
-  const StabilityOptions stability_options = request.stability;
-  StabilityFn stability = [&scene, shared, stability_options](
-                              uint64_t mask, const CancelToken& token) -> Result<Verdict> {
-    auto report = CheckStability(scene, *shared, mask, stability_options, token);
-    if (!report) return tl::unexpected(report.error());
-    return report->verdict;
-  };
-  return BuildDisassemblyGraph(input, stability, options, runner, progress, cancel);
 }
 
 std::string PlanProgressToJson(const PlanProgress& p) {

@@ -115,7 +115,92 @@ struct PlanArgs {
   int64_t max_configurations = 1000000;
   double time_limit_s = 600.0;
   std::vector<std::string> settings;
+  std::string goal = "graph";
+  int target = 0;        ///< --target: body id (free)
+  std::string from_ids;  ///< --from: comma-separated body ids (removable)
 };
+
+// The goals other than the graph: removable, sequence, free.
+int RunGoalCommand(const PlanArgs& args, const Scene& scene, PlanRequest request,
+                   TaskRunner& runner, const ProgressFn& progress) {
+  auto geometry = BuildSceneGeometry(scene, PlanGeometryOptions(request));
+  if (!geometry) return ReportError(geometry.error());
+  auto ids_of = [&scene](const std::vector<int>& bodies) {
+    std::string out;
+    for (int b : bodies)
+      out += (out.empty() ? "" : ",") + std::to_string(scene.bodies[b].id);
+    return out.empty() ? std::string("(none)") : out;
+  };
+  auto counters_line = [](const PlanCounters& c) {
+    std::printf("  %.2f s, %lld checks (%lld stable, %lld undecided)%s\n", c.wall_seconds,
+                static_cast<long long>(c.attempts), static_cast<long long>(c.stable_configurations),
+                static_cast<long long>(c.undecided),
+                c.truncated ? (" truncated: " + c.truncated_reason).c_str() : "");
+  };
+  if (request.goal == PlanGoal::kRemovable) {
+    uint64_t from = 0;
+    std::stringstream list(args.from_ids);
+    for (std::string token; std::getline(list, token, ',');) {
+      if (token.empty()) continue;
+      char* end = nullptr;
+      const long id = std::strtol(token.c_str(), &end, 10);
+      const int index = (*end == '\0') ? scene.IndexOf(static_cast<int>(id)) : -1;
+      if (index < 0 || scene.bodies[index].fixed) {
+        return ReportError(Error{
+            ErrorCode::kInvalidArgument, "--from: " + token + " is not a movable body id", {}});
+      }
+      from |= uint64_t{1} << index;
+    }
+    request.from = from;
+    auto r = RunRemovable(scene, *geometry, request, runner, progress);
+    if (!r) return ReportError(r.error());
+    if (args.json) {
+      std::printf("%s\n", RemovableResultToJson(*r, scene).c_str());
+      return kExitOk;
+    }
+    std::printf("removable (the rest stays): %s; the configuration itself is %s\n",
+                ids_of(r->removable).c_str(), std::string(VerdictName(r->from_verdict)).c_str());
+    counters_line(r->counters);
+    return kExitOk;
+  }
+  if (request.goal == PlanGoal::kSequence) {
+    auto r = RunSequence(scene, *geometry, request, runner, progress);
+    if (!r) return ReportError(r.error());
+    if (args.json) {
+      std::printf("%s\n", SequenceResultToJson(*r, scene).c_str());
+      return kExitOk;
+    }
+    if (r->found) {
+      std::printf("sequence: %s\n", ids_of(r->sequence).c_str());
+    } else {
+      std::printf("no sequence found\n");
+    }
+    counters_line(r->counters);
+    return kExitOk;
+  }
+  const int index = scene.IndexOf(args.target);
+  if (index < 0 || scene.bodies[index].fixed) {
+    return ReportError(
+        Error{ErrorCode::kInvalidArgument,
+              "--target: " + std::to_string(args.target) + " is not a movable body id",
+              {}});
+  }
+  request.target = index;
+  auto r = RunFree(scene, *geometry, request, runner, progress);
+  if (!r) return ReportError(r.error());
+  if (args.json) {
+    std::printf("%s\n", FreeResultToJson(*r, scene).c_str());
+    return kExitOk;
+  }
+  if (r->found) {
+    std::printf("free body %d after %zu removals: %s\n", args.target, r->removals.size(),
+                ids_of(r->removals).c_str());
+  } else {
+    std::printf("body %d cannot be freed\n", args.target);
+  }
+  counters_line(r->counters);
+  return kExitOk;
+}
 
 int RunPlanCommand(const PlanArgs& args) {
   auto scene = LoadScene(args.scene_file);
@@ -138,6 +223,9 @@ int RunPlanCommand(const PlanArgs& args) {
   if (!demos) return ReportError(demos.error());
 
   PlanRequest request;
+  auto goal = ParsePlanGoal(args.goal, "--goal");
+  if (!goal) return ReportError(goal.error());
+  request.goal = *goal;
   request.optimizations = *optimizations;
   request.max_configurations = args.max_configurations;
   request.time_limit_s = args.time_limit_s;
@@ -159,6 +247,11 @@ int RunPlanCommand(const PlanArgs& args) {
           static_cast<long long>(p.attempts), p.elapsed_s);
       std::fflush(stderr);
     };
+  }
+  if (request.goal != PlanGoal::kGraph) {
+    const int code = RunGoalCommand(args, *scene, request, runner, progress);
+    if (bar) std::fprintf(stderr, "\n");
+    return code;
   }
   auto result = RunPlan(*scene, *demos, request, runner, progress);
   if (bar) std::fprintf(stderr, "\n");
@@ -246,6 +339,12 @@ int RunCli(int argc, char** argv) {
                    "configuration budget (the plan ends truncated when it is reached)");
   plan->add_option("--time-limit", plan_args.time_limit_s, "wall-time budget, seconds");
   plan->add_option("--option", plan_args.settings, "stability option NAME=VALUE (repeatable)");
+  plan->add_option("--goal", plan_args.goal,
+                   "graph (default), sequence (one complete sequence), free (--target), "
+                   "removable (--from)");
+  plan->add_option("--target", plan_args.target, "free: the body id to free");
+  plan->add_option("--from", plan_args.from_ids,
+                   "removable: comma-separated body ids of the configuration (default: all)");
 
   std::string validate_file;
   CLI::App* validate =

@@ -155,7 +155,7 @@ void JobRunner::RunJob(const db::JobRecord& job) {
       return finish(db::JobState::kCancelled, "", "", "", std::nullopt);
     }
     if (!result) return fail(result.error());
-    finish(db::JobState::kSucceeded, "", *result, "", std::nullopt);
+    finish(db::JobState::kSucceeded, "", MotionResultToJson(*result, *request), "", std::nullopt);
   };
 
   auto work = [&]() {

@@ -23,6 +23,10 @@ dismantle_test(core_tests
 dismantle_test(physics_tests
   SOURCES core/physics/*_test.cc
   LIBS dismantle_physics dismantle_api dismantle_server)
+# Plans and goals as core code: graph, removable, sequence, free.
+dismantle_test(planning_tests
+  SOURCES core/planning/*_test.cc
+  LIBS dismantle_planning dismantle_api)
 dismantle_test(api_tests
   SOURCES api/*_test.cc
   LIBS dismantle_api nlohmann_json::nlohmann_json)
@@ -56,7 +60,7 @@ target_compile_definitions(dismantle_test_support PRIVATE
   DISMANTLE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   DISMANTLE_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
   DISMANTLE_BINARY="$<TARGET_FILE:dismantle>")
-foreach(t core_tests physics_tests api_tests server_tests motion_tests)
+foreach(t core_tests physics_tests planning_tests api_tests server_tests motion_tests)
   if(TARGET ${t})
     target_link_libraries(${t} PRIVATE dismantle_test_support)
   endif()

@@ -1,0 +1,322 @@
+#include "core/planning/goals.h"
+
+#include <algorithm>
+#include <bit>
+#include <chrono>
+#include <string>
+#include <tuple>
+#include <unordered_map>
+#include <unordered_set>
+#include <utility>
+
+namespace dismantle {
+namespace {
+
+uint64_t Bit(int body) {
+  return uint64_t{1} << body;
+}
+
+// Configurations and their verdicts, evaluated with the plan's budgets: each mask is checked at
+// most once, the unknown ones of a batch in parallel.
+class Evaluator {
+ public:
+  Evaluator(const GoalInput& input, uint64_t root, TaskRunner& runner, const ProgressFn& progress,
+            const CancelToken& cancel)
+      : input_(input),
+        root_(root),
+        runner_(runner),
+        progress_(progress),
+        cancel_(cancel),
+        start_(std::chrono::steady_clock::now()),
+        token_(
+            cancel.WithDeadline(start_ + std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                             std::chrono::duration<double>(input.time_limit_s)))) {}
+
+  /// Checks the masks not yet known. False when a budget or the cancel ended the search (the
+  /// counters say why); errors of the check other than a cancel are returned.
+  Result<bool> Evaluate(const std::vector<uint64_t>& masks, int level) {
+    if (counters_.truncated) return false;
+    std::vector<uint64_t> unknown;
+    std::unordered_set<uint64_t> batch;
+    for (uint64_t m : masks) {
+      if (!known_.count(m) && batch.insert(m).second) unknown.push_back(m);
+    }
+    if (unknown.empty()) return true;
+    if (counters_.evaluated + static_cast<int64_t>(unknown.size()) > input_.max_configurations) {
+      return Truncate("configuration budget reached (max_configurations)");
+    }
+    if (token_.cancelled()) return Stopped();
+    std::vector<Result<Verdict>> results(unknown.size(), Verdict::kUnstable);
+    runner_.ParallelFor(unknown.size(), [&](size_t i) {
+      results[i] = input_.stability(unknown[i], token_);
+    });
+    for (size_t i = 0; i < unknown.size(); ++i) {
+      if (!results[i]) {
+        if (results[i].error().code == ErrorCode::kCancelled) return Stopped();
+        return tl::unexpected(results[i].error());
+      }
+    }
+    for (size_t i = 0; i < unknown.size(); ++i) {
+      const Verdict v = *results[i];
+      known_[unknown[i]] = v;
+      ++counters_.attempts;
+      ++counters_.evaluated;
+      if (v == Verdict::kStable) {
+        ++counters_.fully_simulated;
+        ++counters_.stable_configurations;
+      } else if (v == Verdict::kUndecided) {
+        ++counters_.undecided;
+        if (counters_.undecided_configurations.size() < PlanCounters::kMaxListedUndecided) {
+          counters_.undecided_configurations.push_back(unknown[i]);
+        }
+      }
+    }
+    if (progress_) {
+      PlanProgress p;
+      p.level = level;
+      p.levels = std::popcount(root_);
+      p.evaluated = counters_.evaluated;
+      p.stable = counters_.stable_configurations;
+      p.attempts = counters_.attempts;
+      p.elapsed_s = Elapsed();
+      progress_(p);
+    }
+    return true;
+  }
+
+  Verdict verdict(uint64_t mask) const {
+    auto it = known_.find(mask);
+    return it == known_.end() ? Verdict::kUnstable : it->second;
+  }
+  bool stable(uint64_t mask) const { return verdict(mask) == Verdict::kStable; }
+
+  PlanCounters Finish() {
+    counters_.wall_seconds = Elapsed();
+    return counters_;
+  }
+
+ private:
+  bool Truncate(std::string reason) {
+    counters_.truncated = true;
+    counters_.truncated_reason = std::move(reason);
+    return false;
+  }
+  bool Stopped() {
+    return Truncate(cancel_.cancelled() && !cancel_.expired()
+                        ? "cancelled"
+                        : "time limit reached (time_limit_s)");
+  }
+  double Elapsed() const {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+  }
+
+  const GoalInput& input_;
+  uint64_t root_;
+  TaskRunner& runner_;
+  const ProgressFn& progress_;
+  CancelToken cancel_;
+  std::chrono::steady_clock::time_point start_;
+  CancelToken token_;
+  std::unordered_map<uint64_t, Verdict> known_;
+  PlanCounters counters_;
+};
+
+Result<uint64_t> MovableMask(const GoalInput& input, uint64_t mask, const char* what) {
+  const uint64_t movable = input.scene->MovableMask();
+  if (mask == 0) return movable;
+  if ((mask & ~movable) != 0) {
+    return Fail(ErrorCode::kInvalidArgument,
+                std::string(what) + " names bodies that are fixed or not in the scene");
+  }
+  return mask;
+}
+
+// The depth-first search of FindSequence: `path` holds the removals from the root to `mask`.
+class SequenceSearch {
+ public:
+  SequenceSearch(const GoalInput& input, Evaluator& evaluator, int batch)
+      : input_(input), evaluator_(evaluator), batch_(std::max(1, batch)) {}
+
+  /// True when a sequence from `mask` (stable) was found; `path` then holds it but for the last
+  /// body.
+  Result<bool> From(uint64_t mask, std::vector<int>* path, std::vector<uint64_t>* configurations,
+                    int level) {
+    if (std::popcount(mask) <= 1) return true;
+    if (dead_.count(mask)) return false;
+    const std::vector<int> order =
+        RemovalOrder(*input_.scene, *input_.geometry, *input_.contact_graph, mask);
+    for (size_t first = 0; first < order.size(); first += batch_) {
+      const size_t last = std::min(order.size(), first + batch_);
+      std::vector<uint64_t> children;
+      for (size_t k = first; k < last; ++k)
+        children.push_back(mask & ~Bit(order[k]));
+      auto ok = evaluator_.Evaluate(children, level + 1);
+      if (!ok) return tl::unexpected(ok.error());
+      if (!*ok) return false;
+      for (size_t k = first; k < last; ++k) {
+        const uint64_t child = mask & ~Bit(order[k]);
+        if (!evaluator_.stable(child)) continue;
+        path->push_back(order[k]);
+        configurations->push_back(child);
+        auto found = From(child, path, configurations, level + 1);
+        if (!found) return found;
+        if (*found) return true;
+        path->pop_back();
+        configurations->pop_back();
+      }
+    }
+    dead_.insert(mask);
+    return false;
+  }
+
+ private:
+  const GoalInput& input_;
+  Evaluator& evaluator_;
+  size_t batch_;
+  std::unordered_set<uint64_t> dead_;  // stable configurations with no sequence
+};
+
+}  // namespace
+
+std::vector<int> RemovalOrder(const Scene& scene, const SceneGeometry& geometry,
+                              const ContactGraph& contacts, uint64_t mask) {
+  std::vector<double> height(scene.bodies.size(), 0.0);
+  for (size_t i = 0; i < scene.bodies.size(); ++i) {
+    height[i] = (scene.bodies[i].X_WB * scene.bodies[i].mass_properties.p_BoBcm).z();
+  }
+  // A touching body counts as resting on another when its mass centre is higher by more than
+  // this fraction of the lower body's size.
+  constexpr double kAbove = 0.1;
+  std::vector<std::tuple<int, double, int, int>> keys;
+  for (int i = 0; i < 64; ++i) {
+    if (!(mask & Bit(i))) continue;
+    const uint64_t touching = contacts.adjacency[i];
+    int loads = 0;
+    for (int j = 0; j < 64; ++j) {
+      if (j == i || !(mask & touching & Bit(j))) continue;
+      if (height[j] > height[i] + kAbove * geometry.bodies[i].size) ++loads;
+    }
+    const int contact_count =
+        std::popcount(touching & (mask | contacts.fixed)) + ((contacts.on_ground & Bit(i)) ? 1 : 0);
+    keys.emplace_back(loads, -height[i], contact_count, i);
+  }
+  std::sort(keys.begin(), keys.end());
+  std::vector<int> order;
+  for (const auto& k : keys)
+    order.push_back(std::get<3>(k));
+  return order;
+}
+
+Result<RemovableResult> FindRemovable(const GoalInput& input, uint64_t from, TaskRunner& runner,
+                                      const ProgressFn& progress, const CancelToken& cancel) {
+  auto mask = MovableMask(input, from, "the configuration");
+  if (!mask) return tl::unexpected(mask.error());
+  RemovableResult result;
+  result.from = *mask;
+  Evaluator evaluator(input, *mask, runner, progress, cancel);
+  std::vector<uint64_t> masks{*mask};
+  for (int b = 0; b < 64; ++b) {
+    if (*mask & Bit(b)) masks.push_back(*mask & ~Bit(b));
+  }
+  auto ok = evaluator.Evaluate(masks, 1);
+  if (!ok) return tl::unexpected(ok.error());
+  if (*ok) {
+    result.from_verdict = evaluator.verdict(*mask);
+    for (int b = 0; b < 64; ++b) {
+      if (!(*mask & Bit(b))) continue;
+      const Verdict rest = evaluator.verdict(*mask & ~Bit(b));
+      result.verdicts.push_back({b, rest});
+      if (rest == Verdict::kStable) result.removable.push_back(b);
+    }
+  }
+  result.counters = evaluator.Finish();
+  return result;
+}
+
+Result<SequenceResult> FindSequence(const GoalInput& input, TaskRunner& runner,
+                                    const ProgressFn& progress, const CancelToken& cancel) {
+  const uint64_t root = input.scene->MovableMask();
+  SequenceResult result;
+  Evaluator evaluator(input, root, runner, progress, cancel);
+  auto ok = evaluator.Evaluate({root}, 0);
+  if (!ok) return tl::unexpected(ok.error());
+  if (*ok && evaluator.stable(root)) {
+    SequenceSearch search(input, evaluator, runner.concurrency());
+    std::vector<int> path;
+    std::vector<uint64_t> configurations{root};
+    auto found = search.From(root, &path, &configurations, 0);
+    if (!found) return tl::unexpected(found.error());
+    if (*found) {
+      const uint64_t last = root & ~[&] {
+        uint64_t removed = 0;
+        for (int b : path)
+          removed |= Bit(b);
+        return removed;
+      }();
+      if (last != 0) path.push_back(std::countr_zero(last));
+      result.found = true;
+      result.sequence = std::move(path);
+      result.configurations = std::move(configurations);
+    }
+  }
+  result.counters = evaluator.Finish();
+  return result;
+}
+
+Result<FreeResult> FindFewestRemovals(const GoalInput& input, int target, TaskRunner& runner,
+                                      const ProgressFn& progress, const CancelToken& cancel) {
+  const uint64_t root = input.scene->MovableMask();
+  if (target < 0 || target >= 64 || !(root & Bit(target))) {
+    return Fail(ErrorCode::kInvalidArgument, "the target is not a movable body of the scene");
+  }
+  FreeResult result;
+  result.target = target;
+  Evaluator evaluator(input, root, runner, progress, cancel);
+  // Where each configuration was first reached from: (parent, removed body).
+  std::unordered_map<uint64_t, std::pair<uint64_t, int>> parent;
+  std::vector<uint64_t> level{root};
+  auto ok = evaluator.Evaluate(level, 0);
+  if (!ok) return tl::unexpected(ok.error());
+  if (!*ok || !evaluator.stable(root)) level.clear();
+  const uint64_t alone = Bit(target);
+  for (int depth = 0; !level.empty(); ++depth) {
+    std::vector<uint64_t> rests;
+    for (uint64_t x : level) {
+      if (x != alone) rests.push_back(x & ~alone);
+    }
+    ok = evaluator.Evaluate(rests, depth + 1);
+    if (!ok) return tl::unexpected(ok.error());
+    if (!*ok) break;
+    for (uint64_t x : level) {
+      if (x != alone && !evaluator.stable(x & ~alone)) continue;
+      for (uint64_t at = x; at != root;) {
+        const auto [up, body] = parent.at(at);
+        result.removals.push_back(body);
+        at = up;
+      }
+      std::reverse(result.removals.begin(), result.removals.end());
+      result.found = true;
+      result.counters = evaluator.Finish();
+      return result;
+    }
+    std::vector<uint64_t> children;
+    for (uint64_t x : level) {
+      for (int b : RemovalOrder(*input.scene, *input.geometry, *input.contact_graph, x)) {
+        if (b == target) continue;
+        const uint64_t child = x & ~Bit(b);
+        if (parent.emplace(child, std::make_pair(x, b)).second) children.push_back(child);
+      }
+    }
+    ok = evaluator.Evaluate(children, depth + 1);
+    if (!ok) return tl::unexpected(ok.error());
+    if (!*ok) break;
+    level.clear();
+    for (uint64_t c : children) {
+      if (evaluator.stable(c)) level.push_back(c);
+    }
+  }
+  result.counters = evaluator.Finish();
+  return result;
+}
+
+}  // namespace dismantle
