@@ -2,7 +2,8 @@ file(GLOB bench_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
 foreach(src ${bench_sources})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
-  target_link_libraries(${name} PRIVATE dismantle_physics dismantle_api dismantle_server dismantle_warnings
+  target_link_libraries(${name} PRIVATE dismantle_physics dismantle_planning dismantle_api
+    dismantle_server dismantle_warnings
     Threads::Threads)
   if(TARGET dismantle_test_support)
     target_link_libraries(${name} PRIVATE dismantle_test_support)

@@ -272,51 +272,97 @@ Result<FreeResult> FindFewestRemovals(const GoalInput& input, int target, TaskRu
   FreeResult result;
   result.target = target;
   Evaluator evaluator(input, root, runner, progress, cancel);
+  const uint64_t alone = Bit(target);
   // Where each configuration was first reached from: (parent, removed body).
   std::unordered_map<uint64_t, std::pair<uint64_t, int>> parent;
-  std::vector<uint64_t> level{root};
-  auto ok = evaluator.Evaluate(level, 0);
+  auto found = [&](uint64_t x) {
+    for (uint64_t at = x; at != root;) {
+      const auto [up, body] = parent.at(at);
+      result.removals.push_back(body);
+      at = up;
+    }
+    std::reverse(result.removals.begin(), result.removals.end());
+    result.found = true;
+    result.counters = evaluator.Finish();
+    return result;
+  };
+  auto ok = evaluator.Evaluate({root}, 0);
   if (!ok) return tl::unexpected(ok.error());
-  if (!*ok || !evaluator.stable(root)) level.clear();
-  const uint64_t alone = Bit(target);
-  for (int depth = 0; !level.empty(); ++depth) {
-    std::vector<uint64_t> rests;
-    for (uint64_t x : level) {
-      if (x != alone) rests.push_back(x & ~alone);
-    }
-    ok = evaluator.Evaluate(rests, depth + 1);
+  std::vector<uint64_t> level;
+  if (*ok && evaluator.stable(root)) {
+    if (root == alone) return found(root);
+    ok = evaluator.Evaluate({root & ~alone}, 1);
     if (!ok) return tl::unexpected(ok.error());
-    if (!*ok) break;
+    if (*ok && evaluator.stable(root & ~alone)) return found(root);
+    if (*ok) level.push_back(root);
+  }
+  // Depth by depth, so the first configuration that frees the target has the fewest removals;
+  // within a depth the candidates are checked in batches, bodies resting on the target (or on
+  // what rests on it) first, and the search stops at the first that frees it.
+  const size_t batch = static_cast<size_t>(std::max(1, runner.concurrency()));
+  for (int depth = 1; !level.empty(); ++depth) {
+    std::vector<uint64_t> candidates;
     for (uint64_t x : level) {
-      if (x != alone && !evaluator.stable(x & ~alone)) continue;
-      for (uint64_t at = x; at != root;) {
-        const auto [up, body] = parent.at(at);
-        result.removals.push_back(body);
-        at = up;
-      }
-      std::reverse(result.removals.begin(), result.removals.end());
-      result.found = true;
-      result.counters = evaluator.Finish();
-      return result;
-    }
-    std::vector<uint64_t> children;
-    for (uint64_t x : level) {
-      for (int b : RemovalOrder(*input.scene, *input.geometry, *input.contact_graph, x)) {
-        if (b == target) continue;
+      for (int b : FreeOrder(*input.scene, *input.geometry, *input.contact_graph, x, target)) {
         const uint64_t child = x & ~Bit(b);
-        if (parent.emplace(child, std::make_pair(x, b)).second) children.push_back(child);
+        if (parent.emplace(child, std::make_pair(x, b)).second) candidates.push_back(child);
       }
     }
-    ok = evaluator.Evaluate(children, depth + 1);
-    if (!ok) return tl::unexpected(ok.error());
-    if (!*ok) break;
-    level.clear();
-    for (uint64_t c : children) {
-      if (evaluator.stable(c)) level.push_back(c);
+    std::vector<uint64_t> next;
+    for (size_t first = 0; first < candidates.size(); first += batch) {
+      const std::vector<uint64_t> children(
+          candidates.begin() + first,
+          candidates.begin() + std::min(candidates.size(), first + batch));
+      ok = evaluator.Evaluate(children, depth);
+      if (!ok) return tl::unexpected(ok.error());
+      if (!*ok) break;
+      std::vector<uint64_t> rests;
+      for (uint64_t c : children) {
+        if (!evaluator.stable(c)) continue;
+        next.push_back(c);
+        if (c != alone) rests.push_back(c & ~alone);
+      }
+      ok = evaluator.Evaluate(rests, depth + 1);
+      if (!ok) return tl::unexpected(ok.error());
+      if (!*ok) break;
+      for (uint64_t c : children) {
+        if (evaluator.stable(c) && (c == alone || evaluator.stable(c & ~alone))) return found(c);
+      }
     }
+    if (!*ok) break;
+    level = std::move(next);
   }
   result.counters = evaluator.Finish();
   return result;
+}
+
+std::vector<int> FreeOrder(const Scene& scene, const SceneGeometry& geometry,
+                           const ContactGraph& contacts, uint64_t mask, int target) {
+  // The bodies above the target through contacts: what rests on it, what rests on those, ...
+  std::vector<double> height(scene.bodies.size(), 0.0);
+  for (size_t i = 0; i < scene.bodies.size(); ++i)
+    height[i] = (scene.bodies[i].X_WB * scene.bodies[i].mass_properties.p_BoBcm).z();
+  uint64_t above = 0;
+  std::vector<int> stack{target};
+  while (!stack.empty()) {
+    const int b = stack.back();
+    stack.pop_back();
+    for (int j = 0; j < 64; ++j) {
+      if (!(mask & contacts.adjacency[b] & Bit(j)) || (above & Bit(j)) || j == target) continue;
+      if (height[j] <= height[b]) continue;
+      above |= Bit(j);
+      stack.push_back(j);
+    }
+  }
+  std::vector<int> order;
+  const std::vector<int> general = RemovalOrder(scene, geometry, contacts, mask);
+  for (int b : general) {
+    if (above & Bit(b)) order.push_back(b);
+  }
+  for (int b : general) {
+    if (!(above & Bit(b)) && b != target) order.push_back(b);
+  }
+  return order;
 }
 
 }  // namespace dismantle

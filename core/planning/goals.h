@@ -86,4 +86,10 @@ Result<FreeResult> FindFewestRemovals(const GoalInput& input, int target, TaskRu
 std::vector<int> RemovalOrder(const Scene& scene, const SceneGeometry& geometry,
                               const ContactGraph& contacts, uint64_t mask);
 
+/// The order in which FindFewestRemovals tries removals from `mask`: the bodies above `target`
+/// through contacts (what rests on it, what rests on those, ...) first, each part in
+/// RemovalOrder; the target itself is left out.
+std::vector<int> FreeOrder(const Scene& scene, const SceneGeometry& geometry,
+                           const ContactGraph& contacts, uint64_t mask, int target);
+
 }  // namespace dismantle

@@ -109,7 +109,8 @@ HttpReply HttpClient::ReadReply(bool head) {
   if (!length.empty()) {
     const size_t n = std::strtoull(length.c_str(), nullptr, 10);
     while (buffer_.size() < n) {
-      if (!Fill()) break;
+      // Closed before the whole body (a server killed mid-answer): no answer, status 0.
+      if (!Fill()) return CutShort();
     }
     reply.body = buffer_.substr(0, n);
     buffer_.erase(0, std::min(n, buffer_.size()));
@@ -117,11 +118,11 @@ HttpReply HttpClient::ReadReply(bool head) {
     for (;;) {
       size_t crlf;
       while ((crlf = buffer_.find("\r\n")) == std::string::npos) {
-        if (!Fill()) return reply;
+        if (!Fill()) return CutShort();
       }
       const size_t size = std::strtoull(buffer_.substr(0, crlf).c_str(), nullptr, 16);
       while (buffer_.size() < crlf + 2 + size + 2) {
-        if (!Fill()) return reply;
+        if (!Fill()) return CutShort();
       }
       reply.body += buffer_.substr(crlf + 2, size);
       buffer_.erase(0, crlf + 2 + size + 2);
@@ -136,6 +137,12 @@ HttpReply HttpClient::ReadReply(bool head) {
   }
   if (Lower(reply.Header("connection")) == "close") Close();
   return reply;
+}
+
+HttpReply HttpClient::CutShort() {
+  Close();
+  buffer_.clear();
+  return HttpReply();
 }
 
 HttpReply HttpClient::Request(const std::string& method, const std::string& target,

@@ -47,6 +47,8 @@ class HttpClient {
   bool SendAll(const std::string& bytes);
   HttpReply ReadReply(bool head);
   bool Fill();  // reads more bytes into buffer_; false on EOF/timeout
+  // An answer cut short (closed or timed out mid-body): closes, and is no answer (status 0).
+  HttpReply CutShort();
 
   int port_;
   double timeout_s_;

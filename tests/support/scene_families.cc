@@ -364,7 +364,7 @@ Case MasonryArch(int voussoirs, double heyman_factor) {
   return Make("arch", name, std::move(scene), stable, heyman_factor - 1.0);
 }
 
-Case BrickWall(int per_row, WallRemoval removal) {
+Case BrickWall(int per_row, WallRemoval removal, int rows) {
   constexpr double kLength = 0.2, kDepth = 0.1, kHeight = 0.06;
   constexpr double kDensity = 1800.0, kFriction = 0.6;
   Scene scene;
@@ -375,8 +375,8 @@ Case BrickWall(int per_row, WallRemoval removal) {
     double x, length;
   };
   std::vector<Brick> bricks;
-  for (int row = 0; row < 3; ++row) {
-    if (row == 1) {
+  for (int row = 0; row < rows; ++row) {
+    if (row % 2 == 1) {
       bricks.push_back({row, x0 - kLength / 4, kLength / 2});
       for (int i = 0; i + 1 < per_row; ++i)
         bricks.push_back({row, x0 + kLength / 2 + i * kLength, kLength});
@@ -405,8 +405,9 @@ Case BrickWall(int per_row, WallRemoval removal) {
   }
   static const char* const kNames[] = {"whole", "without a top brick",
                                        "without the bottom end brick", "without two bottom bricks"};
-  const std::string name =
+  std::string name =
       std::to_string(bricks.size()) + " bricks, " + kNames[static_cast<int>(removal)];
+  if (rows != 3) name = std::to_string(rows) + " rows, " + name;
   scene.name = "brick wall " + name;
   const bool stable = removal == WallRemoval::kNone || removal == WallRemoval::kTopBrick;
   // The unstable cases leave a brick with no support: its centre is a quarter brick (or more)

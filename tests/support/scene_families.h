@@ -85,7 +85,8 @@ enum class WallRemoval { kNone, kTopBrick, kBottomEndBrick, kTwoBottomBricks };
 /// touching with zero gap. Truth, with no knife edge: whole, or without a top brick, it stands;
 /// without the bottom row's end brick, the half brick above has nothing under it; without two
 /// neighbouring bottom bricks, the middle-row brick over their joint has nothing under it.
-Case BrickWall(int per_row, WallRemoval removal);
+/// `rows` (default 3) stacks more courses, every other one offset by half a brick.
+Case BrickWall(int per_row, WallRemoval removal, int rows = 3);
 
 /// Packed structures: Jenga towers of 6, 12 and 18 levels, each level kind, both styles
 /// (`max_levels` bounds the towers, for quick runs), running-bond walls of 10 and 16 bricks with
