@@ -37,7 +37,7 @@ set_target_properties(dismantle_physics PROPERTIES CXX_STANDARD 17)
 target_compile_options(dismantle_physics PRIVATE -UNDEBUG)
 target_link_libraries(dismantle_physics
   PUBLIC dismantle_core
-  PRIVATE SimTKsimbody dismantle_warnings)
+  PRIVATE SimTKsimbody PkgConfig::CLP dismantle_warnings)
 
 # --- motion: straight-line and targetless-RRT removal motions (FCL, OMPL) ---------------------
 # Debian's OMPL CMake config names Boost .so files that are not installed: link libompl alone.

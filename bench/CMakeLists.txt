@@ -1,4 +1,7 @@
 file(GLOB bench_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
+# GLPK against Clp on the certificate's programs: only on request, as the product links Clp alone.
+option(DISMANTLE_LP_COMPARISON "build lp_solver_bench (needs libglpk-dev as well)" OFF)
+list(REMOVE_ITEM bench_sources ${CMAKE_CURRENT_SOURCE_DIR}/lp_solver_bench.cc)
 foreach(src ${bench_sources})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
@@ -20,4 +23,13 @@ endif()
 # Removal motions: straight lines and the targetless RRT on the cage, peg and beam cases.
 if(TARGET motion_bench)
   target_link_libraries(motion_bench PRIVATE dismantle_motion)
+endif()
+if(DISMANTLE_LP_COMPARISON)
+  find_path(GLPK_INCLUDE_DIR glpk.h REQUIRED)
+  find_library(GLPK_LIB NAMES glpk REQUIRED)
+  add_executable(lp_solver_bench lp_solver_bench.cc)
+  target_include_directories(lp_solver_bench SYSTEM PRIVATE ${GLPK_INCLUDE_DIR})
+  target_compile_definitions(lp_solver_bench PRIVATE DISMANTLE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  target_link_libraries(lp_solver_bench PRIVATE dismantle_physics dismantle_test_support
+    PkgConfig::CLP ${GLPK_LIB} dismantle_warnings)
 endif()

@@ -12,6 +12,9 @@ find_package(spdlog REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 find_package(SQLite3 3.37 REQUIRED)  # STRICT tables
+# COIN-OR Clp (coinor-libclp-dev), the LP solver of the static-equilibrium certificate
+# (core/physics/statics.cc); measured against GLPK in bench/lp_solver_bench.cc.
+pkg_check_modules(CLP REQUIRED IMPORTED_TARGET clp)
 
 # Qhull (convex hulls): the reentrant C library, wrapped in an imported target.
 find_path(QHULL_INCLUDE_DIR libqhull_r/libqhull_r.h REQUIRED)

@@ -14,6 +14,7 @@ PACKAGES="
   libexpected-dev libspdlog-dev libfmt-dev libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libqhull-dev libbullet-extras-dev libbullet-dev
+  coinor-libclp-dev
   curl jq
 "
 if [ "${DISMANTLE_WITH_BROWSER:-0}" = "1" ]; then
