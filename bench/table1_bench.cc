@@ -5,6 +5,11 @@
 //   (default: examples/experiment{1,2,3,4}.json; --opt runs only those optimization sets, e.g.
 //   --opt A+B+C+D; --trace prints every stability check: mask, verdict, cost, reason; --option
 //   sets a stability option, as in `dismantle check`)
+//   table1_bench --certificate [--threads N] [--option ...] [SCENE.json ...]
+//   (Table I without optimizations, simulation only and with the static-equilibrium
+//   certificate, side by side: times, checks decided by the certificate, its programs' share of
+//   the checks' time, and the counts, which must agree)
+#include <atomic>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -27,6 +32,7 @@ int main(int argc, char** argv) {
   std::vector<std::string> files;
   std::vector<std::string> opts = {"none", "A", "B", "A+B", "C", "D", "A+B+D", "A+B+C+D"};
   bool trace = false;
+  bool certificate = false;
   StabilityOptions stability;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--threads") && i + 1 < argc) {
@@ -35,6 +41,8 @@ int main(int argc, char** argv) {
       opts = {argv[++i]};
     } else if (!std::strcmp(argv[i], "--trace")) {
       trace = true;
+    } else if (!std::strcmp(argv[i], "--certificate")) {
+      certificate = true;
     } else if (!std::strcmp(argv[i], "--option") && i + 1 < argc) {
       const std::string arg = argv[++i];
       const size_t eq = arg.find('=');
@@ -57,15 +65,28 @@ int main(int argc, char** argv) {
       if (std::filesystem::exists(f)) files.push_back(f);
     }
   }
-  std::printf("Time in seconds (simulations started, ran to the end); %d threads for D\n\n",
-              threads);
-  std::string header = "| scene |", rule = "|---|";
-  for (const std::string& o : opts) {
-    header += " " + std::string(o == "none" ? "None" : o) + " |";
-    rule += "---|";
+  if (certificate) {
+    std::printf(
+        "Table I without optimizations, %d threads: time in seconds (checks, stable), simulation "
+        "only and with the static-equilibrium certificate\n\n",
+        threads);
+    std::printf(
+        "| scene | simulation only | with certificate | speed-up | decided by statics | "
+        "programs' time, s (share of checks' time) | largest program (rows x columns) | stable "
+        "| sequences |\n|---|---|---|---|---|---|---|---|---|\n");
+  } else {
+    std::printf("Time in seconds (simulations started, ran to the end); %d threads for D\n\n",
+                threads);
+    std::string header = "| scene |", rule = "|---|";
+    for (const std::string& o : opts) {
+      header += " " + std::string(o == "none" ? "None" : o) + " |";
+      rule += "---|";
+    }
+    std::printf("%s speedup | stable | sequences |\n%s---|---|---|\n", header.c_str(),
+                rule.c_str());
   }
-  std::printf("%s speedup | stable | sequences |\n%s---|---|---|\n", header.c_str(), rule.c_str());
   int status = 0;
+  double total_off = 0.0, total_on = 0.0;  // certificate mode: summed wall times
   for (const std::string& file : files) {
     auto scene = testing::LoadSceneFile(file);
     if (!scene) {
@@ -81,6 +102,76 @@ int main(int argc, char** argv) {
     input.contact_graph = &*contacts;
     const std::shared_ptr<const SceneGeometry> shared = *geometry;
     const Scene& model = *scene;
+    if (certificate) {
+      // The same graph twice, without optimizations: simulation only, then with the
+      // certificate before every simulation.
+      struct Run {
+        PlanCounters counters;
+        std::atomic<int64_t> decided{0}, programs{0}, rows{0}, columns{0};
+        std::atomic<int64_t> statics_us{0}, check_us{0};
+      };
+      Run runs[2];
+      for (int with = 0; with < 2; ++with) {
+        StabilityOptions o = stability;
+        o.statics_certificate = with;
+        Run* run = &runs[with];
+        StabilityFn fn = [&model, shared, o, run](uint64_t mask,
+                                                  const CancelToken& token) -> Result<Verdict> {
+          auto report = CheckStability(model, *shared, mask, o, token);
+          if (!report) return tl::unexpected(report.error());
+          run->decided += report->decided_by_statics;
+          run->programs += report->statics_programs;
+          run->statics_us += static_cast<int64_t>(report->statics_seconds * 1e6);
+          run->check_us += static_cast<int64_t>(report->wall_time * 1e6);
+          int64_t r = run->rows.load();
+          while (report->statics_rows > r &&
+                 !run->rows.compare_exchange_weak(r, report->statics_rows)) {
+          }
+          int64_t c = run->columns.load();
+          while (report->statics_columns > c &&
+                 !run->columns.compare_exchange_weak(c, report->statics_columns)) {
+          }
+          return report->verdict;
+        };
+        ThreadRunner runner(threads);
+        PlanOptions options;
+        options.optimizations = *ParseOptimizations("none", "opt");
+        auto plan = BuildDisassemblyGraph(input, fn, options, runner);
+        if (!plan) {
+          std::fprintf(stderr, "%s: %s\n", file.c_str(), plan.error().ToString().c_str());
+          return 2;
+        }
+        run->counters = plan->counters;
+      }
+      const PlanCounters& off = runs[0].counters;
+      const PlanCounters& on = runs[1].counters;
+      const bool agree =
+          off.stable_configurations == on.stable_configurations && off.sequences == on.sequences;
+      if (!agree) {
+        std::fprintf(stderr, "%s: the certificate changes the graph\n", file.c_str());
+        status = 1;
+      }
+      total_off += off.wall_seconds;
+      total_on += on.wall_seconds;
+      const double statics_s = runs[1].statics_us.load() * 1e-6;
+      const double checks_s = runs[1].check_us.load() * 1e-6;
+      std::printf(
+          "| %s | %.2f (%lld, %lld) | %.2f (%lld, %lld) | %.2f | %lld of %lld | %.3f (%.1f %%) | "
+          "%lld x %lld | %lld%s | %s%s |\n",
+          std::filesystem::path(file).stem().string().c_str(), off.wall_seconds,
+          static_cast<long long>(off.attempts), static_cast<long long>(off.stable_configurations),
+          on.wall_seconds, static_cast<long long>(on.attempts),
+          static_cast<long long>(on.stable_configurations),
+          off.wall_seconds / std::max(on.wall_seconds, 1e-6),
+          static_cast<long long>(runs[1].decided.load()), static_cast<long long>(on.attempts),
+          statics_s, 100.0 * statics_s / std::max(checks_s, 1e-9),
+          static_cast<long long>(runs[1].rows.load()),
+          static_cast<long long>(runs[1].columns.load()),
+          static_cast<long long>(on.stable_configurations), agree ? "" : " (differs)",
+          on.sequences.c_str(), agree ? "" : " (differs)");
+      std::fflush(stdout);
+      continue;
+    }
     StabilityFn fn = [&model, shared, trace, stability](
                          uint64_t mask, const CancelToken& token) -> Result<Verdict> {
       auto report = CheckStability(model, *shared, mask, stability, token);
@@ -139,6 +230,10 @@ int main(int argc, char** argv) {
                   stable.c_str(), sequences.c_str());
     std::printf("%s%s\n", row.c_str(), tail);
     std::fflush(stdout);
+  }
+  if (certificate) {
+    std::printf("| total | %.2f | %.2f | %.2f | | | | | |\n", total_off, total_on,
+                total_off / std::max(total_on, 1e-6));
   }
   return status;
 }

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdio>
 #include <string>
 #include <utility>
 #include <vector>
@@ -11,6 +12,7 @@
 #include "core/physics/body_model.h"
 #include "core/physics/islands.h"
 #include "core/physics/simulate.h"
+#include "core/physics/statics.h"
 
 namespace dismantle {
 namespace {
@@ -89,6 +91,31 @@ Result<StabilityReport> DecideIsland(const Scene& scene, const SceneGeometry& ge
   return total;
 }
 
+// The certificate of one island (statics.h): true when it proved the island unstable, and
+// `report` then says so. Its cost is counted either way; a solver failure decides nothing.
+Result<bool> StaticsDecide(const Scene& scene, const SceneGeometry& geometry, uint64_t island,
+                           const StabilityOptions& options, StabilityReport* report) {
+  auto statics = CheckStatics(scene, geometry, island, options);
+  if (!statics) return tl::unexpected(statics.error());
+  report->statics_seconds += statics->seconds;
+  ++report->statics_programs;
+  report->statics_rows = std::max(report->statics_rows, statics->rows);
+  report->statics_columns = std::max(report->statics_columns, statics->columns);
+  if (statics->outcome != StaticsOutcome::kInfeasible) return false;
+  report->verdict = Verdict::kUnstable;
+  report->decided_by_statics = true;
+  std::string ids;
+  for (int index : statics->unbalanced)
+    ids += (ids.empty() ? "" : ", ") + std::to_string(scene.bodies[index].id);
+  report->first_mover =
+      statics->unbalanced.empty() ? -1 : scene.bodies[statics->unbalanced.front()].id;
+  char residual[32];
+  std::snprintf(residual, sizeof(residual), "%.3g", statics->residual);
+  report->reason = "no static equilibrium: no contact forces balance bodies " + ids +
+                   " (smallest imbalance " + residual + " of their weights)";
+  return true;
+}
+
 // Bodies that do not touch do not interact until one of them moves, and a configuration is
 // stable only if nothing moves: each island is checked alone, in order, until one falls.
 // Checked together, an island would also share the integrator's error norm with the others (an
@@ -113,8 +140,14 @@ Result<StabilityReport> RunCheck(const Scene& scene, const SceneGeometry& geomet
   std::vector<std::string> fallbacks;
   std::string undecided;
   for (uint64_t island : islands) {
-    auto r = DecideIsland(scene, geometry, islands.size() > 1 ? island : mask, options, cancel,
-                          audit, options.max_wall_time_s - SecondsSince(start));
+    const uint64_t checked = islands.size() > 1 ? island : mask;
+    if (options.statics_certificate == 1) {
+      auto proved = StaticsDecide(scene, geometry, checked, options, &report);
+      if (!proved) return tl::unexpected(proved.error());
+      if (*proved) break;
+    }
+    auto r = DecideIsland(scene, geometry, checked, options, cancel, audit,
+                          options.max_wall_time_s - SecondsSince(start));
     if (!r) return r;
     AddCost(*r, &report);
     if (!r->fallback.empty()) fallbacks.push_back(r->fallback);

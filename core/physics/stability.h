@@ -70,6 +70,10 @@ struct StabilityOptions {
   /// Integration attempts after the first when one fails (solver failure, budget): each uses
   /// the next fallback of StabilityFallbacks(). 0 disables them.
   int max_fallbacks = 2;
+  /// 1: before simulating an island, the static-equilibrium certificate (statics.h) looks for
+  /// contact forces that balance it at the given poses; when none exist the configuration is
+  /// unstable without simulation. Feasible islands are simulated as before. 0: always simulate.
+  int statics_certificate = 1;
 
   /// Checks every field; errors name the field as "/<prefix>/<field>" pointers.
   Result<bool> Validate(const std::string& prefix = "") const;
@@ -100,6 +104,12 @@ struct StabilityReport {
   int64_t factorizations = 0;  ///< LU factorizations of the Newton matrix
   /// The Newton matrix of some attempt was factored as a band (see band_newton).
   bool band_newton = false;
+  /// The static-equilibrium certificate proved the configuration unstable (no simulation).
+  bool decided_by_statics = false;
+  double statics_seconds = 0.0;  ///< wall time of the certificate's programs, s (in wall_time)
+  int statics_programs = 0;      ///< programs solved (one per island checked)
+  int statics_rows = 0;          ///< rows of the largest program
+  int statics_columns = 0;       ///< columns of the largest program
 };
 
 /// One way of integrating again when an attempt fails: a name for reports and the change to the

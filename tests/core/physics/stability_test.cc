@@ -27,12 +27,16 @@ using testing::AllCases;
 using testing::Case;
 using testing::LoadExample;
 
+// The simulation is under test here: the static-equilibrium certificate, which would decide
+// most falls without it, is off (statics_test.cc and statics_soundness_test.cc test it).
 Result<StabilityReport> Check(const Case& c, const StabilityOptions& options = {},
                               const CancelToken& cancel = CancelToken()) {
   auto geometry = BuildSceneGeometry(c.scene);
   EXPECT_TRUE(geometry.has_value()) << (geometry ? "" : geometry.error().ToString());
   if (!geometry) return tl::unexpected(geometry.error());
-  return CheckStability(c.scene, **geometry, c.mask, options, cancel);
+  StabilityOptions simulation_only = options;
+  simulation_only.statics_certificate = 0;
+  return CheckStability(c.scene, **geometry, c.mask, simulation_only, cancel);
 }
 
 std::string Describe(const Case& c, const StabilityReport& r) {
@@ -437,6 +441,7 @@ TEST(StabilityTest, UndecidedIslandDoesNotHideAFall) {
     StabilityOptions options;
     options.max_steps = 3;  // too few for the first island's settle
     options.max_fallbacks = 0;
+    options.statics_certificate = 0;  // the simulated islands are under test
     auto near = CheckStability(scene, **geometry, 0b0011, options);
     ASSERT_TRUE(near.has_value());
     ASSERT_EQ(near->verdict, Verdict::kUndecided);
