@@ -145,6 +145,8 @@ std::string StabilityReportToJson(const StabilityReport& report, const std::vect
   j["jacobians"] = report.jacobians;
   j["factorizations"] = report.factorizations;
   j["newton_matrix"] = report.band_newton ? "band" : "dense";
+  j["decided_by_statics"] = report.decided_by_statics;
+  j["statics_seconds"] = report.statics_seconds;
   j["attempts"] = report.attempts;
   j["fallback"] = report.fallback;
   j["bodies"] = bodies;

@@ -264,10 +264,12 @@ int RunPlanCommand(const PlanArgs& args) {
   std::printf("%s: %lld stable configurations, %s sequences%s\n", optimizations->ToString().c_str(),
               static_cast<long long>(c.stable_configurations), c.sequences.c_str(),
               c.truncated ? (" (truncated: " + c.truncated_reason + ")").c_str() : "");
-  std::printf("  %.2f s, %lld simulations (%lld found stable), decided by A %lld, B %lld, C %lld\n",
-              c.wall_seconds, static_cast<long long>(c.attempts),
-              static_cast<long long>(c.fully_simulated), static_cast<long long>(c.decided_by_a),
-              static_cast<long long>(c.decided_by_b), static_cast<long long>(c.decided_by_c));
+  std::printf(
+      "  %.2f s, %lld checks (%lld found stable, %lld decided by statics), decided by A %lld, "
+      "B %lld, C %lld\n",
+      c.wall_seconds, static_cast<long long>(c.attempts), static_cast<long long>(c.fully_simulated),
+      static_cast<long long>(c.decided_by_statics), static_cast<long long>(c.decided_by_a),
+      static_cast<long long>(c.decided_by_b), static_cast<long long>(c.decided_by_c));
   if (c.undecided > 0) {
     std::printf("  %lld configurations undecided (treated as not stable):",
                 static_cast<long long>(c.undecided));

@@ -415,6 +415,7 @@ const COUNTERS = [
   ['stable_configurations', 'stable configurations'], ['sequences', 'sequences'],
   ['attempts', 'simulations started'], ['fully_simulated', 'fully simulated'],
   ['decided_by_A', 'decided by A'], ['decided_by_B', 'decided by B'], ['decided_by_C', 'decided by C'],
+  ['decided_by_statics', 'decided by statics'],
   ['evaluated', 'configurations evaluated'], ['undecided', 'undecided (not stable)'],
   ['wall_seconds', 'wall time, s'],
 ];

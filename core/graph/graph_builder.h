@@ -63,7 +63,10 @@ struct PlanCounters {
   int64_t decided_by_a = 0;
   int64_t decided_by_b = 0;
   int64_t decided_by_c = 0;  ///< merged from clusters, stable or not, without simulation
-  int64_t evaluated = 0;     ///< configurations decided, stable or not
+  /// Checks (counted in attempts) that the static-equilibrium certificate decided unstable
+  /// without simulating; filled in by core/planning.
+  int64_t decided_by_statics = 0;
+  int64_t evaluated = 0;  ///< configurations decided, stable or not
   int64_t stable_configurations = 0;
   /// Configurations evaluated whose check (or one of whose clusters' checks) was undecided;
   /// they are treated as not stable.

@@ -34,11 +34,14 @@ GeometryOptions PlanGeometryOptions(const PlanRequest& request) {
 }
 
 StabilityFn MakeStabilityFn(const Scene& scene, std::shared_ptr<const SceneGeometry> geometry,
-                            const StabilityOptions& options) {
-  return [&scene, geometry = std::move(geometry), options](
+                            const StabilityOptions& options,
+                            std::shared_ptr<std::atomic<int64_t>> decided_by_statics) {
+  return [&scene, geometry = std::move(geometry), options,
+          decided_by_statics = std::move(decided_by_statics)](
              uint64_t mask, const CancelToken& token) -> Result<Verdict> {
     auto report = CheckStability(scene, *geometry, mask, options, token);
     if (!report) return tl::unexpected(report.error());
+    if (report->decided_by_statics && decided_by_statics) ++*decided_by_statics;
     return report->verdict;
   };
 }
@@ -69,8 +72,12 @@ Result<PlanResult> RunPlan(const Scene& scene, std::shared_ptr<const SceneGeomet
   options.optimizations = request.optimizations;
   options.max_configurations = request.max_configurations;
   options.time_limit_s = request.time_limit_s;
-  const StabilityFn stability = MakeStabilityFn(scene, std::move(geometry), request.stability);
-  return BuildDisassemblyGraph(input, stability, options, runner, progress, cancel);
+  auto statics = std::make_shared<std::atomic<int64_t>>(0);
+  const StabilityFn stability =
+      MakeStabilityFn(scene, std::move(geometry), request.stability, statics);
+  auto result = BuildDisassemblyGraph(input, stability, options, runner, progress, cancel);
+  if (result) result->counters.decided_by_statics = statics->load();
+  return result;
 }
 
 namespace {
@@ -86,10 +93,13 @@ auto WithGoalInput(const Scene& scene, std::shared_ptr<const SceneGeometry> geom
   input.scene = &scene;
   input.geometry = geometry.get();
   input.contact_graph = &*contacts;
-  input.stability = MakeStabilityFn(scene, geometry, request.stability);
+  auto statics = std::make_shared<std::atomic<int64_t>>(0);
+  input.stability = MakeStabilityFn(scene, geometry, request.stability, statics);
   input.max_configurations = request.max_configurations;
   input.time_limit_s = request.time_limit_s;
-  return search(input);
+  auto result = search(input);
+  if (result) result->counters.decided_by_statics = statics->load();
+  return result;
 }
 
 }  // namespace

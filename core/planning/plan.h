@@ -4,6 +4,7 @@
 // stability check as the search's StabilityFn, and the search. api/ turns JSON into these
 // calls; the server, the CLI, tests and benches call them.
 
+#include <atomic>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -51,8 +52,10 @@ struct PlanRequest {
 GeometryOptions PlanGeometryOptions(const PlanRequest& request);
 
 /// The stability check as a search's StabilityFn: CheckStability on `geometry`, its verdict.
+/// `decided_by_statics`, if given, counts the checks the static-equilibrium certificate decided.
 StabilityFn MakeStabilityFn(const Scene& scene, std::shared_ptr<const SceneGeometry> geometry,
-                            const StabilityOptions& options);
+                            const StabilityOptions& options,
+                            std::shared_ptr<std::atomic<int64_t>> decided_by_statics = nullptr);
 
 /// Builds the geometry and contact graph of `scene` and runs Algorithm 1 with `request`.
 /// `demonstrations` are body indices. Errors: those of BuildDisassemblyGraph and of the
