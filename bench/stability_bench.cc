@@ -25,7 +25,8 @@ int main(int argc, char** argv) {
   std::string only;
   bool verbose = false;
   bool before = false;
-  int packed_levels = 18;  // 0: no packed families
+  int packed_levels = 18;   // 0: no packed families
+  int single_removals = 0;  // > 0: a Jenga tower of this many levels with each block pulled
   dismantle::StabilityOptions options;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--random") && i + 1 < argc)
@@ -62,6 +63,8 @@ int main(int argc, char** argv) {
       before = true;
     else if (!std::strcmp(argv[i], "--packed-levels") && i + 1 < argc)
       packed_levels = std::atoi(argv[++i]);
+    else if (!std::strcmp(argv[i], "--single-removals") && i + 1 < argc)
+      single_removals = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--option") && i + 1 < argc) {
       const std::string arg = argv[++i];
       const size_t eq = arg.find('=');
@@ -97,6 +100,20 @@ int main(int argc, char** argv) {
   std::vector<std::string> order;
   int wrong_total = 0;
   std::vector<dismantle::testing::Case> cases = dismantle::testing::AllCases(random, seed, large);
+  if (single_removals > 0) {
+    // The Jenga question: a whole tower with one block pulled stands, whichever block it is.
+    const dismantle::testing::Case full = dismantle::testing::JengaTower(
+        single_removals, dismantle::testing::JengaLevel::kFull, true);
+    for (size_t b = 0; b < full.scene.bodies.size(); ++b) {
+      dismantle::testing::Case c = full;
+      c.family = "jenga_pull_one";
+      c.name = std::to_string(single_removals) + " levels, block " +
+               std::to_string(full.scene.bodies[b].id) + " pulled";
+      c.mask = full.mask & ~(uint64_t{1} << b);
+      c.expected_stable = true;
+      cases.push_back(std::move(c));
+    }
+  }
   if (packed_levels > 0) {
     for (dismantle::testing::Case& c : dismantle::testing::PackedCases(packed_levels))
       cases.push_back(std::move(c));
@@ -136,13 +153,14 @@ int main(int argc, char** argv) {
       if (verbose || !ok) {
         std::printf(
             "%-6s %-16s %-22s expect %-8s got %-8s margin %+8.4f  %7.1f ms %6ld steps %4ld jac "
-            "%4ld lu %5ld evals  %s\n",
+            "%4ld lu %5ld evals %d att %s  %s\n",
             col == 0 ? "" : "before", c.family.c_str(), c.name.c_str(),
             c.expected_stable ? "stable" : "unstable",
             std::string(dismantle::VerdictName(report->verdict)).c_str(), c.margin,
             report->wall_time * 1e3, static_cast<long>(report->steps),
             static_cast<long>(report->jacobians), static_cast<long>(report->factorizations),
-            static_cast<long>(report->realizations), report->reason.c_str());
+            static_cast<long>(report->realizations), report->attempts, report->fallback.c_str(),
+            report->reason.c_str());
       }
     }
   }

@@ -6,10 +6,12 @@
 
 #include <chrono>
 #include <cmath>
+#include <deque>
 #include <exception>
 #include <memory>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/physics/body_model.h"
@@ -30,6 +32,12 @@ using Eigen::Vector3d;
 
 // Contact slops are this fraction of the scene's reference length.
 constexpr double kEdgeSlopFraction = 1e-3;
+// An attempt whose Newton iteration keeps failing has stalled: over the last this many steps
+// (at least), more Newton matrices than this share of them (a healthy check builds one every 3 to
+// 10 steps; a stalled one, on an 18-level Jenga tower with one block pulled, 2,000 in 2,400 steps
+// until the wall-time budget). It is undecided, and the next fallback integrates it again.
+constexpr int64_t kStallMinSteps = 300;
+constexpr double kStallJacobianShare = 0.6;
 // Slack on simulated times compared with check times (rounding of step * interval), s.
 constexpr double kTimeSlack = 1e-9;
 
@@ -186,6 +194,7 @@ Result<StabilityReport> SimulateOnce(const Scene& scene, const SceneGeometry& ge
     integ.SetAudit(audit);
 
     bool in_settle = settling;
+    std::deque<std::pair<int64_t, int64_t>> progress{{0, 0}};  // (steps, jacobians) per check
     const int checks =
         static_cast<int>(std::ceil(options.simulated_time / options.check_interval - kTimeSlack));
     for (int step = 1; step <= checks && !violation; ++step) {
@@ -212,6 +221,21 @@ Result<StabilityReport> SimulateOnce(const Scene& scene, const SceneGeometry& ge
       if (wall_seconds() > options.max_wall_time_s || report.steps > options.max_steps) {
         report.verdict = Verdict::kUndecided;
         report.reason = "budget exceeded at t=" + ShortNumber(report.simulated_time) + " s (" +
+                        std::to_string(report.steps) + " steps)";
+        break;
+      }
+      // Stalled over the last kStallMinSteps steps or more (the start of a check builds many
+      // matrices while the contacts engage, so the whole count would hide a later stall).
+      progress.emplace_back(report.steps, report.jacobians);
+      while (progress.size() > 1 && report.steps - progress[1].first >= kStallMinSteps)
+        progress.pop_front();
+      const int64_t window_steps = report.steps - progress.front().first;
+      const int64_t window_jacobians = report.jacobians - progress.front().second;
+      if (window_steps >= kStallMinSteps &&
+          window_jacobians > kStallJacobianShare * static_cast<double>(window_steps)) {
+        report.verdict = Verdict::kUndecided;
+        report.reason = "the Newton iteration stalled at t=" + ShortNumber(report.simulated_time) +
+                        " s (" + std::to_string(report.jacobians) + " Newton matrices in " +
                         std::to_string(report.steps) + " steps)";
         break;
       }
