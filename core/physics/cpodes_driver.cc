@@ -330,6 +330,19 @@ int BodyIntegrator::BandJacobian(int n, int mupper, int mlower, double t, void* 
 int BodyIntegrator::DoJacobian(double t, const SimTK::Vector& y, const SimTK::Vector& fy,
                                NewtonMatrix* matrix) {
   ++jacobians_;
+  // A stalled Newton iteration shows here first: CPodes builds a matrix at nearly every step,
+  // long before the next check time returns.
+  if (settings_.stall_steps > 0) {
+    const int64_t s = steps();
+    if (s - stall_from_.first >= settings_.stall_steps) {
+      if (static_cast<double>(jacobians_ - stall_from_.second) >
+          settings_.stall_share * static_cast<double>(s - stall_from_.first)) {
+        stalled_ = true;
+        return SimTK::CPodes::UnrecoverableError;
+      }
+      stall_from_ = {s, jacobians_};
+    }
+  }
   const int n = y.size();
   SimTK::Vector ewt(n);
   cpodes_.getErrWeights(ewt);

@@ -10,6 +10,7 @@
 #include <Simbody.h>
 
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include "core/physics/body_model.h"
@@ -35,6 +36,10 @@ struct IntegratorSettings {
   double transition_velocity = 1e-4;  ///< sets the smallest velocity increments, m/s
   bool band = true;                   ///< a band Newton matrix when cheaper (else dense)
   NewtonJacobian jacobian = NewtonJacobian::kModel;
+  /// Stall test: over windows of this many steps (0: off), more Newton matrices than
+  /// stall_share of the steps end the integration (stalled()).
+  int64_t stall_steps = 0;
+  double stall_share = 1.0;
 };
 
 class BodyIntegrator final : public SimTK::CPodesSystem {
@@ -74,6 +79,8 @@ class BodyIntegrator final : public SimTK::CPodesSystem {
   int64_t jacobians() const { return jacobians_; }
   int64_t fallbacks() const { return fallbacks_; }
   int64_t jacobian_realizations() const { return jacobian_realizations_; }
+  /// The stall test ended the integration.
+  bool stalled() const { return stalled_; }
   /// Nonzero Newton matrix entries the band could not hold.
   int64_t dropped() const { return dropped_; }
   /// LU factorizations and steps since Initialize (CPodes' own counters restart at reInit).
@@ -132,6 +139,8 @@ class BodyIntegrator final : public SimTK::CPodesSystem {
   int64_t factorizations_before_ = 0;
   JacobianModel* model_ = nullptr;
   JacobianAudit* audit_ = nullptr;
+  std::pair<int64_t, int64_t> stall_from_{0, 0};  // (steps, jacobians) at the window's start
+  bool stalled_ = false;
 };
 
 }  // namespace dismantle

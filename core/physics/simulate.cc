@@ -168,6 +168,7 @@ Result<StabilityReport> SimulateOnce(const Scene& scene, const SceneGeometry& ge
   const ContactParams params = MakeContactParams(scene, options, ReferenceLength(geometry));
   std::optional<Violation> violation;
   Judge judge(bodies, options);
+  bool stalled = false;
   try {
     // Set up.
     Mobods mobods;
@@ -184,6 +185,8 @@ Result<StabilityReport> SimulateOnce(const Scene& scene, const SceneGeometry& ge
     settings.transition_velocity = options.transition_velocity;
     settings.band = options.band_newton != 0;
     settings.jacobian = audit != nullptr ? NewtonJacobian::kAudited : NewtonJacobian::kModel;
+    settings.stall_steps = kStallMinSteps;
+    settings.stall_share = kStallJacobianShare;
     BodyIntegrator integ(sim.system, sim.matter, bodies, mobods, &watchdog, settings);
     integ.Initialize(state, TouchingFree(bodies, given, params.edge_slop));
     report.band_newton = integ.layout().solver == NewtonSolver::kBand;
@@ -214,6 +217,7 @@ Result<StabilityReport> SimulateOnce(const Scene& scene, const SceneGeometry& ge
         integ.StepTo(t);
       } catch (...) {
         record();
+        stalled = integ.stalled();
         throw;
       }
       record();
@@ -269,6 +273,10 @@ Result<StabilityReport> SimulateOnce(const Scene& scene, const SceneGeometry& ge
     report.verdict = Verdict::kUndecided;
     if (watchdog.expired()) {
       report.reason = "wall-time budget exceeded at t=" + ShortNumber(report.simulated_time) + " s";
+    } else if (stalled) {
+      report.reason = "the Newton iteration stalled after t=" + ShortNumber(report.simulated_time) +
+                      " s (" + std::to_string(report.jacobians) + " Newton matrices in " +
+                      std::to_string(report.steps) + " steps)";
     } else {
       report.reason =
           "integration failed after t=" + ShortNumber(report.simulated_time) + " s: " + e.what();
