@@ -4,6 +4,20 @@ namespace dismantle {
 
 using Eigen::Vector3d;
 
+ContactParams MakeContactParams(const Scene& scene, const StabilityOptions& options,
+                                double reference_length) {
+  ContactParams params;
+  params.hunt_crossley = options.hunt_crossley;
+  params.transition_velocity = options.transition_velocity;
+  params.tolerance = options.penetration_tolerance;
+  params.reference_length = reference_length;
+  params.edge_slop = kEdgeSlopFraction * reference_length;
+  params.ground = scene.ground.enabled;
+  params.ground_height = scene.ground.height;
+  params.ground_friction = scene.ground.friction;
+  return params;
+}
+
 const std::vector<ContactPoint>& ContactModel::Points(const std::vector<BodyModel>& bodies,
                                                       const std::vector<BodyPose>& poses, size_t i,
                                                       size_t j) {

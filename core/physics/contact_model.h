@@ -27,6 +27,14 @@ struct ContactParams {
   double ground_friction = 0.6;
 };
 
+/// Manifold slops are this fraction of the scene's reference length.
+constexpr double kEdgeSlopFraction = 1e-3;
+
+/// The contact parameters of a check: the options' dissipation, friction regularisation and
+/// penetration tolerance, the scene's ground, and slops from `reference_length`.
+ContactParams MakeContactParams(const Scene& scene, const StabilityOptions& options,
+                                double reference_length);
+
 class ContactModel {
  public:
   explicit ContactModel(ContactParams params)

@@ -30,8 +30,6 @@ namespace {
 using Eigen::Matrix3d;
 using Eigen::Vector3d;
 
-// Contact slops are this fraction of the scene's reference length.
-constexpr double kEdgeSlopFraction = 1e-3;
 // An attempt whose Newton iteration keeps failing has stalled: over the last this many steps
 // (at least), more Newton matrices than this share of them (a healthy check builds one every 3 to
 // 10 steps; a stalled one, on an 18-level Jenga tower with one block pulled, 2,000 in 2,400 steps
@@ -40,20 +38,6 @@ constexpr int64_t kStallMinSteps = 300;
 constexpr double kStallJacobianShare = 0.6;
 // Slack on simulated times compared with check times (rounding of step * interval), s.
 constexpr double kTimeSlack = 1e-9;
-
-ContactParams MakeContactParams(const Scene& scene, const StabilityOptions& options,
-                                double reference_length) {
-  ContactParams params;
-  params.hunt_crossley = options.hunt_crossley;
-  params.transition_velocity = options.transition_velocity;
-  params.tolerance = options.penetration_tolerance;
-  params.reference_length = reference_length;
-  params.edge_slop = kEdgeSlopFraction * reference_length;
-  params.ground = scene.ground.enabled;
-  params.ground_height = scene.ground.height;
-  params.ground_friction = scene.ground.friction;
-  return params;
-}
 
 // The Simbody system of one attempt: a Free mobilizer per free body, gravity, the contact force
 // and the settle damper. The forces refer to `bodies` and `mobods`, which outlive the system.

@@ -22,8 +22,6 @@ using Eigen::Vector3d;
 
 // Rows per free body: force x, y, z, then torque about its centre of mass x, y, z.
 constexpr int kRowsPerBody = 6;
-// Manifold slops, as in the simulation: a fraction of the reference length.
-constexpr double kEdgeSlopFraction = 1e-3;
 // A body smaller than this is a sliver; its torque rows are scaled by this length at least, m.
 constexpr double kSmallestSize = 1e-4;
 // The two slacks of every row cost 1 each: the optimum is the total imbalance.
@@ -37,19 +35,6 @@ constexpr double kDualTolerance = 1e-9;
 
 double SecondsSince(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-}
-
-// The manifold parameters of the simulation (simulate.cc), but with a negative tolerance: every
-// point within `margin` of touching is kept.
-ContactParams MarginParams(const Scene& scene, double reference_length, double margin) {
-  ContactParams params;
-  params.tolerance = -margin;
-  params.reference_length = reference_length;
-  params.edge_slop = kEdgeSlopFraction * reference_length;
-  params.ground = scene.ground.enabled;
-  params.ground_height = scene.ground.height;
-  params.ground_friction = scene.ground.friction;
-  return params;
 }
 
 // Two unit tangents completing the normal n to an orthonormal frame.
@@ -140,8 +125,10 @@ StaticsProblem BuildStaticsProblem(const Scene& scene, const SceneGeometry& geom
   // One column per pyramid generator at every contact point within the margin. The force on B
   // (the pair's second body; the body itself against the ground) from A is lambda times the
   // generator, and A gets its opposite; fixed bodies and the ground take any reaction.
-  ContactModel contacts(
-      MarginParams(scene, reference_length, kStaticsMarginFraction * reference_length));
+  // The simulation's manifold, but every point within the margin of touching is kept.
+  ContactParams params = MakeContactParams(scene, options, reference_length);
+  params.tolerance = -kStaticsMarginFraction * reference_length;
+  ContactModel contacts(params);
   std::vector<ContactPoint> points;
   const double spread = 1.0 / std::cos(kPi / kFrictionPyramidSides);
   auto add_force = [&](size_t k, const Vector3d& p, const Vector3d& f, double sign) {
