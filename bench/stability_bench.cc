@@ -1,7 +1,7 @@
 // Stability-check benchmark: for every family of analytic cases, how many verdicts are right,
 // how many undecided, and how long a check takes (mean, median, p99 and max wall time, one
 // thread). The packed families (Jenga towers of 6, 12 and 18 levels) come after the others.
-//   stability_bench [--random N] [--large N] [--seed S] [--family NAME] [--verbose]
+//   stability_bench [--random N] [--large N] [--seed S] [--family NAME] [--case TEXT] [--verbose]
 //                   [--packed-levels N] [--option NAME=VALUE ...] [--before]
 // --before also runs every case with the protocol as it was before the settle shortcuts (plain
 // Hunt-Crossley in the settle, no drive test, BDF order 5) and prints both, side by side.
@@ -23,6 +23,7 @@ int main(int argc, char** argv) {
   int large = 30;
   uint32_t seed = 1;
   std::string only;
+  std::string name_part;  // --case: only the cases whose name contains it
   bool verbose = false;
   bool before = false;
   int packed_levels = 18;   // 0: no packed families
@@ -37,6 +38,8 @@ int main(int argc, char** argv) {
       seed = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--family") && i + 1 < argc)
       only = argv[++i];
+    else if (!std::strcmp(argv[i], "--case") && i + 1 < argc)
+      name_part = argv[++i];
     else if (!std::strcmp(argv[i], "--verbose"))
       verbose = true;
     else if (!std::strcmp(argv[i], "--accuracy") && i + 1 < argc)
@@ -75,7 +78,8 @@ int main(int argc, char** argv) {
         return 2;
       }
     } else {
-      std::fprintf(stderr, "usage: %s [--random N] [--seed S] [--family NAME] [--verbose]\n",
+      std::fprintf(stderr,
+                   "usage: %s [--random N] [--seed S] [--family NAME] [--case TEXT] [--verbose]\n",
                    argv[0]);
       return 2;
     }
@@ -120,6 +124,7 @@ int main(int argc, char** argv) {
   }
   for (const dismantle::testing::Case& c : cases) {
     if (!only.empty() && c.family != only) continue;
+    if (!name_part.empty() && c.name.find(name_part) == std::string::npos) continue;
     auto geometry = dismantle::BuildSceneGeometry(c.scene);
     if (!geometry) {
       std::fprintf(stderr, "%s %s: %s\n", c.family.c_str(), c.name.c_str(),

@@ -187,24 +187,38 @@ void FaceContact(const WorldPolytope& ref_poly, int ref, const WorldPolytope& in
   // Each point gets its share of the boundary (half of each adjacent edge); the polygon's total
   // is its perimeter over the reference length, at least two kMinWeight. Splitting a vertex into
   // two close ones then changes no weight sum, so the force stays continuous.
+  //
+  // The loads are those of a pressure linear along each edge (the depth is linear in the plane):
+  // an edge of length l between depths d0 and d1 gives l (2 d0 + d1) / 6 to its first end and
+  // l (d0 + 2 d1) / 6 to its second, so its force and moment are exact. A vertex on an edge
+  // (a clip plane flush with a face, as where Jenga blocks meet end to end) then changes
+  // neither; with loads weight x depth, its appearing and vanishing on rounding moved the centre
+  // of pressure by half a millimetre and stalled the Newton iteration.
   double perimeter = 0.0;
-  for (size_t k = 0; k < count; ++k)
-    perimeter += (poly[(k + 1) % count] - poly[k]).norm();
-  const double total = std::max(perimeter / reference_length, 2.0 * kMinWeight);
+  std::vector<double> length(count), depth(count);
   for (size_t k = 0; k < count; ++k) {
-    const Vector3d& p = poly[k];
-    const double depth = offset - n.dot(p);
-    double w = total;
-    if (count > 1 && perimeter > 0.0) {
-      const double lp = (p - poly[(k + count - 1) % count]).norm();
-      const double ln = (poly[(k + 1) % count] - p).norm();
-      w = total * 0.5 * (lp + ln) / perimeter;
-    }
+    length[k] = (poly[(k + 1) % count] - poly[k]).norm();  // edge k runs from k to k + 1
+    perimeter += length[k];
+    depth[k] = offset - n.dot(poly[k]);
+  }
+  const double total = std::max(perimeter / reference_length, 2.0 * kMinWeight);
+  const double scale = perimeter > 0.0 ? total / perimeter : 0.0;
+  for (size_t k = 0; k < count; ++k) {
+    const size_t prev = (k + count - 1) % count, next = (k + 1) % count;
+    const double dk = std::max(0.0, depth[k] - tolerance);
     ContactPoint c;
-    c.point = p + 0.5 * depth * n;
+    c.point = poly[k] + 0.5 * depth[k] * n;
     c.normal = flip ? Vector3d(-n) : n;
-    c.depth = depth;
-    c.weight = w;
+    c.depth = depth[k];
+    if (count > 1 && perimeter > 0.0) {
+      const double dp = std::max(0.0, depth[prev] - tolerance);
+      const double dn = std::max(0.0, depth[next] - tolerance);
+      c.weight = scale * 0.5 * (length[prev] + length[k]);
+      c.load = scale * (length[prev] * (2.0 * dk + dp) + length[k] * (2.0 * dk + dn)) / 6.0;
+    } else {
+      c.weight = total;
+      c.load = total * dk;
+    }
     out->push_back(c);
   }
 }
@@ -411,6 +425,7 @@ void CollidePolytopes(const WorldPolytope& a, const WorldPolytope& b, double tol
     c.normal = edge_n;
     c.depth = -best_e;
     c.weight = 1.0;
+    c.load = std::max(0.0, c.depth - tolerance);
     out->push_back(c);
     return;
   }
@@ -488,6 +503,7 @@ void CollidePolytopeSphere(const WorldPolytope& a, const Vector3d& center, doubl
   c.normal = n;
   c.depth = depth;
   c.weight = 4.0;
+  c.load = c.weight * (depth - tolerance);
   out->push_back(c);
 }
 
@@ -503,6 +519,7 @@ void CollideSpheres(const Vector3d& ca, double ra, const Vector3d& cb, double rb
   c.normal = n;
   c.depth = depth;
   c.weight = 4.0;
+  c.load = c.weight * (depth - tolerance);
   out->push_back(c);
 }
 
@@ -516,6 +533,7 @@ void CollideGroundPolytope(double height, const WorldPolytope& b, double toleran
     c.normal = Vector3d::UnitZ();
     c.depth = depth;
     c.weight = 1.0;
+    c.load = depth - tolerance;
     out->push_back(c);
   }
 }
@@ -529,6 +547,7 @@ void CollideGroundSphere(double height, const Vector3d& center, double radius, d
   c.normal = Vector3d::UnitZ();
   c.depth = depth;
   c.weight = 4.0;
+  c.load = c.weight * (depth - tolerance);
   out->push_back(c);
 }
 

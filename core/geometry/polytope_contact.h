@@ -63,7 +63,12 @@ struct ContactPoint {
   Eigen::Vector3d point;
   Eigen::Vector3d normal;
   double depth = 0.0;
-  double weight = 1.0;
+  double weight = 1.0;  ///< the point's share of its contact polygon's boundary
+  /// What the normal force is proportional to (k load, before damping), m: weight x depth
+  /// beyond the tolerance for a single point; for a face contact, the point's consistent share
+  /// of a pressure varying linearly over the polygon's boundary (see FaceContact), so that a
+  /// vertex appearing on an edge (a clip plane flush with it) moves neither force nor moment.
+  double load = 0.0;
 };
 
 /// Appends the contact points between polytopes A and B (if they overlap by more than

@@ -85,7 +85,7 @@ class ContactModel {
   }
 
   /// The force *f on B from A at one point, A and B moving with their poses (null: at rest,
-  /// the ground or a fixed body): Hunt-Crossley normal force k weight depth (1 - c vn) and
+  /// the ground or a fixed body): Hunt-Crossley normal force k load (1 - c vn) and
   /// Coulomb friction regularised by the transition velocity. False when the point does not
   /// press.
   bool PointForce(const ContactPoint& c, double k, double mu, const BodyPose* a, const BodyPose* b,
@@ -96,10 +96,9 @@ class ContactModel {
     if (a != nullptr) v_a = a->v + a->w.cross(c.point - a->p);
     const Eigen::Vector3d v_rel = v_b - v_a;
     const double vn = v_rel.dot(c.normal);
-    const double depth = c.depth - params_.tolerance;
-    if (depth <= 0.0) return false;
+    if (c.load <= 0.0) return false;
     // The penetration rate is -vn.
-    const double fn = k * c.weight * depth * std::max(0.0, 1.0 - hunt_crossley_ * vn);
+    const double fn = k * c.load * std::max(0.0, 1.0 - hunt_crossley_ * vn);
     if (fn <= 0.0) return false;
     const Eigen::Vector3d vt = v_rel - vn * c.normal;
     const double vt2 = vt.squaredNorm();

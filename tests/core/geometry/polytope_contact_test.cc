@@ -100,5 +100,57 @@ TEST(PolytopeContactTest, ToleranceIgnoresShallowOverlap) {
   EXPECT_TRUE(dut.empty());
 }
 
+// Two Jenga blocks crossed, the upper one's end flush with the lower one's side and tilted so the
+// depth varies across the contact. A turn of 1e-7 rad about z puts one end corner outside the
+// side plane: the clip adds a vertex in the middle of the flush edge. The loads must not notice
+// (force and moment within rounding of the untouched manifold's); lumped as weight x depth the
+// tilt moment jumped by about 10 %, and an 18-level tower with block 19 pulled stalled on it.
+TEST(PolytopeContactTest, VertexOnAFlushEdgeMovesNoLoad) {
+  Posed lower(MakeBoxPolytope(Vector3d(0.025, 0.075, 0.015)), Matrix3d::Identity(),
+              Vector3d(0.025, 0, 0.0075));
+  struct Sum {
+    size_t points = 0;
+    double force = 0.0;
+    Vector3d moment = Vector3d::Zero();
+  };
+  auto loads = [&](double turn) {
+    const Matrix3d R =
+        (Eigen::AngleAxisd(turn, Vector3d::UnitZ()) * Eigen::AngleAxisd(1.3e-4, Vector3d::UnitX()))
+            .toRotationMatrix();
+    Posed upper(MakeBoxPolytope(Vector3d(0.075, 0.025, 0.015)), R,
+                Vector3d(0, 0, 0.015 + 0.0075 - 5e-6));
+    std::vector<ContactPoint> dut;
+    CollidePolytopes(lower.world, upper.world, 0.0, 0.075, 7.5e-5, &dut);
+    Sum sum;
+    sum.points = dut.size();
+    const Vector3d centre(0.025, 0, 0.015);
+    for (const ContactPoint& c : dut) {
+      EXPECT_GE(c.load, 0.0);
+      sum.force += c.load;
+      sum.moment += c.load * (c.point - centre).cross(c.normal);
+    }
+    return sum;
+  };
+  const Sum flush = loads(0.0), cut = loads(1e-7);
+  EXPECT_EQ(flush.points, 4u);
+  EXPECT_EQ(cut.points, 5u);  // the case this test is about
+  EXPECT_NEAR(cut.force, flush.force, 1e-6 * flush.force);
+  EXPECT_GT(flush.moment.norm(), 0.0);
+  EXPECT_NEAR((cut.moment - flush.moment).norm(), 0.0, 1e-4 * flush.moment.norm());
+  // The loads integrate the linear pressure: the total is the mean depth over the boundary
+  // times the perimeter over the reference length (a 25 x 25 mm square here).
+  double mean_depth = 0.0;
+  {
+    std::vector<ContactPoint> dut;
+    Posed upper(MakeBoxPolytope(Vector3d(0.075, 0.025, 0.015)),
+                Eigen::AngleAxisd(1.3e-4, Vector3d::UnitX()).toRotationMatrix(),
+                Vector3d(0, 0, 0.015 + 0.0075 - 5e-6));
+    CollidePolytopes(lower.world, upper.world, 0.0, 0.075, 7.5e-5, &dut);
+    for (const ContactPoint& c : dut)
+      mean_depth += c.depth / static_cast<double>(dut.size());
+  }
+  EXPECT_NEAR(flush.force, mean_depth * 0.1 / 0.075, 1e-9 * flush.force);
+}
+
 }  // namespace
 }  // namespace dismantle

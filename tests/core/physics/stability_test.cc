@@ -246,13 +246,13 @@ TEST(StabilityTest, WatchdogEndsRunawayChecksUndecided) {
 }
 
 // A fallback that rescues a real integration: at BDF order 1 the falling 6-level tower needs
-// about 600 steps, at order 5 (the first fallback) about 270. With a budget of 420 steps the
+// about 310 steps, at order 5 (the first fallback) about 175. With a budget of 240 steps the
 // first attempt runs out and the fallback decides, with the verdict physics gives.
 TEST(StabilityTest, AFallbackDecidesWhatTheFirstAttemptCouldNot) {
   const testing::Case tower = testing::JengaTower(6, testing::JengaLevel::kOneSide, false);
   StabilityOptions options;
   options.bdf_max_order = 1;
-  options.max_steps = 420;
+  options.max_steps = 240;
   auto report = Check(tower, options);
   ASSERT_TRUE(report.has_value());
   EXPECT_EQ(report->verdict, Verdict::kUnstable) << report->reason;
