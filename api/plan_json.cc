@@ -4,6 +4,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "api/motion_json.h"
+
 namespace dismantle {
 
 std::string PlanSummaryObjectJson(const PlanResult& result, const Scene& scene,
@@ -78,7 +80,18 @@ nlohmann::json GoalCounters(const PlanCounters& c) {
   return j;
 }
 
+// A goal's motions, as a motion job's result ({"steps", "complete", ...}).
+nlohmann::json MotionsJson(const MotionPlan& plan) {
+  return nlohmann::json::parse(MotionPlanToJson(plan, RemovalOptions().nominal_speed));
+}
+
 }  // namespace
+
+std::string GoalSummaryJson(const PlanCounters& counters, PlanGoal goal) {
+  nlohmann::json j = GoalCounters(counters);
+  j["goal"] = PlanGoalName(goal);
+  return j.dump();
+}
 
 std::string RemovableResultToJson(const RemovableResult& result, const Scene& scene) {
   nlohmann::json j;
@@ -101,6 +114,7 @@ std::string SequenceResultToJson(const SequenceResult& result, const Scene& scen
   j["goal"] = "sequence";
   j["found"] = result.found;
   j["sequence"] = Ids(scene, result.sequence);
+  if (!result.motions.steps.empty()) j["motions"] = MotionsJson(result.motions);
   j["counters"] = GoalCounters(result.counters);
   return j.dump();
 }
@@ -111,6 +125,7 @@ std::string FreeResultToJson(const FreeResult& result, const Scene& scene) {
   j["found"] = result.found;
   j["target"] = scene.bodies[result.target].id;
   j["removals"] = Ids(scene, result.removals);
+  if (!result.motions.steps.empty()) j["motions"] = MotionsJson(result.motions);
   j["counters"] = GoalCounters(result.counters);
   return j.dump();
 }

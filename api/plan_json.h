@@ -5,6 +5,7 @@
 
 #include "core/graph/graph_builder.h"
 #include "core/planning/goals.h"
+#include "core/planning/plan.h"
 #include "core/scene/scene.h"
 
 namespace dismantle {
@@ -22,9 +23,16 @@ std::string PlanSummaryObjectJson(const PlanResult& result, const Scene& scene,
 
 /// The goals' results, body indices turned into ids: {"goal", "found", ..., "counters": {...}}.
 /// removable: {"from": [ids], "from_verdict", "removable": [ids], "verdicts": [{"body", "rest"}]};
-/// sequence: {"found", "sequence": [ids]}; free: {"found", "target": id, "removals": [ids]}.
+/// sequence: {"found", "sequence": [ids]}; free: {"found", "target": id, "removals": [ids]};
+/// with motions asked, sequence and free add "motions" as a motion job's result (MotionPlanToJson:
+/// the sequence's removals, or free's removals then the target's).
 std::string RemovableResultToJson(const RemovableResult& result, const Scene& scene);
 std::string SequenceResultToJson(const SequenceResult& result, const Scene& scene);
 std::string FreeResultToJson(const FreeResult& result, const Scene& scene);
+
+/// A goal's job summary: its counters as in the graph's summary ("attempts", "evaluated",
+/// "stable_configurations", "decided_by_statics", "undecided", "undecided_configurations",
+/// "wall_seconds", "truncated", "truncated_reason") and "goal".
+std::string GoalSummaryJson(const PlanCounters& counters, PlanGoal goal);
 
 }  // namespace dismantle

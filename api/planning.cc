@@ -16,7 +16,32 @@ namespace dismantle {
 
 using nlohmann::json;
 
-Result<PlanRequest> ParsePlanRequest(std::string_view json_text, const PlanLimits& limits) {
+namespace {
+
+// A body id of `scene` that names a movable body, as its index; a violation at `pointer` if not.
+int MovableIndex(const Scene& scene, const json& value, const std::string& pointer,
+                 std::vector<FieldViolation>* bad) {
+  if (!value.is_number_integer()) {
+    bad->push_back({pointer, "must be a body id (an integer)"});
+    return -1;
+  }
+  const int64_t id = value.get<int64_t>();
+  const int index = (id >= INT32_MIN && id <= INT32_MAX) ? scene.IndexOf(static_cast<int>(id)) : -1;
+  if (index < 0) {
+    bad->push_back({pointer, "no body with id " + std::to_string(id)});
+    return -1;
+  }
+  if (scene.bodies[index].fixed) {
+    bad->push_back({pointer, "body " + std::to_string(id) + " is fixed"});
+    return -1;
+  }
+  return index;
+}
+
+}  // namespace
+
+Result<PlanRequest> ParsePlanRequest(std::string_view json_text, const PlanLimits& limits,
+                                     const Scene& scene) {
   PlanRequest request;
   if (json_text.find_first_not_of(" \t\r\n") == std::string_view::npos) return request;
   auto parsed = ParseJson(json_text);
@@ -75,6 +100,39 @@ Result<PlanRequest> ParsePlanRequest(std::string_view json_text, const PlanLimit
       } else {
         request.time_limit_s = value.get<double>();
       }
+    } else if (key == "goal") {
+      auto goal = value.is_string() ? ParsePlanGoal(value.get<std::string>(), pointer)
+                                    : ParsePlanGoal("", pointer);
+      if (!goal) {
+        bad.push_back({pointer, "must be \"graph\", \"sequence\", \"free\" or \"removable\""});
+      } else {
+        request.goal = *goal;
+      }
+    } else if (key == "target") {
+      const int index = MovableIndex(scene, value, pointer, &bad);
+      if (index >= 0) request.target = index;
+    } else if (key == "from") {
+      if (!value.is_array() || value.empty()) {
+        bad.push_back({pointer, "must be a non-empty list of movable body ids"});
+        continue;
+      }
+      uint64_t from = 0;
+      for (size_t i = 0; i < value.size(); ++i) {
+        const std::string item = pointer + "/" + std::to_string(i);
+        const int index = MovableIndex(scene, value[i], item, &bad);
+        if (index < 0) continue;
+        if (from & (uint64_t{1} << index)) {
+          bad.push_back({item, "body " + std::to_string(value[i].get<int64_t>()) + " is repeated"});
+        }
+        from |= uint64_t{1} << index;
+      }
+      request.from = from;
+    } else if (key == "motions") {
+      if (!value.is_boolean()) {
+        bad.push_back({pointer, "must be true or false"});
+      } else {
+        request.motions = value.get<bool>();
+      }
     } else if (key == "stability") {
       if (!value.is_object()) {
         bad.push_back({pointer, "must be an object of stability options"});
@@ -101,12 +159,36 @@ Result<PlanRequest> ParsePlanRequest(std::string_view json_text, const PlanLimit
   if (request.time_limit_s > limits.max_time_limit_s) {
     request.time_limit_s = limits.max_time_limit_s;
   }
+  // What each goal needs, and only what it uses.
+  if (j.contains("target") && request.goal != PlanGoal::kFree) {
+    bad.push_back({"/target", "is only for \"goal\": \"free\""});
+  } else if (request.goal == PlanGoal::kFree && !j.contains("target")) {
+    bad.push_back({"/target", "is required with \"goal\": \"free\" (the body id to free)"});
+  }
+  if (j.contains("from") && request.goal != PlanGoal::kRemovable) {
+    bad.push_back({"/from", "is only for \"goal\": \"removable\""});
+  }
+  if (request.motions && request.goal != PlanGoal::kSequence && request.goal != PlanGoal::kFree) {
+    bad.push_back({"/motions", "is only for \"goal\": \"sequence\" or \"free\""});
+  }
   if (!bad.empty()) return Fail(ErrorCode::kInvalidArgument, "invalid plan request", bad);
   return request;
 }
 
-std::string PlanRequestToJson(const PlanRequest& request) {
+std::string PlanRequestToJson(const PlanRequest& request, const Scene& scene) {
   json j;
+  j["goal"] = PlanGoalName(request.goal);
+  if (request.goal == PlanGoal::kFree && request.target >= 0) {
+    j["target"] = scene.bodies[request.target].id;
+  }
+  if (request.from != 0) {
+    json ids = json::array();
+    for (size_t i = 0; i < scene.bodies.size() && i < 64; ++i) {
+      if (request.from & (uint64_t{1} << i)) ids.push_back(scene.bodies[i].id);
+    }
+    j["from"] = std::move(ids);
+  }
+  if (request.motions) j["motions"] = true;
   json letters = json::array();
   const Optimizations& o = request.optimizations;
   if (o.a) letters.push_back("A");

@@ -26,13 +26,18 @@ struct PlanLimits {
   double max_time_limit_s = 3600.0;
 };
 
-/// Parses {"optimizations": ["A", ...] | "none" | "A+B", "threads", "max_configurations",
-/// "time_limit_s", "stability": {...}}; every field optional; an empty body is the defaults.
-/// Errors: kInvalidArgument naming each bad field ("/threads", "/stability/accuracy").
-Result<PlanRequest> ParsePlanRequest(std::string_view json_text, const PlanLimits& limits);
+/// Parses {"goal": "graph" | "sequence" | "free" | "removable", "target": body id (free),
+/// "from": [body ids] (removable: the configuration; default every movable body),
+/// "motions": bool (sequence, free: every removal needs a motion too), "optimizations":
+/// ["A", ...] | "none" | "A+B", "threads", "max_configurations", "time_limit_s",
+/// "stability": {...}} for `scene`; every field optional but "target" with "free"; an empty body
+/// is the defaults. Errors: kInvalidArgument naming each bad field ("/threads", "/target").
+Result<PlanRequest> ParsePlanRequest(std::string_view json_text, const PlanLimits& limits,
+                                     const Scene& scene);
 
-/// The request with every field explicit (stored with the job, parsed again by the worker).
-std::string PlanRequestToJson(const PlanRequest& request);
+/// The request with every field explicit, body indices as ids of `scene` (stored with the job,
+/// parsed again by the worker).
+std::string PlanRequestToJson(const PlanRequest& request, const Scene& scene);
 
 /// Demonstrations given as body ids to body indices. Every id must name a movable body, at most
 /// once per demonstration. Errors: kInvalidArgument at "<prefix>/<d>/<k>".

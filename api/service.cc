@@ -130,7 +130,13 @@ json JobToJson(const db::JobRecord& job) {
          {"created_at", TimeOrNull(job.created_at_ms)},
          {"started_at", TimeOrNull(job.started_at_ms)},
          {"finished_at", TimeOrNull(job.finished_at_ms)}};
-  if (job.kind != "plan") j["result"] = doc(job.result_json);
+  // A plan's graph is a resource of its own; the other goals' answers come inline.
+  if (job.kind != "plan" || !job.result_json.empty()) j["result"] = doc(job.result_json);
+  json links{{"self", "/v1/jobs/" + job.id},
+             {"events", "/v1/jobs/" + job.id + "/events"},
+             {"scene", "/v1/scenes/" + job.scene_id}};
+  if (!job.graph_id.empty()) links["graph"] = "/v1/graphs/" + job.graph_id;
+  j["links"] = std::move(links);
   return j;
 }
 
@@ -573,15 +579,17 @@ HttpResponse Service::Accept(db::JobRecord job, const HttpRequest& req) {
 }
 
 HttpResponse Service::PostPlan(const HttpRequest& req) {
-  auto scene = store_.GetScene(req.params[0]);
+  auto record = store_.GetScene(req.params[0]);
+  if (!record) return Problem(record.error());
+  auto scene = ParseStoredScene(store_, record->json);
   if (!scene) return Problem(scene.error());
-  auto request = ParsePlanRequest(req.body, limits_.plan);
+  auto request = ParsePlanRequest(req.body, limits_.plan, *scene);
   if (!request) return JsonError(request.error());
   if (request->threads == 0) request->threads = limits_.default_threads;
   db::JobRecord job;
   job.kind = "plan";
-  job.scene_id = scene->id;
-  job.request_json = PlanRequestToJson(*request);
+  job.scene_id = record->id;
+  job.request_json = PlanRequestToJson(*request, *scene);
   return Accept(std::move(job), req);
 }
 

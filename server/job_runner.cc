@@ -158,16 +158,48 @@ void JobRunner::RunJob(const db::JobRecord& job) {
     finish(db::JobState::kSucceeded, "", MotionResultToJson(*result, *request), "", std::nullopt);
   };
 
+  // The goals other than the graph: their answer is the job's result, with no graph.
+  auto goal = [&](const Scene& scene, std::shared_ptr<const SceneGeometry> geometry,
+                  const PlanRequest& request, TaskRunner& runner, const ProgressFn& progress) {
+    std::string result_json;
+    PlanCounters counters;
+    if (request.goal == PlanGoal::kRemovable) {
+      auto r = RunRemovable(scene, geometry, request, runner, progress, cancel);
+      if (!r) return fail(r.error());
+      result_json = RemovableResultToJson(*r, scene);
+      counters = r->counters;
+    } else if (request.goal == PlanGoal::kSequence) {
+      auto r = RunSequence(scene, geometry, request, runner, progress, cancel);
+      if (!r) return fail(r.error());
+      result_json = SequenceResultToJson(*r, scene);
+      counters = r->counters;
+    } else {
+      auto r = RunFree(scene, geometry, request, runner, progress, cancel);
+      if (!r) return fail(r.error());
+      result_json = FreeResultToJson(*r, scene);
+      counters = r->counters;
+    }
+    metrics_.AddSimulations(counters.attempts);
+    const auto [user_cancel, shutdown] = stopped_by();
+    if (shutdown && counters.truncated) return requeue();
+    const std::string summary = GoalSummaryJson(counters, request.goal);
+    if (user_cancel && counters.truncated) {
+      return finish(db::JobState::kCancelled, summary, result_json, "", std::nullopt);
+    }
+    finish(counters.truncated ? db::JobState::kTruncated : db::JobState::kSucceeded, summary,
+           result_json, "", std::nullopt);
+  };
+
   auto work = [&]() {
     // The request was validated when it was accepted; the limits here only guard a stored row.
     PlanLimits generous;
     generous.max_threads = 1024;
     generous.max_configurations = INT64_MAX;
     generous.max_time_limit_s = 1e9;
-    auto request = ParsePlanRequest(job.request_json, generous);
-    if (!request) return fail(request.error());
     auto scene = load_scene();
     if (!scene) return fail(scene.error());
+    auto request = ParsePlanRequest(job.request_json, generous, *scene);
+    if (!request) return fail(request.error());
     auto demos = store_.ListDemonstrations(job.scene_id);
     if (!demos) return fail(demos.error());
     std::vector<std::vector<int>> ids;
@@ -195,6 +227,8 @@ void JobRunner::RunJob(const db::JobRecord& job) {
     auto geometry = geometry_ != nullptr ? geometry_->Get(job.scene_id, *scene, geometry_options)
                                          : BuildSceneGeometry(*scene, geometry_options);
     if (!geometry) return fail(geometry.error());
+    if (request->goal != PlanGoal::kGraph)
+      return goal(*scene, *geometry, *request, runner, progress);
     auto result = RunPlan(*scene, *geometry, *indices, *request, runner, progress, cancel);
     if (!result) return fail(result.error());
     metrics_.AddSimulations(result->counters.attempts);

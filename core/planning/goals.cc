@@ -84,11 +84,23 @@ class Evaluator {
     return true;
   }
 
+  /// Whether `body` can move out of `mask` (true without a RemovalFn). A cancel or the time
+  /// limit truncates the search: false, and the counters say why.
+  Result<bool> Removable(uint64_t mask, int body) {
+    if (!input_.removal) return true;
+    if (counters_.truncated) return false;
+    if (token_.cancelled()) return Stopped();
+    auto can = input_.removal(mask, body, token_);
+    if (!can && can.error().code == ErrorCode::kCancelled) return Stopped();
+    return can;
+  }
+
   Verdict verdict(uint64_t mask) const {
     auto it = known_.find(mask);
     return it == known_.end() ? Verdict::kUnstable : it->second;
   }
   bool stable(uint64_t mask) const { return verdict(mask) == Verdict::kStable; }
+  bool truncated() const { return counters_.truncated; }
 
   PlanCounters Finish() {
     counters_.wall_seconds = Elapsed();
@@ -141,7 +153,8 @@ class SequenceSearch {
   /// body.
   Result<bool> From(uint64_t mask, std::vector<int>* path, std::vector<uint64_t>* configurations,
                     int level) {
-    if (std::popcount(mask) <= 1) return true;
+    if (mask == 0) return true;
+    if (std::popcount(mask) == 1) return evaluator_.Removable(mask, std::countr_zero(mask));
     if (dead_.count(mask)) return false;
     const std::vector<int> order =
         RemovalOrder(*input_.scene, *input_.geometry, *input_.contact_graph, mask);
@@ -156,6 +169,12 @@ class SequenceSearch {
       for (size_t k = first; k < last; ++k) {
         const uint64_t child = mask & ~Bit(order[k]);
         if (!evaluator_.stable(child)) continue;
+        auto moves = evaluator_.Removable(mask, order[k]);
+        if (!moves) return tl::unexpected(moves.error());
+        if (!*moves) {
+          if (evaluator_.truncated()) return false;
+          continue;
+        }
         path->push_back(order[k]);
         configurations->push_back(child);
         auto found = From(child, path, configurations, level + 1);
@@ -286,15 +305,23 @@ Result<FreeResult> FindFewestRemovals(const GoalInput& input, int target, TaskRu
     result.counters = evaluator.Finish();
     return result;
   };
+  // The target comes out of x: the rest stays (or nothing is left) and it has a motion.
+  auto frees = [&](uint64_t x) -> Result<bool> {
+    if (!evaluator.stable(x) || (x != alone && !evaluator.stable(x & ~alone))) return false;
+    return evaluator.Removable(x, target);
+  };
   auto ok = evaluator.Evaluate({root}, 0);
   if (!ok) return tl::unexpected(ok.error());
   std::vector<uint64_t> level;
   if (*ok && evaluator.stable(root)) {
-    if (root == alone) return found(root);
-    ok = evaluator.Evaluate({root & ~alone}, 1);
+    if (root != alone) ok = evaluator.Evaluate({root & ~alone}, 1);
     if (!ok) return tl::unexpected(ok.error());
-    if (*ok && evaluator.stable(root & ~alone)) return found(root);
-    if (*ok) level.push_back(root);
+    if (*ok) {
+      auto free = frees(root);
+      if (!free) return tl::unexpected(free.error());
+      if (*free) return found(root);
+      if (!evaluator.truncated()) level.push_back(root);
+    }
   }
   // Depth by depth, so the first configuration that frees the target has the fewest removals;
   // within a depth the candidates are checked in batches, bodies resting on the target (or on
@@ -317,16 +344,37 @@ Result<FreeResult> FindFewestRemovals(const GoalInput& input, int target, TaskRu
       if (!ok) return tl::unexpected(ok.error());
       if (!*ok) break;
       std::vector<uint64_t> rests;
+      const size_t fresh = next.size();
       for (uint64_t c : children) {
         if (!evaluator.stable(c)) continue;
+        // The removal that reached c needs a motion too.
+        const auto [up, body] = parent.at(c);
+        auto moves = evaluator.Removable(up, body);
+        if (!moves) return tl::unexpected(moves.error());
+        if (!*moves) {
+          if (evaluator.truncated()) break;
+          continue;
+        }
         next.push_back(c);
         if (c != alone) rests.push_back(c & ~alone);
+      }
+      if (evaluator.truncated()) {
+        ok = false;
+        break;
       }
       ok = evaluator.Evaluate(rests, depth + 1);
       if (!ok) return tl::unexpected(ok.error());
       if (!*ok) break;
-      for (uint64_t c : children) {
-        if (evaluator.stable(c) && (c == alone || evaluator.stable(c & ~alone))) return found(c);
+      for (size_t k = fresh; k < next.size(); ++k) {
+        const uint64_t c = next[k];
+        auto free = frees(c);
+        if (!free) return tl::unexpected(free.error());
+        if (*free) return found(c);
+        if (evaluator.truncated()) break;
+      }
+      if (evaluator.truncated()) {
+        ok = false;
+        break;
       }
     }
     if (!*ok) break;

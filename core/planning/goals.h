@@ -6,6 +6,7 @@
 // Algorithm 1); a configuration is stable only if its check says so (undecided is not).
 
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 #include "core/common/cancel.h"
@@ -15,9 +16,16 @@
 #include "core/geometry/contact_graph.h"
 #include "core/graph/graph_builder.h"
 #include "core/graph/task_runner.h"
+#include "core/motion/removal.h"
 #include "core/scene/scene.h"
 
 namespace dismantle {
+
+/// Whether body `body` (an index) has a non-destructive motion out of `configuration` (a mask
+/// with it; the rest of it stays, with the fixed bodies and the ground). Errors: kCancelled
+/// when `cancel` fires (the search is then truncated), others end the search.
+using RemovalFn =
+    std::function<Result<bool>(uint64_t configuration, int body, const CancelToken& cancel)>;
 
 /// What a goal search needs: the scene's contacts and heights (for the order of removals), the
 /// check, and the budgets.
@@ -26,6 +34,9 @@ struct GoalInput {
   const SceneGeometry* geometry = nullptr;
   const ContactGraph* contact_graph = nullptr;
   StabilityFn stability;
+  /// Sequence and free: when set, every removal must also have a motion (asked only for
+  /// removals whose rest is stable, once per configuration and body).
+  RemovalFn removal;
   int64_t max_configurations = 1000000;  ///< configurations evaluated before truncation
   double time_limit_s = 600.0;
 };
@@ -55,6 +66,8 @@ struct SequenceResult {
   bool found = false;
   std::vector<int> sequence;             ///< removal order, every body of the root once
   std::vector<uint64_t> configurations;  ///< root, then after each removal but the last
+  /// With motions asked (RunSequence, request.motions): one removal per body of `sequence`.
+  MotionPlan motions;
   PlanCounters counters;
 };
 
@@ -70,6 +83,8 @@ struct FreeResult {
   bool found = false;
   int target = 0;
   std::vector<int> removals;  ///< bodies to remove first, in order (fewest)
+  /// With motions asked (RunFree, request.motions): the removals', then the target's.
+  MotionPlan motions;
   PlanCounters counters;
 };
 

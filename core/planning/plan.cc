@@ -3,9 +3,12 @@
 #include <cctype>
 #include <cstdio>
 #include <cstdlib>
+#include <map>
+#include <mutex>
 #include <utility>
 
 #include "core/geometry/contact_graph.h"
+#include "core/motion/collision_world.h"
 
 namespace dismantle {
 
@@ -86,7 +89,7 @@ namespace {
 template <class Search>
 auto WithGoalInput(const Scene& scene, std::shared_ptr<const SceneGeometry> geometry,
                    const PlanRequest& request, Search&& search)
-    -> decltype(search(std::declval<const GoalInput&>())) {
+    -> decltype(search(std::declval<GoalInput&>())) {
   auto contacts = BuildContactGraph(scene);
   if (!contacts) return tl::unexpected(contacts.error());
   GoalInput input;
@@ -102,13 +105,80 @@ auto WithGoalInput(const Scene& scene, std::shared_ptr<const SceneGeometry> geom
   return result;
 }
 
+// The motions a goal search asked for, planned once per (configuration, body) and kept so the
+// answer can carry them.
+class MotionMemo {
+ public:
+  MotionMemo(const Scene& scene, std::shared_ptr<const MotionGeometry> geometry,
+             RemovalOptions options, TaskRunner& runner)
+      : scene_(scene), geometry_(std::move(geometry)), options_(options), runner_(runner) {}
+
+  Result<bool> Removable(uint64_t configuration, int body, const CancelToken& cancel) {
+    const auto key = std::make_pair(configuration, body);
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      auto it = done_.find(key);
+      if (it != done_.end()) return it->second.found;
+    }
+    auto world =
+        CollisionWorld::Create(scene_, geometry_, body, configuration & ~(uint64_t{1} << body));
+    if (!world) return tl::unexpected(world.error());
+    auto removal = PlanRemoval(*world, options_, runner_, cancel);
+    if (!removal) return tl::unexpected(removal.error());
+    std::lock_guard<std::mutex> lock(mu_);
+    return done_.emplace(key, std::move(*removal)).first->second.found;
+  }
+
+  /// The removals of `bodies` in order from `root`, as planned (each was asked for).
+  MotionPlan Plan(uint64_t root, const std::vector<int>& bodies) const {
+    MotionPlan plan;
+    plan.complete = true;
+    uint64_t at = root;
+    std::lock_guard<std::mutex> lock(mu_);
+    for (int b : bodies) {
+      auto it = done_.find(std::make_pair(at, b));
+      if (it == done_.end() || !it->second.found) {
+        plan.complete = false;
+        break;
+      }
+      plan.steps.push_back(it->second);
+      plan.planning_time_s += it->second.planning_time_s;
+      at &= ~(uint64_t{1} << b);
+    }
+    return plan;
+  }
+
+ private:
+  const Scene& scene_;
+  std::shared_ptr<const MotionGeometry> geometry_;
+  RemovalOptions options_;
+  TaskRunner& runner_;
+  mutable std::mutex mu_;
+  std::map<std::pair<uint64_t, int>, RemovalResult> done_;
+};
+
+// The memo of a request that asks for motions (null otherwise), wired into `input`.
+Result<std::shared_ptr<MotionMemo>> WireMotions(const Scene& scene, const PlanRequest& request,
+                                                TaskRunner& runner, GoalInput* input) {
+  if (!request.motions) return std::shared_ptr<MotionMemo>();
+  auto geometry = BuildMotionGeometry(scene);
+  if (!geometry) return tl::unexpected(geometry.error());
+  RemovalOptions options;
+  options.rrt_time_limit_s = request.motion_time_limit_s;
+  auto memo = std::make_shared<MotionMemo>(scene, *geometry, options, runner);
+  input->removal = [memo](uint64_t configuration, int body, const CancelToken& cancel) {
+    return memo->Removable(configuration, body, cancel);
+  };
+  return memo;
+}
+
 }  // namespace
 
 Result<RemovableResult> RunRemovable(const Scene& scene,
                                      std::shared_ptr<const SceneGeometry> geometry,
                                      const PlanRequest& request, TaskRunner& runner,
                                      const ProgressFn& progress, const CancelToken& cancel) {
-  return WithGoalInput(scene, std::move(geometry), request, [&](const GoalInput& input) {
+  return WithGoalInput(scene, std::move(geometry), request, [&](GoalInput& input) {
     return FindRemovable(input, request.from, runner, progress, cancel);
   });
 }
@@ -117,17 +187,33 @@ Result<SequenceResult> RunSequence(const Scene& scene,
                                    std::shared_ptr<const SceneGeometry> geometry,
                                    const PlanRequest& request, TaskRunner& runner,
                                    const ProgressFn& progress, const CancelToken& cancel) {
-  return WithGoalInput(scene, std::move(geometry), request, [&](const GoalInput& input) {
-    return FindSequence(input, runner, progress, cancel);
-  });
+  return WithGoalInput(scene, std::move(geometry), request,
+                       [&](GoalInput& input) -> Result<SequenceResult> {
+                         auto memo = WireMotions(scene, request, runner, &input);
+                         if (!memo) return tl::unexpected(memo.error());
+                         auto result = FindSequence(input, runner, progress, cancel);
+                         if (result && *memo && result->found) {
+                           result->motions = (*memo)->Plan(scene.MovableMask(), result->sequence);
+                         }
+                         return result;
+                       });
 }
 
 Result<FreeResult> RunFree(const Scene& scene, std::shared_ptr<const SceneGeometry> geometry,
                            const PlanRequest& request, TaskRunner& runner,
                            const ProgressFn& progress, const CancelToken& cancel) {
-  return WithGoalInput(scene, std::move(geometry), request, [&](const GoalInput& input) {
-    return FindFewestRemovals(input, request.target, runner, progress, cancel);
-  });
+  return WithGoalInput(
+      scene, std::move(geometry), request, [&](GoalInput& input) -> Result<FreeResult> {
+        auto memo = WireMotions(scene, request, runner, &input);
+        if (!memo) return tl::unexpected(memo.error());
+        auto result = FindFewestRemovals(input, request.target, runner, progress, cancel);
+        if (result && *memo && result->found) {
+          std::vector<int> bodies = result->removals;
+          bodies.push_back(result->target);
+          result->motions = (*memo)->Plan(scene.MovableMask(), bodies);
+        }
+        return result;
+      });
 }
 
 }  // namespace dismantle

@@ -41,6 +41,10 @@ struct PlanRequest {
   /// 0: every movable body).
   int target = -1;
   uint64_t from = 0;
+  /// kSequence, kFree: every removal must also have a non-destructive motion (straight lines,
+  /// then the RRT, at most motion_time_limit_s each); the motions found come with the result.
+  bool motions = false;
+  double motion_time_limit_s = 5.0;
   Optimizations optimizations{true, true, true, true};
   int threads = 0;                       ///< 0: the process's default
   int64_t max_configurations = 1000000;  ///< configurations evaluated before truncation
