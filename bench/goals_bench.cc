@@ -1,6 +1,7 @@
 // The goals answered without the whole graph, on structures too large for it: removable on an
 // 18-level Jenga tower, a sequence of a 6-row wall of 33 bricks, of a 20-level Jenga tower (60
-// blocks) and of the ASAP beam, and the fewest removals that free a bottom brick of the wall.
+// blocks) and of the ASAP beam (without and with a motion for every removal), and the fewest
+// removals that free a bottom brick of the wall.
 // One row per question: bodies, answer, checks and wall time, with the goal.
 //   goals_bench [--threads N] [--only NAME]
 #include <chrono>
@@ -65,6 +66,7 @@ int main(int argc, char** argv) {
     std::function<Scene()> scene;
     int target_index = -1;
     const char* budget;
+    bool motions = false;  // sequence: every removal needs a motion (RunSequence)
   };
   const std::vector<Question> questions = {
       {"jenga 18 levels (54 blocks)", "removable",
@@ -97,6 +99,11 @@ int main(int argc, char** argv) {
          return *dismantle::testing::LoadExample("asap_beam.json");
        },
        -1, "3 s"},
+      {"ASAP beam (with motions)", "sequence",
+       [] {
+         return *dismantle::testing::LoadExample("asap_beam.json");
+       },
+       -1, "3 s", true},
   };
   dismantle::ThreadRunner runner(threads);
   std::printf(
@@ -127,6 +134,24 @@ int main(int argc, char** argv) {
       if (!r) return 1;
       row.answer = std::to_string(r->removable.size()) + " of " +
                    std::to_string(r->verdicts.size()) + " removable";
+      row.counters = r->counters;
+    } else if (q.goal == "sequence" && q.motions) {
+      dismantle::PlanRequest request;
+      request.goal = dismantle::PlanGoal::kSequence;
+      request.motions = true;
+      auto r = dismantle::RunSequence(scene, *geometry, request, runner);
+      if (!r) {
+        std::fprintf(stderr, "%s: %s\n", q.name.c_str(), r.error().ToString().c_str());
+        return 1;
+      }
+      row.answer = r->found ? "found: " + Ids(scene, r->sequence) : "none";
+      for (const dismantle::RemovalResult& step : r->motions.steps) {
+        char dir[64];
+        std::snprintf(dir, sizeof(dir), " %d:%s(%.0f,%.0f,%.0f)", step.body,
+                      dismantle::RemovalMethodName(step.method), step.direction.x(),
+                      step.direction.y(), step.direction.z());
+        row.answer += dir;
+      }
       row.counters = r->counters;
     } else if (q.goal == "sequence") {
       auto r = dismantle::FindSequence(input, runner);

@@ -1,5 +1,6 @@
-// The graph as core/planning runs it: the counters say how many checks the static-equilibrium
-// certificate decided without simulating, and switching the certificate off changes no answer.
+// The graph and the goals as core/planning runs them: the counters say how many checks the
+// static-equilibrium certificate decided without simulating, and switching the certificate off
+// changes no answer; with motions asked, a sequence's removals come with their motions.
 #include "core/planning/plan.h"
 
 #include <gtest/gtest.h>
@@ -28,6 +29,62 @@ TEST(PlanTest, CertificateCountsItsChecksAndChangesNoAnswer) {
   EXPECT_GT(a.decided_by_statics, 0);
   EXPECT_LE(a.decided_by_statics, a.attempts - a.fully_simulated);
   EXPECT_EQ(b.decided_by_statics, 0);
+}
+
+// The ASAP beam with a motion for every removal: the top beams (0, 1) come out first, then the
+// middle ones (2, 3), then the base (6), each straight up; freeing the base takes the four above
+// it, and the answer carries their five motions.
+TEST(PlanTest, AsapBeamSequenceAndFreeWithMotions) {
+  const Scene scene = *testing::LoadExample("asap_beam.json");
+  auto geometry = *BuildSceneGeometry(scene);
+  PlanRequest request;
+  request.goal = PlanGoal::kSequence;
+  request.motions = true;
+  SerialRunner runner;
+  auto sequence = RunSequence(scene, geometry, request, runner);
+  ASSERT_TRUE(sequence.has_value()) << sequence.error().ToString();
+  ASSERT_TRUE(sequence->found);
+  std::vector<int> ids;
+  for (int b : sequence->sequence)
+    ids.push_back(scene.bodies[b].id);
+  ASSERT_EQ(ids.size(), 5u);
+  auto rank = [](int id) {
+    return id <= 1 ? 0 : id <= 3 ? 1 : 2;
+  };  // top, middle, base
+  for (size_t k = 1; k < ids.size(); ++k)
+    EXPECT_LE(rank(ids[k - 1]), rank(ids[k])) << "removed " << ids[k - 1] << " before " << ids[k];
+  ASSERT_TRUE(sequence->motions.complete);
+  ASSERT_EQ(sequence->motions.steps.size(), 5u);
+  for (size_t k = 0; k < 5; ++k) {
+    const RemovalResult& step = sequence->motions.steps[k];
+    EXPECT_EQ(step.body, ids[k]);
+    EXPECT_TRUE(step.found);
+    EXPECT_EQ(step.method, RemovalMethod::kStraight);
+    EXPECT_NEAR(step.direction.z(), 1.0, 1e-9) << "body " << step.body;
+  }
+
+  request.goal = PlanGoal::kFree;
+  request.target = scene.IndexOf(6);
+  auto free = RunFree(scene, geometry, request, runner);
+  ASSERT_TRUE(free.has_value()) << free.error().ToString();
+  ASSERT_TRUE(free->found);
+  EXPECT_EQ(free->removals.size(), 4u);
+  ASSERT_EQ(free->motions.steps.size(), 5u);
+  EXPECT_EQ(free->motions.steps.back().body, 6);
+  EXPECT_TRUE(free->motions.complete);
+}
+
+// Without motions asked the answers carry none.
+TEST(PlanTest, NoMotionsUnlessAsked) {
+  const Scene scene = *testing::LoadExample("tower.json");
+  auto geometry = *BuildSceneGeometry(scene);
+  PlanRequest request;
+  request.goal = PlanGoal::kSequence;
+  SerialRunner runner;
+  auto sequence = RunSequence(scene, geometry, request, runner);
+  ASSERT_TRUE(sequence.has_value());
+  EXPECT_TRUE(sequence->found);
+  EXPECT_TRUE(sequence->motions.steps.empty());
 }
 
 }  // namespace
