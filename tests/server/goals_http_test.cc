@@ -123,6 +123,40 @@ TEST_F(GoalsHttpTest, SequenceAndFreeWithMotions) {
   EXPECT_EQ(steps[1]["body"], 2);
 }
 
+// A goal keeps the graph's budgets, cancel and event stream. Its checks are made slow (60 s
+// simulated, checked every millisecond: about 3 s each) so that it is still running when asked.
+TEST_F(GoalsHttpTest, CancelBudgetAndEventsEndGoalJobs) {
+  const std::string slow =
+      R"("threads": 1, "stability": {"simulated_time": 60, "check_interval": 0.001})";
+  const std::string stack = Body(http_->Post("/v1/scenes", Example("experiment3.json")))["id"];
+  const std::string plans = "/v1/scenes/" + stack + "/plans";
+
+  HttpReply accepted = http_->Post(plans, R"({"goal": "removable", )" + slow + "}");
+  ASSERT_EQ(accepted.status, 202) << accepted.body;
+  const std::string id = Body(accepted)["id"];
+  for (int i = 0; i < 500 && Body(http_->Get("/v1/jobs/" + id))["state"] != "running"; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  const auto start = std::chrono::steady_clock::now();
+  EXPECT_EQ(http_->Post("/v1/jobs/" + id + ":cancel", "").status, 202);
+  const json cancelled = WaitForJob(*http_, id, 10);
+  EXPECT_EQ(cancelled["state"], "cancelled") << cancelled.dump();
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 1.0);
+
+  // A time limit truncates the search: the job says so, and so does its answer.
+  accepted = http_->Post(plans, R"({"goal": "sequence", "time_limit_s": 0.5, )" + slow + "}");
+  ASSERT_EQ(accepted.status, 202) << accepted.body;
+  const std::string limited = Body(accepted)["id"];
+  const auto events = http_->Events("/v1/jobs/" + limited + "/events", "done", 30);
+  ASSERT_FALSE(events.empty());
+  EXPECT_EQ(events.back().first, "done");
+  const json done = json::parse(events.back().second);
+  EXPECT_EQ(done["state"], "truncated") << done.dump();
+  EXPECT_FALSE(done["result"]["found"].get<bool>());
+  EXPECT_TRUE(done["result"]["counters"]["truncated"].get<bool>());
+  EXPECT_EQ(done["result"]["counters"]["truncated_reason"], "time limit reached (time_limit_s)");
+  EXPECT_TRUE(done["summary"]["truncated"].get<bool>());
+}
+
 TEST_F(GoalsHttpTest, BadGoalRequestsNameTheirFields) {
   struct Case {
     const char* body;
