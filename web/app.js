@@ -1,6 +1,7 @@
-// The viewer: scene list and upload, the 3D scene, plans with live progress, the disassembly
-// graph, sequences, queries and removal motions. Everything comes from the HTTP API; the page
-// keeps its state in `state`, which it also exposes as window.dismantle for the browser tests.
+// The viewer: scene list and upload, the 3D scene, plans with live progress (the whole graph or
+// a goal's answer), the disassembly graph, sequences, queries and removal motions. Everything
+// comes from the HTTP API; the page keeps its state in `state`, which it also exposes as
+// window.dismantle for the browser tests.
 
 import {api, ApiError, idFromLocation} from '/assets/api.js';
 import {SceneView} from '/assets/scene3d.js';
@@ -8,6 +9,8 @@ import {GraphView} from '/assets/graphview.js';
 import * as masks from '/assets/masks.js';
 import {matchMeshFiles, meshFileRefs, meshFormat, withMeshIds} from '/assets/meshfiles.js';
 import {buildTimeline, Player} from '/assets/motion.js';
+import {describeAnswer, GOAL_COUNTERS, goalFields, goalOf, hasAnswer, planLabel, usesMotions, usesTarget}
+  from '/assets/goals.js';
 
 /** Graphs larger than this are shown by their first levels only. */
 const MAX_GRAPH_NODES = 5000;
@@ -18,6 +21,7 @@ const $ = (id) => document.getElementById(id);
 const state = {
   viewerReady: false,  // the 3D view has drawn the current scene
   graphReady: false,   // the graph of the current plan is on screen
+  plansReady: false,   // the scene's plans are listed and the newest is shown
   sceneId: null,
   scene: null,
   contacts: null,
@@ -29,6 +33,8 @@ const state = {
   sequence: null,      // body ids in removal order
   step: 0,             // bodies of `sequence` removed so far
   motion: null,        // {jobId, result, timeline}
+  goal: null,          // the goal answer shown: {jobId, goal, result, answer}
+  goalReady: false,    // that answer is on screen
   planJob: null,       // the plan running now
   planState: null,     // how the last plan started here ended
   progressEvents: 0,   // progress documents received for it
@@ -57,7 +63,7 @@ function showError(error, context) {
   $('errors-title').textContent = `${context}: ${e.title}${e.status ? ` (${e.status})` : ''}`;
   $('errors-detail').textContent = e.detail;
   $('errors-list').innerHTML = e.errors
-      .map((x) => `<li><code>${escapeHtml(x.pointer || '')}</code> ${escapeHtml(x.detail || '')}</li>`)
+      .map((x) => `<li><code>${escapeHtml(x.pointer || '')}</code> ${escapeHtml(x.detail || x.message || '')}</li>`)
       .join('');
   $('errors').hidden = false;
   state.errors.push({context, status: e.status, title: e.title, detail: e.detail, errors: e.errors});
@@ -74,6 +80,10 @@ function bodyLabel(id) {
 
 function fixedIds() {
   return state.scene ? state.scene.bodies.filter((b) => b.fixed).map((b) => b.id) : [];
+}
+
+function movableCount() {
+  return state.scene ? state.scene.bodies.filter((b) => !b.fixed).length : 0;
 }
 
 /** Mask of the configuration left after removing `removed` from the graph's root. */
@@ -109,6 +119,7 @@ async function refreshScenes(selectId) {
 async function selectScene(id) {
   player.pause();
   state.viewerReady = false;
+  state.plansReady = false;
   state.sceneId = id;
   history.replaceState(null, '', `#scene=${id}`);
   setStatus('loading scene…');
@@ -116,6 +127,7 @@ async function selectScene(id) {
   if (state.sceneId !== id) return;
   state.scene = scene;
   state.contacts = null;
+  $('plan-target').value = '';
   selectBody(null);
   resetGraph();
   await view3d.load(scene);
@@ -257,6 +269,8 @@ function selectBody(id) {
     view3d.showMarkers([]);
     return;
   }
+  // The plan form's target follows the body picked last.
+  if (!body.fixed) $('plan-target').value = body.id;
   $('body-id').textContent = body.id;
   $('body-name').textContent = body.name || '—';
   $('body-mass').textContent = body.fixed ? 'fixed to the world' : `${fmt(body.mass_properties.mass)} kg`;
@@ -279,6 +293,7 @@ function selectBody(id) {
 // --- plans -----------------------------------------------------------------------------------
 
 function resetGraph() {
+  player.pause();
   graphView.destroy();
   state.graphId = null;
   state.graph = null;
@@ -288,6 +303,16 @@ function resetGraph() {
   state.sequence = null;
   state.step = 0;
   state.motion = null;
+  state.goal = null;
+  state.goalReady = false;
+  $('goal').hidden = true;
+  $('goal-list').innerHTML = '';
+  $('goal-notes').innerHTML = '';
+  $('graph-note').hidden = true;
+  // The whole assembly, unmarked, until the next plan says otherwise.
+  view3d.setMarks({});
+  view3d.showConfiguration([...view3d.bodies.keys()]);
+  view3d.resetPoses();
   $('counters').innerHTML = '';
   $('plan-text').textContent = '';
   $('plan-undecided').hidden = true;
@@ -302,6 +327,7 @@ function resetGraph() {
   $('motion-text').textContent = '';
   $('motion-time').textContent = '';
   $('demo-text').textContent = '';
+  $('step-text').textContent = '';
   for (const b of ['extract', 'save-demo', 'motion-plan', 'motion-play', 'motion-scrub', 'step-back', 'step-forward',
                    'seq-prev-page', 'seq-next-page']) {
     $(b).disabled = true;
@@ -313,19 +339,21 @@ async function refreshPlans(loadNewest) {
   const id = state.sceneId;
   const jobs = (await api.get(`/v1/jobs?scene=${id}&page_size=100`)).items.filter((j) => j.kind === 'plan');
   if (state.sceneId !== id) return;
-  const finished = jobs.filter((j) => j.graph);
+  const finished = jobs.filter(hasAnswer);
   $('plan-select').innerHTML = finished.length
-      ? finished.map((j) => `<option value="${j.id}">${j.created_at.slice(0, 19).replace('T', ' ')} · ` +
-                     `${j.summary ? j.summary.optimizations : ''}${j.state === 'truncated' ? ' · truncated' : ''}</option>`).join('')
+      ? finished.map((j) => `<option value="${j.id}">${escapeHtml(planLabel(j))}</option>`).join('')
       : '<option value="">no plans yet</option>';
   if (loadNewest && finished.length) await showPlan(finished[0]);
+  if (state.sceneId === id) state.plansReady = true;
 }
 
 async function startPlan() {
   clearError();
   const optimizations = [...document.querySelectorAll('#optimizations input[type=checkbox]:checked')]
       .map((c) => c.value);
-  const body = {optimizations, threads: Number($('threads').value) || 1};
+  const goal = goalFields({goal: $('plan-goal').value, target: $('plan-target').value,
+                           motions: $('plan-motions').checked});
+  const body = {...goal, optimizations, threads: Number($('threads').value) || 1};
   try {
     const {headers} = await api.post(`/v1/scenes/${state.sceneId}/plans`, body);
     const jobId = idFromLocation(headers);
@@ -420,8 +448,29 @@ const COUNTERS = [
   ['wall_seconds', 'wall time, s'],
 ];
 
+/** The counter table: `rows` [key, label] of the object `values`. */
+function showCounters(rows, values) {
+  $('counters').innerHTML = rows.map(([k, label]) =>
+      `<tr${k === 'undecided' && values[k] > 0 ? ' class="warn"' : ''}><td>${label}</td><td data-counter="${k}">` +
+      `${k === 'wall_seconds' ? fmt(values[k], 3) : escapeHtml(values[k] ?? '–')}</td></tr>`).join('');
+}
+
+/** Checks that could not decide are not stable configurations: says so, with their masks. */
+function showUndecided(counters, consequence) {
+  const n = counters.undecided || 0;
+  const masks = counters.undecided_configurations || [];
+  $('plan-undecided').hidden = !(n > 0);
+  $('plan-undecided').textContent = n > 0
+      ? `${n} configuration${n > 1 ? 's' : ''} could not be decided (the simulation ` +
+        `failed or ran out of budget) and ${n > 1 ? 'are' : 'is'} ${consequence}: ` +
+        masks.join(' ') + (n > masks.length ? ' …' : '')
+      : '';
+}
+
+/** Shows finished plan job `job`: its graph, or the answer of its goal. */
 async function showPlan(job) {
   resetGraph();
+  if (goalOf(job) !== 'graph') return showGoal(job);
   const graphId = job.graph;
   state.graphId = graphId;
   const graph = await api.get(`/v1/graphs/${graphId}`);
@@ -432,17 +481,8 @@ async function showPlan(job) {
   $('plan-text').textContent = `${s.optimizations || 'no optimizations'}` +
       (s.truncated ? ` · truncated: ${s.truncated_reason}` : '') +
       ` · clusters ${s.clusters.map((c) => `{${c.join(' ')}}`).join(' ')}`;
-  $('counters').innerHTML = COUNTERS.map(([k, label]) =>
-      `<tr${k === 'undecided' && s[k] > 0 ? ' class="warn"' : ''}><td>${label}</td><td data-counter="${k}">` +
-      `${k === 'wall_seconds' ? fmt(s[k], 3) : escapeHtml(s[k] ?? '–')}</td></tr>`).join('');
-  // Checks that could not decide are not stable configurations, and the graph lacks them: say so.
-  const undecided = s.undecided_configurations || [];
-  $('plan-undecided').hidden = !(s.undecided > 0);
-  $('plan-undecided').textContent = s.undecided > 0
-      ? `${s.undecided} configuration${s.undecided > 1 ? 's' : ''} could not be decided (the simulation ` +
-        `failed or ran out of budget) and ${s.undecided > 1 ? 'are' : 'is'} left out of the graph: ` +
-        undecided.join(' ') + (s.undecided > undecided.length ? ' …' : '')
-      : '';
+  showCounters(COUNTERS, s);
+  showUndecided(s, 'left out of the graph');
   $('plan-select').value = job.id;
   if (graph.nodes === 0) {
     // Not even the whole assembly is stable (or decided): no graph, sequences or motions.
@@ -479,6 +519,58 @@ async function showPlan(job) {
   $('motion-plan').disabled = false;
   await loadSequences('');
   await loadNewestMotion();
+}
+
+// --- goal answers ----------------------------------------------------------------------------
+
+/**
+ * Shows the answer of a goal plan (sequence, free, removable): the sentence and the list in the
+ * Answer section, the marked bodies in 3D, the removals to step through and, when the plan
+ * asked for them, the motions to play. Such a plan makes no graph, and the graph pane says so.
+ */
+function showGoal(job) {
+  const result = job.result;
+  const request = job.request || {};
+  const answer = describeAnswer(result, {label: bodyLabel, motions: !!request.motions});
+  state.goal = {jobId: job.id, goal: result.goal, result, answer};
+  const counters = result.counters || {};
+  $('plan-select').value = job.id;
+  $('plan-progress').value = 1;
+  $('plan-text').textContent = `${result.goal} plan · ` +
+      `${(request.optimizations || []).join('') || 'no optimizations'}` +
+      (counters.truncated ? ` · truncated: ${counters.truncated_reason}` : '');
+  showCounters(GOAL_COUNTERS, counters);
+  showUndecided(counters, 'counted as not stable');
+  $('graph-text').textContent = `no graph: a ${result.goal} plan`;
+  $('graph-note').textContent = `A “${result.goal}” plan answers one question and makes no graph: ` +
+      'its answer is under Answer, on the left.';
+  $('graph-note').hidden = false;
+
+  $('goal').hidden = false;
+  $('goal-name').textContent = `(${result.goal})`;
+  $('goal-text').textContent = answer.headline;
+  $('goal-text').classList.toggle('warn', answer.found === false);
+  $('goal-notes').innerHTML = answer.notes.map((n) => `<p class="warn">${escapeHtml(n)}</p>`).join('');
+  const list = $('goal-list');
+  list.className = answer.steps ? 'steps' : 'verdicts';
+  list.innerHTML = answer.items.map((item) =>
+      `<li class="${escapeHtml(item.kind)}" data-body="${item.body}">${escapeHtml(item.text)}</li>`).join('');
+  if (answer.steps) {
+    // Clicking a removal shows the configuration right after it.
+    list.querySelectorAll('li').forEach((li, i) => li.addEventListener('click', () => showStep(i + 1)));
+  }
+
+  view3d.setMarks(answer.marks);
+  if (result.goal === 'removable') {
+    // The configuration asked about; bodies outside it are ghosts.
+    view3d.showConfiguration([...result.from, ...fixedIds()], 'ghost');
+  }
+  if (result.motions) showMotion(job.id, result.motions);
+  if (answer.steps && answer.steps.length) {
+    state.sequence = answer.steps;
+    showStep(0);
+  }
+  state.goalReady = true;
 }
 
 // --- graph nodes -----------------------------------------------------------------------------
@@ -547,13 +639,19 @@ function showStep(k) {
   view3d.resetPoses();
   const present = state.scene.bodies.map((b) => b.id).filter((id) => !removed.includes(id));
   view3d.showConfiguration(present, 'ghost');
-  const mask = maskAfter(removed);
-  graphView.setCurrent(mask);
-  state.selectedNode = mask;
+  if (state.graph) {
+    const mask = maskAfter(removed);
+    graphView.setCurrent(mask);
+    state.selectedNode = mask;
+  }
+  const last = seq[state.step - 1];
+  const isTarget = state.goal && state.goal.goal === 'free' && last === state.goal.result.target;
   $('step-text').textContent = state.step === 0 ? `start of ${seq.length} removals`
-      : `removed ${state.step} of ${seq.length}: ${bodyLabel(seq[state.step - 1])}`;
+      : `removed ${state.step} of ${seq.length}: ${bodyLabel(last)}${isTarget ? ', the target' : ''}`;
+  document.querySelectorAll('#goal-list.steps li')
+      .forEach((li, i) => li.classList.toggle('active', i === state.step - 1));
   $('step-back').disabled = state.step === 0;
-  $('save-demo').disabled = seq.length !== state.graph.bodies.length;
+  $('save-demo').disabled = seq.length !== (state.graph ? state.graph.bodies.length : movableCount());
   $('step-forward').disabled = state.step === seq.length;
 }
 
@@ -594,7 +692,7 @@ async function planMotions() {
       $('motion-text').textContent = `motion plan ${job.state}${job.error ? `: ${job.error.detail}` : ''}`;
       return;
     }
-    showMotion(job);
+    showMotion(job.id, job.result);
   } catch (e) {
     showError(e, 'Motion plan');
   } finally {
@@ -607,7 +705,7 @@ async function loadNewestMotion() {
   const list = await api.get(`/v1/graphs/${graphId}/motions?page_size=100`);
   if (state.graphId !== graphId) return;
   const done = list.items.find((j) => j.state === 'succeeded' && j.result);
-  if (done) showMotion(done);
+  if (done) showMotion(done.id, done.result);
 }
 
 function describeStep(step) {
@@ -621,10 +719,10 @@ function describeStep(step) {
   return `${who}: ${how}, ${fmt(step.length, 2)} m`;
 }
 
-function showMotion(job) {
-  const result = job.result;
+/** Loads motion plan `result` (a motion job's result, or a goal's motions) into the player. */
+function showMotion(jobId, result) {
   const timeline = buildTimeline(result, view3d.radius || 0.1);
-  state.motion = {jobId: job.id, result, timeline};
+  state.motion = {jobId, result, timeline};
   $('motion-text').textContent = `${result.steps.length} steps, ` +
       `${result.steps.filter((s) => !s.found).length} failed · planned in ${fmt(result.planning_time_s, 2)} s`;
   $('motion-steps').innerHTML = result.steps.map((s, i) =>
@@ -662,7 +760,7 @@ function renderMotionFrame(frame, t) {
       continue;
     }
     view3d.setBodyState(bodyId, 'normal');
-    entry.material.color.setHex(b.state === 'failed' ? 0xd62728 : entry.color);
+    entry.material.color.setHex(b.state === 'failed' ? 0xd62728 : view3d.colorOf(bodyId));
     if (b.state === 'moving') view3d.setBodyPose(bodyId, b.position, b.orientation, b.opacity);
     else view3d.setBodyPose(bodyId, entry.home.position, entry.home.orientation, 1);
   }
@@ -679,6 +777,17 @@ function renderMotionFrame(frame, t) {
 }
 
 // --- wiring ----------------------------------------------------------------------------------
+
+/** The target is for "free" only, motions for "sequence" and "free"; a picked body fills the target. */
+function updateGoalForm() {
+  const goal = $('plan-goal').value;
+  $('plan-target').disabled = !usesTarget(goal);
+  $('plan-motions').disabled = !usesMotions(goal);
+  const picked = state.scene && state.scene.bodies.find((b) => b.id === state.selectedBody);
+  if (usesTarget(goal) && $('plan-target').value === '' && picked && !picked.fixed) {
+    $('plan-target').value = picked.id;
+  }
+}
 
 function wire() {
   $('scene-select').addEventListener('change', (e) => selectScene(e.target.value).catch((x) => showError(x, 'Scene')));
@@ -706,6 +815,7 @@ function wire() {
   $('scene-delete').addEventListener('click', deleteScene);
   $('save-demo').addEventListener('click', saveDemonstration);
   $('plan-start').addEventListener('click', startPlan);
+  $('plan-goal').addEventListener('change', updateGoalForm);
   $('plan-cancel').addEventListener('click', cancelPlan);
   $('plan-select').addEventListener('change', async (e) => {
     if (!e.target.value) return;
@@ -747,4 +857,5 @@ function wire() {
 }
 
 wire();
+updateGoalForm();
 refreshScenes().catch((e) => showError(e, 'Scenes'));

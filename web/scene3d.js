@@ -1,5 +1,5 @@
 // The 3D view: a stored scene (GET /v1/scenes/{id}) as three.js objects, z up, orbit camera,
-// picking, ghosting of removed bodies and the poses of a removal motion.
+// picking, ghosting of removed bodies, marks for a goal's answer and the poses of a removal motion.
 
 import * as THREE from 'three';
 import {OrbitControls} from '/vendor/OrbitControls.js';
@@ -11,6 +11,17 @@ THREE.Object3D.DEFAULT_UP.set(0, 0, 1);
 const PALETTE = [0x4e79a7, 0xf28e2b, 0x59a14f, 0xe15759, 0x76b7b2, 0xedc948,
                  0xb07aa1, 0xff9da7, 0x9c755f, 0x86bcb6, 0x8cd17d, 0xd4a6c8];
 const FIXED_COLOR = 0x8a8f98;
+const SELECTED_GLOW = 0x553300;
+
+/**
+ * Marks drawn over a body's own colour, for a goal's answer: its colour and a faint glow of the
+ * same hue, so a marked body stands out from the palette's muted green, orange or purple.
+ */
+export const MARKS = {
+  removable: {color: 0x1ed65f, glow: 0x0c5a25},
+  undecided: {color: 0xffa600, glow: 0x5a3a00},
+  target: {color: 0xe0209a, glow: 0x5a0a3c},
+};
 
 /** A three.js quaternion from the API's [w, x, y, z]. */
 export function quaternionFromApi(q) {
@@ -50,7 +61,7 @@ export class SceneView {
 
     this.world = new THREE.Group();  // bodies, ground and contact markers
     this.scene.add(this.world);
-    this.bodies = new Map();         // id -> {group, material, color, body, home: pose, state}
+    this.bodies = new Map();         // id -> {group, material, color, body, home: pose, state, mark}
     this.markers = new THREE.Group();
     this.scene.add(this.markers);
     this.selected = null;
@@ -111,7 +122,7 @@ export class SceneView {
         }
       });
       this.world.add(group);
-      this.bodies.set(body.id, {group, material, color, body, home: body.pose, state: 'normal'});
+      this.bodies.set(body.id, {group, material, color, body, home: body.pose, state: 'normal', mark: null});
     });
     await Promise.all(builds);
     this._addGround(scene);
@@ -261,21 +272,55 @@ export class SceneView {
     }
   }
 
+  /**
+   * Marks bodies by name ({id: 'removable' | 'undecided' | 'target'}, see MARKS); the bodies not
+   * named lose their mark. {} clears every mark.
+   */
+  setMarks(marks) {
+    for (const [id, entry] of this.bodies) {
+      const mark = marks[id];
+      entry.mark = mark && MARKS[mark] ? mark : null;
+      entry.material.color.setHex(this.colorOf(id));
+      this._glow(id);
+    }
+    this.requestRender();
+  }
+
+  /** The marks in place: {id: name} of the marked bodies. */
+  marks() {
+    const out = {};
+    for (const [id, entry] of this.bodies) if (entry.mark) out[id] = entry.mark;
+    return out;
+  }
+
+  /** The colour body `id` is drawn in when nothing else overrides it: its mark's, else its own. */
+  colorOf(id) {
+    const entry = this.bodies.get(id);
+    if (!entry) return 0;
+    return entry.mark ? MARKS[entry.mark].color : entry.color;
+  }
+
+  _glow(id) {
+    const entry = this.bodies.get(id);
+    if (!entry) return;
+    const glow = id === this.selected ? SELECTED_GLOW : entry.mark ? MARKS[entry.mark].glow : 0x000000;
+    entry.material.emissive.setHex(glow);
+  }
+
   resetPoses() {
     for (const [id, entry] of this.bodies) {
       applyPose(entry.group, entry.home);
-      entry.material.color.setHex(entry.color);
+      entry.material.color.setHex(this.colorOf(id));
       this.setBodyState(id, entry.state, true);
     }
     this.requestRender();
   }
 
   select(id) {
-    if (this.selected !== null && this.bodies.has(this.selected)) {
-      this.bodies.get(this.selected).material.emissive.setHex(0x000000);
-    }
+    const before = this.selected;
     this.selected = this.bodies.has(id) ? id : null;
-    if (this.selected !== null) this.bodies.get(id).material.emissive.setHex(0x553300);
+    this._glow(before);
+    this._glow(this.selected);
     this.requestRender();
   }
 

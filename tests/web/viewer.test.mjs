@@ -1,7 +1,8 @@
 // The viewer in Debian's Chromium against the real server: load a scene, pick a body, reject a
 // bad upload by field, run a plan with live progress, browse the graph, step a sequence, ask an
-// extract query, play a motion plan, cancel a long plan, and show a graph of thousands of nodes
-// without freezing the page. Every test ends with no console or page errors.
+// extract query, play a motion plan, cancel a long plan, show a graph of thousands of nodes
+// without freezing the page, and ask the plan goals (removable, sequence with motions, free) with
+// their answers in text and in 3D. Every test ends with no console or page errors.
 
 import assert from 'node:assert/strict';
 import {createHash} from 'node:crypto';
@@ -49,6 +50,55 @@ async function storeShapes(base) {
   const r = await apiJson(base, 'POST', '/v1/scenes', scene);
   assert.equal(r.status, 201, JSON.stringify(r.data));
   return r.data.id;
+}
+
+/**
+ * Shows the tower with its plans listed, then asks a plan of `goal` from the form, all
+ * optimizations on. Returns the id of the goal plan shown before, for goalAnswered.
+ */
+async function startGoal(page, towerId, goal, {motions = false, target} = {}) {
+  if ((await pageState(page)).sceneId !== towerId) {
+    await page.selectOption('#scene-select', towerId);
+  }
+  await page.waitForFunction((id) => window.dismantle.state.sceneId === id && window.dismantle.state.plansReady,
+                             towerId, WAIT);
+  for (const o of ['A', 'B', 'C', 'D']) await page.check(`#optimizations input[value="${o}"]`);
+  await page.selectOption('#plan-goal', goal);
+  if (motions) await page.check('#plan-motions');
+  else if (await page.isEnabled('#plan-motions')) await page.uncheck('#plan-motions');
+  if (target !== undefined) await page.fill('#plan-target', String(target));
+  const previous = await shownGoal(page);
+  await page.click('#plan-start');
+  return previous;
+}
+
+/** The id of the goal plan on screen, or null. */
+function shownGoal(page) {
+  return page.evaluate(() => (window.dismantle.state.goal ? window.dismantle.state.goal.jobId : null));
+}
+
+/**
+ * Waits for the goal plan started from the page to be answered (another one than `previous`, the
+ * plan shown when it was started); returns the job as the server has it.
+ */
+async function goalAnswered(page, base, previous) {
+  await page.waitForFunction((before) => {
+    const st = window.dismantle.state;
+    return st.goalReady && st.goal.jobId !== before && st.planState === 'succeeded';
+  }, previous, WAIT);
+  const jobId = await page.evaluate(() => window.dismantle.state.goal.jobId);
+  return (await apiJson(base, 'GET', `/v1/jobs/${jobId}`)).data;
+}
+
+/** Every body's colour in 3D (hex) and its mark, by id. */
+function bodyColors(page) {
+  return page.evaluate(() => {
+    const out = {};
+    for (const [id, entry] of window.dismantle.view3d.bodies) {
+      out[id] = {drawn: entry.material.color.getHex(), own: entry.color, mark: entry.mark};
+    }
+    return out;
+  });
 }
 
 /** Moves the time slider as a user would (an input event). */
@@ -458,5 +508,174 @@ describe('viewer', () => {
     assert.ok(longest < 1500, `longest task ${longest} ms`);
     await screenshot(page, '06-large-graph');
     noProblems();
+  });
+
+  test('a removable plan marks exactly the bodies that can come out now, in green', async () => {
+    const previous = await startGoal(page, scenes.tower, 'removable');
+    assert.equal(await page.isDisabled('#plan-target'), true);
+    assert.equal(await page.isDisabled('#plan-motions'), true);
+    const job = await goalAnswered(page, server.url, previous);
+    assert.equal(job.request.goal, 'removable');
+    assert.equal(job.graph, null);
+    assert.deepEqual(job.result.from, [1, 2, 3, 4]);
+    assert.deepEqual(job.result.removable, [3, 4]);
+
+    assert.equal(await page.textContent('#goal-text'), '2 of 4 bodies can come out now: 3, 4');
+    assert.equal(await page.textContent('#step-text'), '');  // nothing to step through
+    assert.equal(await page.isDisabled('#step-forward'), true);
+    assert.deepEqual(await page.locator('#goal-list li.removable').evaluateAll((els) => els.map((e) => e.dataset.body)),
+                     ['3', '4']);
+    assert.equal(await page.locator('#goal-list li').count(), 4);
+    // In 3D: 3 and 4 marked and drawn in the mark's green, 1 and 2 in their own colours, all present.
+    const marks = await page.evaluate(() => window.dismantle.view3d.marks());
+    assert.deepEqual(marks, {3: 'removable', 4: 'removable'});
+    const green = await page.evaluate(async () => (await import('/assets/scene3d.js')).MARKS.removable.color);
+    const colors = await bodyColors(page);
+    for (const id of [3, 4]) assert.equal(colors[id].drawn, green, `body ${id}`);
+    for (const id of [1, 2]) assert.equal(colors[id].drawn, colors[id].own, `body ${id}`);
+    const state = await pageState(page);
+    assert.deepEqual(Object.values(state.bodyStates), ['normal', 'normal', 'normal', 'normal']);
+    // The counters are the server's; the graph pane says there is no graph.
+    const counter = (k) => page.textContent(`#counters [data-counter="${k}"]`);
+    assert.equal(await counter('attempts'), String(job.result.counters.attempts));
+    assert.equal(await counter('decided_by_statics'), String(job.result.counters.decided_by_statics));
+    assert.equal(await counter('undecided'), '0');
+    assert.equal(await page.isVisible('#graph-note'), true);
+    assert.match(await page.textContent('#graph-note'), /“removable” plan .* makes no graph/);
+    assert.deepEqual(await page.evaluate(() => window.dismantle.graphView.counts()), {nodes: 0, edges: 0});
+    assert.match(await page.textContent(`#plan-select option[value="${job.id}"]`), / · removable$/);
+    await screenshot(page, '08-removable');
+    noProblems();
+  });
+
+  test('a sequence plan with motions is listed, stepped in 3D and played back', async () => {
+    const previous = await startGoal(page, scenes.tower, 'sequence', {motions: true});
+    const job = await goalAnswered(page, server.url, previous);
+    assert.equal(job.result.found, true);
+    assert.deepEqual(job.result.sequence, [3, 2, 4, 1]);
+    assert.match(await page.textContent('#goal-text'),
+                 /^Found a sequence of 4 removals, each with a motion: 3 → 2 → 4 → 1$/);
+    assert.deepEqual(await page.locator('#goal-list li').allTextContents(),
+                     ['3 (top block)', '2 (middle block)', '4 (can)', '1 (bottom block)']);
+    let state = await pageState(page);
+    assert.deepEqual(state.sequence, [3, 2, 4, 1]);
+    assert.equal(state.step, 0);
+
+    // Step forward twice: the top and middle blocks are ghosts; back once: only the top one.
+    await page.click('#step-forward');
+    await page.click('#step-forward');
+    state = await pageState(page);
+    assert.equal(state.step, 2);
+    assert.deepEqual(state.bodyStates, {1: 'normal', 2: 'ghost', 3: 'ghost', 4: 'normal'});
+    assert.equal(await page.textContent('#step-text'), 'removed 2 of 4: 2 (middle block)');
+    assert.equal(await page.getAttribute('#goal-list li:nth-child(2)', 'class'), 'removal active');
+    await page.click('#step-back');
+    assert.deepEqual((await pageState(page)).bodyStates, {1: 'normal', 2: 'normal', 3: 'ghost', 4: 'normal'});
+    await page.click('#goal-list li:nth-child(4)');  // right after the last removal
+    state = await pageState(page);
+    assert.equal(state.step, 4);
+    assert.deepEqual(state.bodyStates, {1: 'ghost', 2: 'ghost', 3: 'ghost', 4: 'ghost'});
+    assert.equal(await page.isDisabled('#step-forward'), true);
+
+    // The motions came with the answer: loaded into the player, one step per removal, in order.
+    const motion = await page.evaluate(() => window.dismantle.state.motion);
+    assert.equal(motion.jobId, job.id);
+    assert.deepEqual(motion.result, job.result.motions);
+    assert.deepEqual(motion.result.steps.map((s) => s.body), [3, 2, 4, 1]);
+    assert.equal(await page.locator('#motion-steps li').count(), 4);
+    assert.equal(await page.locator('#motion-steps li.failed').count(), 0);
+    await page.selectOption('#motion-speed', '4');
+    await page.click('#motion-play');
+    await page.waitForFunction(() => window.dismantle.state.motionTime > 0.3, null, WAIT);
+    await page.click('#motion-play');  // pause
+    const paused = (await pageState(page)).motionTime;
+    await page.waitForTimeout(300);
+    assert.equal((await pageState(page)).motionTime, paused);
+    await screenshot(page, '09-sequence-motion');
+    await page.click('#motion-play');
+    await page.waitForFunction(() => !window.dismantle.state.motionPlaying &&
+                               window.dismantle.player.time === window.dismantle.player.timeline.duration,
+                               null, WAIT);
+    state = await pageState(page);
+    assert.deepEqual(state.bodyStates, {1: 'hidden', 2: 'hidden', 3: 'hidden', 4: 'hidden'});
+    await scrub(page, 0);
+    assert.deepEqual((await pageState(page)).bodyStates, {1: 'normal', 2: 'normal', 3: 'normal', 4: 'normal'});
+    assert.match(await page.textContent(`#plan-select option[value="${job.id}"]`), / · sequence with motions$/);
+    noProblems();
+  });
+
+  test('a free plan for the body picked in 3D lists the removals that free it and marks it', async () => {
+    await startGoal(page, scenes.tower, 'graph');  // back to the full assembly, nothing picked
+    await page.waitForFunction(() => window.dismantle.state.planState === 'succeeded' &&
+                               window.dismantle.state.graphReady, null, WAIT);
+    await page.selectOption('#plan-goal', 'free');
+    assert.equal(await page.isEnabled('#plan-target'), true);
+    // Picking the bottom block fills in the target.
+    const at = await page.evaluate(() => window.dismantle.view3d.screenPoint(1));
+    await page.mouse.click(at.x, at.y);
+    await page.waitForFunction(() => window.dismantle.state.selectedBody === 1, null, WAIT);
+    assert.equal(await page.inputValue('#plan-target'), '1');
+    await page.uncheck('#plan-motions');
+    assert.equal(await shownGoal(page), null);  // a graph is shown
+    await page.click('#plan-start');
+    const job = await goalAnswered(page, server.url, null);
+    assert.equal(job.request.target, 1);
+    assert.equal(job.result.found, true);
+    assert.deepEqual(job.result.removals, [3, 2]);
+
+    assert.equal(await page.textContent('#goal-text'),
+                 'Free 1 (bottom block) by removing 3 (top block), 2 (middle block) first (2 removals).');
+    assert.deepEqual(await page.locator('#goal-list li').allTextContents(),
+                     ['3 (top block)', '2 (middle block)', '1 (bottom block): the target, free now']);
+    assert.deepEqual(await page.evaluate(() => window.dismantle.view3d.marks()), {1: 'target'});
+    const magenta = await page.evaluate(async () => (await import('/assets/scene3d.js')).MARKS.target.color);
+    assert.equal((await bodyColors(page))[1].drawn, magenta);
+    // Stepped like a sequence: the removals, then the target itself.
+    await page.click('#step-forward');
+    await page.click('#step-forward');
+    let state = await pageState(page);
+    assert.deepEqual(state.bodyStates, {1: 'normal', 2: 'ghost', 3: 'ghost', 4: 'normal'});
+    await page.click('#step-forward');
+    assert.equal(await page.textContent('#step-text'), 'removed 3 of 3: 1 (bottom block), the target');
+    state = await pageState(page);
+    assert.deepEqual(state.bodyStates, {1: 'ghost', 2: 'ghost', 3: 'ghost', 4: 'normal'});
+    assert.equal(state.hasMotion, false);  // none asked
+    assert.match(await page.textContent(`#plan-select option[value="${job.id}"]`), / · free 1$/);
+    await screenshot(page, '10-free');
+    noProblems();
+  });
+
+  test('an earlier goal plan picked from the list is shown again, with its motions', async () => {
+    const jobs = (await apiJson(server.url, 'GET', `/v1/jobs?scene=${scenes.tower}&page_size=100`)).data.items;
+    const sequence = jobs.find((j) => j.request.goal === 'sequence');
+    await page.selectOption('#plan-select', sequence.id);
+    await page.waitForFunction((id) => window.dismantle.state.goalReady &&
+                               window.dismantle.state.goal.jobId === id, sequence.id, WAIT);
+    const state = await pageState(page);
+    assert.deepEqual(state.sequence, [3, 2, 4, 1]);
+    assert.equal(state.hasMotion, true);
+    assert.deepEqual(await page.evaluate(() => window.dismantle.view3d.marks()), {});
+    noProblems();
+  });
+
+  test('a free plan sent without a target shows the invalid field by pointer', async () => {
+    const plans = async () => (await apiJson(server.url, 'GET', `/v1/jobs?scene=${scenes.tower}&page_size=100`))
+        .data.items.length;
+    const before = await plans();
+    const errorsBefore = (await pageState(page)).errors.length;
+    await page.selectOption('#plan-goal', 'free');
+    await page.fill('#plan-target', '');
+    await page.click('#plan-start');
+    await page.waitForSelector('#errors:not([hidden])', WAIT);
+    assert.match(await page.textContent('#errors-title'), /^Plan: Invalid input \(422\)$/);
+    assert.match(await page.textContent('#errors-list'), /^\/target is required with "goal": "free"/);
+    const errors = (await pageState(page)).errors.slice(errorsBefore);
+    assert.equal(errors.length, 1);
+    assert.deepEqual(errors[0].errors.map((e) => e.pointer), ['/target']);
+    assert.equal(await plans(), before);
+    assert.equal(await page.isEnabled('#plan-start'), true);
+    await page.click('#errors-close');
+    // Chromium logs the 422 as a failed resource; it was provoked here.
+    problems.splice(0);
   });
 });
