@@ -88,6 +88,8 @@ int main(int argc, char** argv) {
     int cases = 0, correct = 0, undecided = 0, false_stable = 0, false_unstable = 0;
     double sum = 0, max = 0, realizations = 0;
     std::vector<double> times;
+    std::vector<double> simulated;  // the checks the certificate did not decide
+    int by_statics = 0;
   };
   auto quantile = [](std::vector<double> v, double q) {
     if (v.empty()) return 0.0;
@@ -152,6 +154,11 @@ int main(int argc, char** argv) {
         (report->stable ? r.false_stable : r.false_unstable)++;
       }
       r.times.push_back(report->wall_time);
+      if (report->decided_by_statics) {
+        ++r.by_statics;
+      } else {
+        r.simulated.push_back(report->wall_time);
+      }
       r.sum += report->wall_time;
       r.max = std::max(r.max, report->wall_time);
       r.realizations += report->realizations;
@@ -185,15 +192,23 @@ int main(int argc, char** argv) {
   }
   std::printf(
       "\n| family | cases | correct | undecided | false stable | false unstable | mean ms | median "
-      "ms | p99 ms | max ms | max/median | mean realizations |\n");
-  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+      "ms | p99 ms | max ms | max/median | mean realizations | decided by statics | max/median "
+      "simulated |\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
   for (const std::string& f : order) {
     const Row& r = rows[0][f];
     const double median = quantile(r.times, 0.5);
-    std::printf("| %s | %d | %d | %d | %d | %d | %.1f | %.1f | %.1f | %.1f | %.1f | %.0f |\n",
-                f.c_str(), r.cases, r.correct, r.undecided, r.false_stable, r.false_unstable,
-                1e3 * r.sum / r.cases, 1e3 * median, 1e3 * quantile(r.times, 0.99), 1e3 * r.max,
-                median > 0 ? r.max / median : 0.0, r.realizations / r.cases);
+    // The certificate decides unstable cases in about a millisecond: over the simulated checks
+    // alone the ratio says whether the simulation has outliers.
+    const double sim_median = quantile(r.simulated, 0.5);
+    const double sim_max =
+        r.simulated.empty() ? 0.0 : *std::max_element(r.simulated.begin(), r.simulated.end());
+    std::printf(
+        "| %s | %d | %d | %d | %d | %d | %.1f | %.1f | %.1f | %.1f | %.1f | %.0f | %d | %.1f |\n",
+        f.c_str(), r.cases, r.correct, r.undecided, r.false_stable, r.false_unstable,
+        1e3 * r.sum / r.cases, 1e3 * median, 1e3 * quantile(r.times, 0.99), 1e3 * r.max,
+        median > 0 ? r.max / median : 0.0, r.realizations / r.cases, r.by_statics,
+        sim_median > 0 ? sim_max / sim_median : 0.0);
   }
   return wrong_total == 0 ? 0 : 1;
 }
