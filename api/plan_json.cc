@@ -114,7 +114,9 @@ std::string SequenceResultToJson(const SequenceResult& result, const Scene& scen
   j["goal"] = "sequence";
   j["found"] = result.found;
   j["sequence"] = Ids(scene, result.sequence);
+  if (!result.found) j["reason"] = result.reason;
   if (!result.motions.steps.empty()) j["motions"] = MotionsJson(result.motions);
+  j["motions_blocked"] = result.motions_blocked;
   j["counters"] = GoalCounters(result.counters);
   return j.dump();
 }
@@ -125,7 +127,9 @@ std::string FreeResultToJson(const FreeResult& result, const Scene& scene) {
   j["found"] = result.found;
   j["target"] = scene.bodies[result.target].id;
   j["removals"] = Ids(scene, result.removals);
+  if (!result.found) j["reason"] = result.reason;
   if (!result.motions.steps.empty()) j["motions"] = MotionsJson(result.motions);
+  j["motions_blocked"] = result.motions_blocked;
   j["counters"] = GoalCounters(result.counters);
   return j.dump();
 }

@@ -114,6 +114,12 @@ function describeRemovable(result, label) {
 
 const EACH_MOTION = ' with a motion for each removal';
 
+/** The server's words for an answer not found ("reason"), as a sentence; '' when it gave none. */
+function serverReason(result) {
+  const r = (result.reason || '').trim();
+  return r ? `${r[0].toUpperCase()}${r.slice(1)}${r.endsWith('.') ? '' : '.'}` : '';
+}
+
 function describeSequence(result, label, motions) {
   const withMotions = motions ? ', each with a motion' : '';
   if (!result.found) {
@@ -121,6 +127,7 @@ function describeSequence(result, label, motions) {
       found: false,
       headline: 'No sequence found.',
       notes: result.counters && result.counters.truncated ? [] : [
+        serverReason(result) ||
         `No order of removals keeps every configuration on the way stable${motions ? EACH_MOTION : ''}.`],
       items: [], steps: [], marks: {},
     };
@@ -143,6 +150,7 @@ function describeFree(result, label, motions) {
       found: false,
       headline: `${label(target)} cannot be freed.`,
       notes: result.counters && result.counters.truncated ? [] : [
+        serverReason(result) ||
         `No removals leave a stable configuration from which it comes out${motions ? EACH_MOTION : ''}.`],
       items: [], steps: [], marks: {[target]: 'target'},
     };

@@ -92,8 +92,11 @@ class Evaluator {
     if (token_.cancelled()) return Stopped();
     auto can = input_.removal(mask, body, token_);
     if (!can && can.error().code == ErrorCode::kCancelled) return Stopped();
+    if (can) ++(*can ? motions_found_ : motions_blocked_);
     return can;
   }
+  int64_t motions_found() const { return motions_found_; }
+  int64_t motions_blocked() const { return motions_blocked_; }
 
   Verdict verdict(uint64_t mask) const {
     auto it = known_.find(mask);
@@ -131,7 +134,21 @@ class Evaluator {
   CancelToken token_;
   std::unordered_map<uint64_t, Verdict> known_;
   PlanCounters counters_;
+  int64_t motions_found_ = 0, motions_blocked_ = 0;  // distinct removals asked (memoised above)
 };
+
+// Why a search found nothing, in words, for the answer.
+std::string NotFoundReason(const PlanCounters& counters, bool root_stable, int64_t blocked,
+                           const char* what) {
+  if (counters.truncated) return "the search was cut short: " + counters.truncated_reason;
+  if (!root_stable) return "the configuration to start from is not stable";
+  std::string reason = std::string("no ") + what + " exists through stable configurations";
+  if (blocked > 0) {
+    reason += " with a motion for every removal (" + std::to_string(blocked) +
+              (blocked == 1 ? " removal" : " removals") + " with a stable rest had no motion)";
+  }
+  return reason;
+}
 
 Result<uint64_t> MovableMask(const GoalInput& input, uint64_t mask, const char* what) {
   const uint64_t movable = input.scene->MovableMask();
@@ -279,6 +296,11 @@ Result<SequenceResult> FindSequence(const GoalInput& input, TaskRunner& runner,
     }
   }
   result.counters = evaluator.Finish();
+  result.motions_blocked = evaluator.motions_blocked();
+  if (!result.found) {
+    result.reason = NotFoundReason(result.counters, evaluator.stable(root), result.motions_blocked,
+                                   "complete sequence");
+  }
   return result;
 }
 
@@ -303,6 +325,7 @@ Result<FreeResult> FindFewestRemovals(const GoalInput& input, int target, TaskRu
     std::reverse(result.removals.begin(), result.removals.end());
     result.found = true;
     result.counters = evaluator.Finish();
+    result.motions_blocked = evaluator.motions_blocked();
     return result;
   };
   // The target comes out of x: the rest stays (or nothing is left) and it has a motion.
@@ -381,6 +404,9 @@ Result<FreeResult> FindFewestRemovals(const GoalInput& input, int target, TaskRu
     level = std::move(next);
   }
   result.counters = evaluator.Finish();
+  result.motions_blocked = evaluator.motions_blocked();
+  result.reason = NotFoundReason(result.counters, evaluator.stable(root), result.motions_blocked,
+                                 "order of removals that frees it");
   return result;
 }
 

@@ -7,6 +7,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <string>
 #include <vector>
 
 #include "core/common/cancel.h"
@@ -68,6 +69,8 @@ struct SequenceResult {
   std::vector<uint64_t> configurations;  ///< root, then after each removal but the last
   /// With motions asked (RunSequence, request.motions): one removal per body of `sequence`.
   MotionPlan motions;
+  int64_t motions_blocked = 0;  ///< removals with a stable rest refused for want of a motion
+  std::string reason;           ///< not found: why, in words
   PlanCounters counters;
 };
 
@@ -85,6 +88,8 @@ struct FreeResult {
   std::vector<int> removals;  ///< bodies to remove first, in order (fewest)
   /// With motions asked (RunFree, request.motions): the removals', then the target's.
   MotionPlan motions;
+  int64_t motions_blocked = 0;  ///< removals with a stable rest refused for want of a motion
+  std::string reason;           ///< not found: why, in words
   PlanCounters counters;
 };
 

@@ -83,4 +83,11 @@ test('sequence and free answers give their steps; not found and truncated say so
   assert.equal(blocked.headline, '1 (bottom block) cannot be freed.');
   assert.match(blocked.notes[0], /with a motion for each removal/);
   assert.deepEqual(blocked.steps, []);
+  // The server's reason, when it gives one, is what the page says.
+  const said = describeAnswer({goal: 'sequence', found: false, sequence: [], counters: counters(),
+                               reason: 'no complete sequence exists through stable configurations with ' +
+                                       'a motion for every removal (1 removal with a stable rest had no motion)'},
+                              {label, motions: true});
+  assert.equal(said.notes[0], 'No complete sequence exists through stable configurations with a motion for ' +
+                              'every removal (1 removal with a stable rest had no motion).');
 });

@@ -74,6 +74,37 @@ TEST(PlanTest, AsapBeamSequenceAndFreeWithMotions) {
   EXPECT_TRUE(free->motions.complete);
 }
 
+// A block shut in a fixed crate, a second block on the lid: every removal has a stable rest, but
+// the shut block has no motion. Without motions the sequence exists; with them it does not, and
+// the answer says why.
+TEST(PlanTest, AMissingMotionIsADeadEndAndSaysSo) {
+  auto loaded =
+      testing::LoadSceneFile(std::string(DISMANTLE_SOURCE_DIR) + "/tests/web/fixtures/crate.json");
+  ASSERT_TRUE(loaded.has_value()) << loaded.error().ToString();
+  const Scene scene = *loaded;
+  auto geometry = *BuildSceneGeometry(scene);
+  PlanRequest request;
+  request.goal = PlanGoal::kSequence;
+  SerialRunner runner;
+  auto without = RunSequence(scene, geometry, request, runner);
+  ASSERT_TRUE(without.has_value());
+  EXPECT_TRUE(without->found);
+  request.motions = true;
+  request.motion_time_limit_s = 0.3;  // the RRT cannot get out either; no need to wait for it
+  auto with = RunSequence(scene, geometry, request, runner);
+  ASSERT_TRUE(with.has_value()) << with.error().ToString();
+  EXPECT_FALSE(with->found);
+  EXPECT_FALSE(with->counters.truncated);
+  EXPECT_GE(with->motions_blocked, 1);
+  EXPECT_NE(with->reason.find("had no motion"), std::string::npos) << with->reason;
+  request.goal = PlanGoal::kFree;
+  request.target = scene.IndexOf(1);
+  auto free = RunFree(scene, geometry, request, runner);
+  ASSERT_TRUE(free.has_value());
+  EXPECT_FALSE(free->found);
+  EXPECT_NE(free->reason.find("had no motion"), std::string::npos) << free->reason;
+}
+
 // Without motions asked the answers carry none.
 TEST(PlanTest, NoMotionsUnlessAsked) {
   const Scene scene = *testing::LoadExample("tower.json");
