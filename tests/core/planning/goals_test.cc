@@ -107,18 +107,19 @@ TEST(GoalsTest, Experiment4AgreesWithTheGraph) {
   ExpectAgreesWithGraph("experiment4.json");
 }
 
-// A 12-level Jenga tower whose middle level has lost its middle block: every block can still be
-// pulled but the two side blocks of that level (either would leave one side block, the load
-// acting 12.5 mm outside it).
+// An 18-level Jenga tower (53 blocks) whose middle level has lost its middle block: every block
+// can still be pulled but the two side blocks of that level (either would leave one side block,
+// the load acting 12.5 mm outside it).
 TEST(GoalsTest, RemovableOnAJengaTowerFollowsTheRule) {
-  const testing::Case c = testing::JengaTower(12, testing::JengaLevel::kBothSides, true);
+  const int levels = 18;
+  const testing::Case c = testing::JengaTower(levels, testing::JengaLevel::kBothSides, true);
   Goals g(c.scene);
   SerialRunner runner;
   auto result = FindRemovable(g.input, c.mask, runner);
   ASSERT_TRUE(result.has_value());
   EXPECT_EQ(result->from_verdict, Verdict::kStable);
   // The blocks of the tested level: those at its height.
-  const int tested = 12 / 2;
+  const int tested = levels / 2;
   const double block_height = 0.015;
   std::vector<int> expected;
   int side_blocks = 0;
