@@ -50,6 +50,7 @@ constexpr IntField kIntFields[] = {
     {"bdf_max_order", &StabilityOptions::bdf_max_order},
     {"max_fallbacks", &StabilityOptions::max_fallbacks},
     {"band_newton", &StabilityOptions::band_newton},
+    {"equilibrium_preload", &StabilityOptions::equilibrium_preload},
     {"statics_certificate", &StabilityOptions::statics_certificate},
 };
 

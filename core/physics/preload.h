@@ -5,7 +5,10 @@
 
 #include <vector>
 
+#include <Eigen/Core>
+
 #include "core/physics/body_model.h"
+#include "core/physics/contact_model.h"
 
 namespace dismantle {
 
@@ -18,5 +21,17 @@ constexpr double kSupportSliver = 0.05;
 /// such as a post standing in a hole, do not count). Fixed bodies get 0.
 std::vector<double> PreloadSinks(const std::vector<BodyModel>& bodies,
                                  const std::vector<BodyPose>& poses, double per_level);
+
+/// The downward offset of every body at which its vertical contacts carry it: the contact
+/// force is linear in depth (k times the polygon's weight), so with the bodies moved straight
+/// down (no tilt), balancing each free body's weight is a linear system over the free bodies,
+/// solved once. The contact polygons are those at the `probe` sinks (PreloadSinks: every
+/// support engaged); contacts whose normal is within about 25 degrees of vertical count. Returns
+/// `probe` when gravity is not along -z or the system is singular (a body without vertical
+/// support), and keeps every sink between 0 and 4 times the probe's largest.
+std::vector<double> EquilibriumSinks(const std::vector<BodyModel>& bodies,
+                                     const std::vector<BodyPose>& poses,
+                                     const ContactParams& params, const Eigen::Vector3d& gravity,
+                                     const std::vector<double>& probe);
 
 }  // namespace dismantle

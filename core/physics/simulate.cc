@@ -158,8 +158,11 @@ Result<StabilityReport> SimulateOnce(const Scene& scene, const SceneGeometry& ge
     Mobods mobods;
     SimbodyScene sim(scene, bodies, &mobods, params, options, &watchdog);
     const bool settling = options.settle_time > 0.0;
-    const std::vector<double> sinks =
+    std::vector<double> sinks =
         PreloadSinks(bodies, given, options.initial_preload * options.contact_sink);
+    if (options.equilibrium_preload != 0) {
+      sinks = EquilibriumSinks(bodies, given, params, scene.gravity, sinks);
+    }
     SimTK::State state = InitialState(sim, bodies, mobods, sinks, settling);
     IntegratorSettings settings;
     settings.accuracy = options.accuracy;

@@ -53,6 +53,10 @@ struct StabilityOptions {
   /// Initial pre-load: each body starts this many contact sinks deeper per stack level, so the
   /// contacts are engaged from the first step (0 disables it).
   double initial_preload = 1.0;
+  /// 1: the pre-load is instead the sinks at which the vertical contacts carry every body
+  /// (EquilibriumSinks, with the per-level sinks above as the probe), so the check starts near
+  /// its static equilibrium instead of 2-50 times too deep in a tall stack; 0: per level.
+  int equilibrium_preload = 1;
   int cylinder_sides = 16;
   // Integrator and watchdog.
   double accuracy = 1e-3;  ///< CPodes relative accuracy

@@ -63,6 +63,8 @@ Result<bool> StabilityOptions::Validate(const std::string& prefix) const {
   check(bdf_max_order >= 1 && bdf_max_order <= 5, "bdf_max_order", "must be in [1, 5]");
   check(max_steps > 0, "max_steps", "must be positive");
   check(band_newton == 0 || band_newton == 1, "band_newton", "must be 0 or 1");
+  check(equilibrium_preload == 0 || equilibrium_preload == 1, "equilibrium_preload",
+        "must be 0 or 1");
   check(statics_certificate == 0 || statics_certificate == 1, "statics_certificate",
         "must be 0 or 1");
   check(max_fallbacks >= 0 && max_fallbacks <= 8, "max_fallbacks", "must be in [0, 8]");

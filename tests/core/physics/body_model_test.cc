@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include "core/physics/contact_model.h"
 #include "core/physics/islands.h"
 #include "core/physics/preload.h"
 #include "tests/support/scene_families.h"
@@ -90,6 +91,45 @@ TEST(BodyModelTest, PreloadSinksEachLevelOnce) {
   EXPECT_DOUBLE_EQ(sinks[3], 1e-5);
   EXPECT_EQ(sinks[4], 0.0);  // fixed
   EXPECT_EQ(PreloadSinks(bodies, GivenPoses(bodies), 0.0), std::vector<double>(5, 0.0));
+}
+
+// At the equilibrium sinks the contacts carry every free body: the vertical contact force on
+// each (the contact model's, at rest) balances its weight, in the stack of three and alone;
+// the sinks grow down the stack by less than a sink per level (the bottom face carries three
+// boxes, the top one box).
+TEST(BodyModelTest, EquilibriumSinksBalanceEveryWeight) {
+  const Scene scene = TwoStacks();
+  const auto geometry = *BuildSceneGeometry(scene);
+  const StabilityOptions options;
+  const std::vector<BodyModel> bodies = MakeBodyModels(scene, *geometry, 0b1111, options);
+  const std::vector<BodyPose> given = GivenPoses(bodies);
+  const ContactParams params = MakeContactParams(scene, options, ReferenceLength(*geometry));
+  const std::vector<double> probe = PreloadSinks(bodies, given, options.contact_sink);
+  const std::vector<double> sinks = EquilibriumSinks(bodies, given, params, scene.gravity, probe);
+  ASSERT_EQ(sinks.size(), 5u);
+  EXPECT_EQ(sinks[4], 0.0);  // fixed
+  EXPECT_GT(sinks[1], sinks[0]);
+  EXPECT_GT(sinks[2], sinks[1]);
+  EXPECT_LT(sinks[2] - sinks[1], sinks[1] - sinks[0]);  // less load higher up, less sink
+  std::vector<BodyPose> sunk = given;
+  for (size_t k = 0; k < bodies.size(); ++k)
+    MoveBody(bodies[k], sunk[k].R, sunk[k].p - Vector3d(0, 0, sinks[k]), &sunk[k]);
+  ContactModel contacts(params);
+  std::vector<double> up(bodies.size(), 0.0);
+  for (size_t i = 0; i < bodies.size(); ++i) {
+    for (size_t j = i; j < bodies.size(); ++j) {
+      const std::vector<ContactPoint>& points = contacts.Points(bodies, sunk, i, j);
+      contacts.Apply(bodies, sunk, i, j, points, [&](size_t k, const Vector3d&, const Vector3d& f) {
+        up[k] += f.z();
+      });
+    }
+  }
+  for (size_t k = 0; k < 4; ++k) {
+    const double weight = bodies[k].mass * scene.gravity.norm();
+    EXPECT_NEAR(up[k], weight, 1e-6 * weight) << "body " << k;
+  }
+  // Gravity off the vertical: the probe is kept.
+  EXPECT_EQ(EquilibriumSinks(bodies, given, params, Vector3d(1, 0, -9.81), probe), probe);
 }
 
 }  // namespace

@@ -491,24 +491,31 @@ TEST(StabilityTest, NewtonMatrixModelMatchesSimbody) {
   }
   double worst = 0.0;
   int64_t compared = 0;
-  for (const Case& c : cases) {
-    auto geometry = BuildSceneGeometry(c.scene);
-    ASSERT_TRUE(geometry.has_value()) << geometry.error().ToString();
-    auto plain = CheckStability(c.scene, **geometry, c.mask, StabilityOptions{});
-    JacobianAudit audit;
-    auto audited = CheckStabilityAudited(c.scene, **geometry, c.mask, StabilityOptions{}, &audit);
-    ASSERT_TRUE(plain.has_value() && audited.has_value()) << c.family << " " << c.name;
-    const std::string what = c.family + " " + c.name;
-    EXPECT_EQ(audited->stable, plain->stable) << what;
-    EXPECT_EQ(audited->steps, plain->steps) << what;
-    EXPECT_EQ(audited->realizations, plain->realizations) << what;
-    EXPECT_EQ(audited->jacobians, plain->jacobians) << what;
-    EXPECT_EQ(audit.compared, plain->jacobians) << what;
-    EXPECT_EQ(audit.fallbacks, 0) << what;
-    EXPECT_EQ(plain->jacobian_realizations, 0) << what;
-    EXPECT_LT(audit.max_error, 1e-3) << what;
-    worst = std::max(worst, audit.max_error);
-    compared += audit.compared;
+  // Both starts: at the static sinks (few Newton matrices) and one sink per level (the contacts
+  // overloaded at first, so more matrices over deeper contacts).
+  for (int equilibrium : {1, 0}) {
+    StabilityOptions options;
+    options.equilibrium_preload = equilibrium;
+    for (const Case& c : cases) {
+      auto geometry = BuildSceneGeometry(c.scene);
+      ASSERT_TRUE(geometry.has_value()) << geometry.error().ToString();
+      auto plain = CheckStability(c.scene, **geometry, c.mask, options);
+      JacobianAudit audit;
+      auto audited = CheckStabilityAudited(c.scene, **geometry, c.mask, options, &audit);
+      ASSERT_TRUE(plain.has_value() && audited.has_value()) << c.family << " " << c.name;
+      const std::string what =
+          c.family + " " + c.name + " equilibrium_preload=" + std::to_string(equilibrium);
+      EXPECT_EQ(audited->stable, plain->stable) << what;
+      EXPECT_EQ(audited->steps, plain->steps) << what;
+      EXPECT_EQ(audited->realizations, plain->realizations) << what;
+      EXPECT_EQ(audited->jacobians, plain->jacobians) << what;
+      EXPECT_EQ(audit.compared, plain->jacobians) << what;
+      EXPECT_EQ(audit.fallbacks, 0) << what;
+      EXPECT_EQ(plain->jacobian_realizations, 0) << what;
+      EXPECT_LT(audit.max_error, 1e-3) << what;
+      worst = std::max(worst, audit.max_error);
+      compared += audit.compared;
+    }
   }
   EXPECT_GT(compared, 100);
   std::printf("%lld Newton matrices compared, largest column difference %.2g\n",
