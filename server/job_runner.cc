@@ -1,6 +1,9 @@
 #include "server/job_runner.h"
 
 #include <chrono>
+#include <exception>
+#include <new>
+#include <string>
 
 #include <spdlog/spdlog.h>
 
@@ -250,10 +253,22 @@ void JobRunner::RunJob(const db::JobRecord& job) {
     finish(result->counters.truncated ? db::JobState::kTruncated : db::JobState::kSucceeded,
            summary, "", "", graph);
   };
-  if (job.kind == "motion") {
-    motion();
-  } else {
-    work();
+  // Nothing a job throws ends the process: it ends that job, failed, with the reason.
+  try {
+    if (job.kind == "motion") {
+      motion();
+    } else {
+      work();
+    }
+  } catch (const std::bad_alloc&) {
+    spdlog::error("job {}: out of memory", job.id);
+    fail(Error{ErrorCode::kInternal, "the job ran out of memory", {}});
+  } catch (const std::exception& e) {
+    spdlog::error("job {}: {}", job.id, e.what());
+    fail(Error{ErrorCode::kInternal, std::string("the job failed: ") + e.what(), {}});
+  } catch (...) {
+    spdlog::error("job {}: an unknown exception", job.id);
+    fail(Error{ErrorCode::kInternal, "the job failed with an unknown exception", {}});
   }
   std::lock_guard<std::mutex> lock(mu_);
   running_.erase(job.id);

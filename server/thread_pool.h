@@ -5,7 +5,9 @@
 
 namespace dismantle {
 
-/// Runs each batch on up to `threads` threads (the calling thread is one of them).
+/// Runs each batch on up to `threads` threads (the calling thread is one of them). A task that
+/// throws stops the batch: the remaining indices are skipped, every thread is joined, and the
+/// first exception is rethrown to the caller.
 class ThreadRunner final : public TaskRunner {
  public:
   explicit ThreadRunner(int threads);

@@ -43,7 +43,7 @@ dismantle_test(cli_tests
 # The real server on port 0: the HTTP session, hostile input, crash and restart.
 dismantle_test(server_tests
   SOURCES server/*_test.cc
-  LIBS dismantle_api nlohmann_json::nlohmann_json SQLite::SQLite3)
+  LIBS dismantle_server dismantle_api nlohmann_json::nlohmann_json SQLite::SQLite3)
 foreach(t cli_tests server_tests)
   if(TARGET ${t})
     add_dependencies(${t} dismantle)
