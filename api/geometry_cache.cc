@@ -10,13 +10,15 @@ GeometryCache::GeometryCache(GeometryCacheLimits limits, db::Store* store, Build
     : limits_(limits),
       store_(store),
       build_(build ? std::move(build)
-                   : BuildFn([](const Scene& scene, const GeometryOptions& options) {
-                       return BuildSceneGeometry(scene, options);
+                   : BuildFn([](const Scene& scene, const GeometryOptions& options,
+                                const CancelToken& cancel) {
+                       return BuildSceneGeometry(scene, options, cancel);
                      })) {}
 
 Result<std::shared_ptr<const SceneGeometry>> GeometryCache::Get(const std::string& scene_id,
                                                                 const Scene& scene,
-                                                                const GeometryOptions& options) {
+                                                                const GeometryOptions& options,
+                                                                const CancelToken& cancel) {
   const Key key{scene_id, GeometryOptionsKey(options)};
   std::shared_ptr<Slot> slot;
   {
@@ -37,7 +39,7 @@ Result<std::shared_ptr<const SceneGeometry>> GeometryCache::Get(const std::strin
     ++stats_.hits;
     return slot->geometry;
   }
-  auto geometry = Fill(key, scene, options);
+  auto geometry = Fill(key, scene, options, cancel);
   std::lock_guard<std::mutex> lock(mu_);
   if (!geometry) {
     // Nothing to keep: the next request tries again.
@@ -55,7 +57,8 @@ Result<std::shared_ptr<const SceneGeometry>> GeometryCache::Get(const std::strin
 }
 
 Result<std::shared_ptr<const SceneGeometry>> GeometryCache::Fill(const Key& key, const Scene& scene,
-                                                                 const GeometryOptions& options) {
+                                                                 const GeometryOptions& options,
+                                                                 const CancelToken& cancel) {
   if (store_ != nullptr) {
     auto stored = store_->GetSceneGeometry(key.first, key.second);
     if (stored && *stored) {
@@ -73,7 +76,7 @@ Result<std::shared_ptr<const SceneGeometry>> GeometryCache::Fill(const Key& key,
       ++stats_.rejected;
     }
   }
-  auto built = build_(scene, options);
+  auto built = build_(scene, options, cancel);
   if (!built) return built;
   {
     std::lock_guard<std::mutex> lock(mu_);

@@ -48,7 +48,7 @@ class GeometryCache {
  public:
   /// Builds the geometry of a scene (BuildSceneGeometry unless a test counts calls).
   using BuildFn = std::function<Result<std::shared_ptr<const SceneGeometry>>(
-      const Scene&, const GeometryOptions&)>;
+      const Scene&, const GeometryOptions&, const CancelToken&)>;
 
   /// `store` (may be null: memory only) keeps built geometry across restarts; it must outlive
   /// the cache.
@@ -58,10 +58,13 @@ class GeometryCache {
   GeometryCache& operator=(const GeometryCache&) = delete;
 
   /// The geometry of stored scene `scene_id` (parsed as `scene`) with `options`: from memory,
-  /// else from the store, else built (and then kept in both). Errors: those of the build; a
-  /// store that fails to read or write is not an error (the geometry is built, or not kept).
+  /// else from the store, else built (and then kept in both). `cancel` stops a build (nothing is
+  /// kept; a caller waiting for the same key builds with its own token). Errors: those of the
+  /// build, kCancelled among them; a store that fails to read or write is not an error (the
+  /// geometry is built, or not kept).
   Result<std::shared_ptr<const SceneGeometry>> Get(const std::string& scene_id, const Scene& scene,
-                                                   const GeometryOptions& options);
+                                                   const GeometryOptions& options,
+                                                   const CancelToken& cancel = CancelToken());
 
   /// Drops every entry of `scene_id` from memory (its stored rows go with the scene's row).
   void Evict(const std::string& scene_id);
@@ -83,7 +86,8 @@ class GeometryCache {
 
   // Loads or builds the slot's geometry (slot->mu held by the caller).
   Result<std::shared_ptr<const SceneGeometry>> Fill(const Key& key, const Scene& scene,
-                                                    const GeometryOptions& options);
+                                                    const GeometryOptions& options,
+                                                    const CancelToken& cancel);
   // Accounts a filled slot and evicts least-recently-used entries beyond the limits
   // (mu_ held by the caller).
   void Admit(const Key& key, const std::shared_ptr<Slot>& slot);

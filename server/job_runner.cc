@@ -226,9 +226,24 @@ void JobRunner::RunJob(const db::JobRecord& job) {
       }
     };
     // The scene's geometry is prepared once and shared by its plans (api/geometry_cache.h).
+    // The plan's cancel and time limit hold while its geometry is prepared too (a mesh of
+    // 200k triangles decomposes for tens of seconds).
     const GeometryOptions geometry_options = PlanGeometryOptions(*request);
-    auto geometry = geometry_ != nullptr ? geometry_->Get(job.scene_id, *scene, geometry_options)
-                                         : BuildSceneGeometry(*scene, geometry_options);
+    const CancelToken geometry_cancel = cancel.WithDeadline(
+        Clock::now() + std::chrono::duration_cast<Clock::duration>(
+                           std::chrono::duration<double>(request->time_limit_s)));
+    auto geometry = geometry_ != nullptr
+                        ? geometry_->Get(job.scene_id, *scene, geometry_options, geometry_cancel)
+                        : BuildSceneGeometry(*scene, geometry_options, geometry_cancel);
+    if (!geometry && geometry.error().code == ErrorCode::kCancelled) {
+      const auto [user_cancel, shutdown] = stopped_by();
+      if (shutdown) return requeue();
+      if (user_cancel) return finish(db::JobState::kCancelled, "", "", "", std::nullopt);
+      return fail(Error{ErrorCode::kDeadlineExceeded,
+                        "the plan's time limit (time_limit_s) ran out while its scene's contact "
+                        "geometry was prepared",
+                        {}});
+    }
     if (!geometry) return fail(geometry.error());
     if (request->goal != PlanGoal::kGraph)
       return goal(*scene, *geometry, *request, runner, progress);

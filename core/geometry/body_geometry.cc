@@ -28,7 +28,7 @@ std::string MeshKey(const MeshShape& mesh) {
 // Appends the contact geometry of one primitive, posed at X_BP in the body frame.
 Result<bool> AddPrimitive(const PrimitiveShape& shape, const Pose& X_BP,
                           const GeometryOptions& options, const std::string& pointer,
-                          PieceMemo* memo, BodyGeometry* out) {
+                          const CancelToken& cancel, PieceMemo* memo, BodyGeometry* out) {
   auto place = [&X_BP](ConvexPolytope poly) {
     std::vector<Eigen::Vector3d> v;
     v.reserve(poly.vertices.size());
@@ -51,7 +51,10 @@ Result<bool> AddPrimitive(const PrimitiveShape& shape, const Pose& X_BP,
     const std::string key = MeshKey(*mesh);
     auto found = memo->find(key);
     if (found == memo->end()) {
-      auto pieces = DecomposeConvex(*mesh->mesh, options.decomposition);
+      auto pieces = DecomposeConvex(*mesh->mesh, options.decomposition, cancel);
+      if (!pieces && pieces.error().code == ErrorCode::kCancelled) {
+        return tl::unexpected(pieces.error());
+      }
       if (!pieces) {
         return FailField(pointer,
                          "cannot build convex contact geometry: " + pieces.error().message);
@@ -72,7 +75,8 @@ Result<bool> AddPrimitive(const PrimitiveShape& shape, const Pose& X_BP,
 }  // namespace
 
 Result<std::shared_ptr<const SceneGeometry>> BuildSceneGeometry(const Scene& scene,
-                                                                const GeometryOptions& options) {
+                                                                const GeometryOptions& options,
+                                                                const CancelToken& cancel) {
   auto geometry = std::make_shared<SceneGeometry>();
   geometry->bodies.resize(scene.bodies.size());
   std::vector<FieldViolation> violations;
@@ -84,8 +88,9 @@ Result<std::shared_ptr<const SceneGeometry>> BuildSceneGeometry(const Scene& sce
     Result<bool> added = true;
     if (const auto* compound = std::get_if<CompoundShape>(&body.shape)) {
       for (size_t k = 0; k < compound->parts.size() && added; ++k) {
-        added = AddPrimitive(compound->parts[k].shape, compound->parts[k].X_BP, options,
-                             pointer + "/parts/" + std::to_string(k) + "/shape", &memo, &out);
+        added =
+            AddPrimitive(compound->parts[k].shape, compound->parts[k].X_BP, options,
+                         pointer + "/parts/" + std::to_string(k) + "/shape", cancel, &memo, &out);
       }
     } else {
       PrimitiveShape primitive;
@@ -95,8 +100,9 @@ Result<std::shared_ptr<const SceneGeometry>> BuildSceneGeometry(const Scene& sce
             if constexpr (!std::is_same_v<S, CompoundShape>) primitive = s;
           },
           body.shape);
-      added = AddPrimitive(primitive, Pose{}, options, pointer, &memo, &out);
+      added = AddPrimitive(primitive, Pose{}, options, pointer, cancel, &memo, &out);
     }
+    if (!added && added.error().code == ErrorCode::kCancelled) return tl::unexpected(added.error());
     if (!added) {
       for (FieldViolation& v : added.error().violations)
         violations.push_back(std::move(v));

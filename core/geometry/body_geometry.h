@@ -9,6 +9,7 @@
 
 #include <Eigen/Core>
 
+#include "core/common/cancel.h"
 #include "core/common/error.h"
 #include "core/geometry/convex_polytope.h"
 #include "core/scene/scene.h"
@@ -57,10 +58,12 @@ std::string GeometryOptionsKey(const GeometryOptions& options);
 size_t SceneGeometryBytes(const SceneGeometry& geometry);
 
 /// Builds the contact geometry of a validated scene. Mesh shapes that name the same mesh (same
-/// mesh id, or file, and scale; or the same loaded mesh) are decomposed once.
+/// mesh id, or file, and scale; or the same loaded mesh) are decomposed once. `cancel` is
+/// polled inside the decompositions.
 /// Errors: kInvalidArgument (naming the body's shape by JSON pointer) when a mesh cannot be made
-/// convex or decomposed.
+/// convex or decomposed; kCancelled when `cancel` fires.
 Result<std::shared_ptr<const SceneGeometry>> BuildSceneGeometry(
-    const Scene& scene, const GeometryOptions& options = {});
+    const Scene& scene, const GeometryOptions& options = {},
+    const CancelToken& cancel = CancelToken());
 
 }  // namespace dismantle

@@ -526,8 +526,14 @@ double SplitCost(const Piece& piece, const Plane& plane, const MeshInfo& info) {
 
 // Deepest point of the piece's surface below its hull: vertices and polygon centroids. Also
 // notes, for each vertex and corner, a hull face whose plane it lies on (within eps).
-double Concavity(Piece* piece, const ConvexPolytope& hull, double eps) {
+double Concavity(Piece* piece, const ConvexPolytope& hull, double eps, const CancelToken& cancel) {
   double worst = 0.0;
+  // Points times hull faces: seconds on a piece of 48k triangles, so the token is polled.
+  constexpr size_t kPollEvery = 1024;
+  size_t visited = 0;
+  auto stop = [&] {
+    return ++visited % kPollEvery == 0 && cancel.cancelled();
+  };
   auto visit = [&hull, eps, &worst](const Eigen::Vector3d& p) {
     double d = 1e300;
     for (size_t f = 0; f < hull.faces.size(); ++f) {
@@ -540,11 +546,14 @@ double Concavity(Piece* piece, const ConvexPolytope& hull, double eps) {
   };
   piece->hull_face.clear();
   for (const auto* points : {&piece->unique, &piece->corners}) {
-    for (const Eigen::Vector3d& p : *points)
+    for (const Eigen::Vector3d& p : *points) {
+      if (stop()) return worst;
       piece->hull_face.push_back(visit(p));
+    }
   }
   for (size_t k = 0; k + 1 < piece->start.size(); ++k) {
     if (piece->tri[k] < 0) continue;
+    if (stop()) return worst;
     Eigen::Vector3d c = Eigen::Vector3d::Zero();
     for (int i = piece->start[k]; i < piece->start[k + 1]; ++i)
       c += piece->pts[i];
@@ -554,15 +563,17 @@ double Concavity(Piece* piece, const ConvexPolytope& hull, double eps) {
   return worst;
 }
 
-// Computes the volume, hull volume and concavity of a fresh piece. False if it is degenerate.
-bool Measure(Piece* piece, double eps) {
+// Computes the volume, hull volume and concavity of a fresh piece. False if it is degenerate
+// or `cancel` fired (the caller tells which).
+bool Measure(Piece* piece, double eps, const CancelToken& cancel) {
   FinishPoints(piece);
   std::vector<Eigen::Vector3d> points = piece->unique;
   points.insert(points.end(), piece->corners.begin(), piece->corners.end());
   Result<ConvexPolytope> hull = ConvexHull(points);
-  if (!hull) return false;
+  if (!hull || cancel.cancelled()) return false;
   piece->hull_volume = PolytopeVolume(*hull);
-  piece->concavity = Concavity(piece, *hull, eps);
+  piece->concavity = Concavity(piece, *hull, eps, cancel);
+  if (cancel.cancelled()) return false;
   piece->hull = std::move(*hull);
   return true;
 }
@@ -632,7 +643,8 @@ MeshInfo Analyze(const TriangleMesh& mesh, double diagonal) {
 }
 
 // Splits `piece` by the best candidate plane. False if no candidate separates material.
-bool SplitBest(const Piece& piece, const MeshInfo& info, Piece* below, Piece* above) {
+bool SplitBest(const Piece& piece, const MeshInfo& info, const CancelToken& cancel, Piece* below,
+               Piece* above) {
   // Rank the candidate planes by the area of this piece's surface lying in them.
   std::map<int, double> local_area;
   for (size_t k = 0; k < piece.tri.size(); ++k) {
@@ -661,6 +673,7 @@ bool SplitBest(const Piece& piece, const MeshInfo& info, Piece* below, Piece* ab
   double best_cost = 1e300;
   for (const auto& [neg_area, g] : ranked) {
     (void)neg_area;
+    if (cancel.cancelled()) return false;  // the caller sees the token
     const double cost = SplitCost(piece, info.groups[g], info);
     if (cost > 0.0 && cost < best_cost * (1.0 - 1e-9)) {
       best_cost = cost;
@@ -675,7 +688,11 @@ bool SplitBest(const Piece& piece, const MeshInfo& info, Piece* below, Piece* ab
 }  // namespace
 
 Result<std::vector<ConvexPolytope>> DecomposeConvex(const TriangleMesh& mesh,
-                                                    const DecompositionOptions& options) {
+                                                    const DecompositionOptions& options,
+                                                    const CancelToken& cancel) {
+  auto cancelled = [] {
+    return Fail(ErrorCode::kCancelled, "cancelled while decomposing a mesh");
+  };
   if (mesh.triangles.size() < 4) {
     return Fail(ErrorCode::kInvalidArgument, "a solid mesh needs at least 4 triangles");
   }
@@ -686,8 +703,10 @@ Result<std::vector<ConvexPolytope>> DecomposeConvex(const TriangleMesh& mesh,
       }
     }
   }
+  if (cancel.cancelled()) return cancelled();
   Result<ConvexPolytope> hull = ConvexHull(mesh.vertices);
   if (!hull) return tl::unexpected(hull.error());
+  if (cancel.cancelled()) return cancelled();
   // Signed volume of the solid from its triangles, about the hull centroid.
   double volume = 0.0;
   for (const auto& t : mesh.triangles) {
@@ -713,6 +732,7 @@ Result<std::vector<ConvexPolytope>> DecomposeConvex(const TriangleMesh& mesh,
   }
   const double diagonal = (hi - lo).norm();
   const MeshInfo info = Analyze(mesh, diagonal);
+  if (cancel.cancelled()) return cancelled();
   const double max_concavity = options.max_concavity * diagonal;
   const size_t max_pieces = static_cast<size_t>(std::max(options.max_pieces, 1));
   // How far a piece is from done: its deepest concavity, and its hull's excess volume against
@@ -732,11 +752,14 @@ Result<std::vector<ConvexPolytope>> DecomposeConvex(const TriangleMesh& mesh,
                                     mesh.vertices[mesh.triangles[t][2]]};
     pieces[0].Add(static_cast<int>(t), tri, 3);
   }
-  if (!Measure(&pieces[0], info.eps))
+  if (!Measure(&pieces[0], info.eps, cancel)) {
+    if (cancel.cancelled()) return cancelled();
     return Fail(ErrorCode::kInternal, "cannot measure the mesh hull");
+  }
 
   // Split the worst piece until all are convex within tolerance or the budget is spent.
   while (pieces.size() < max_pieces) {
+    if (cancel.cancelled()) return cancelled();
     int worst = -1;
     double worst_badness = 1.0;
     for (size_t i = 0; i < pieces.size(); ++i) {
@@ -752,8 +775,9 @@ Result<std::vector<ConvexPolytope>> DecomposeConvex(const TriangleMesh& mesh,
     if (worst < 0) break;
     Piece below;
     Piece above;
-    if (!SplitBest(pieces[worst], info, &below, &above) || !Measure(&below, info.eps) ||
-        !Measure(&above, info.eps)) {
+    if (!SplitBest(pieces[worst], info, cancel, &below, &above) || cancel.cancelled() ||
+        !Measure(&below, info.eps, cancel) || !Measure(&above, info.eps, cancel)) {
+      if (cancel.cancelled()) return cancelled();
       pieces[worst].done = true;
       continue;
     }

@@ -8,6 +8,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include "core/common/cancel.h"
 #include "core/common/error.h"
 #include "core/scene/mesh.h"
 
@@ -67,9 +68,12 @@ struct DecompositionOptions {
 };
 
 /// Splits a closed mesh into convex pieces whose union approximates it: one hull when the mesh is
-/// (nearly) convex, else an approximate convex decomposition. Deterministic.
-/// Errors: kInvalidArgument for degenerate input; kInternal if the decomposition fails.
+/// (nearly) convex, else an approximate convex decomposition. Deterministic. `cancel` is polled
+/// between splits and between the candidate planes of a split.
+/// Errors: kInvalidArgument for degenerate input; kInternal if the decomposition fails;
+/// kCancelled when `cancel` fires.
 Result<std::vector<ConvexPolytope>> DecomposeConvex(const TriangleMesh& mesh,
-                                                    const DecompositionOptions& options = {});
+                                                    const DecompositionOptions& options = {},
+                                                    const CancelToken& cancel = CancelToken());
 
 }  // namespace dismantle

@@ -36,10 +36,11 @@ struct CountingBuild {
   std::shared_ptr<std::atomic<int>> calls = std::make_shared<std::atomic<int>>(0);
   GeometryCache::BuildFn fn() const {
     auto counter = calls;
-    return [counter](const Scene& scene, const GeometryOptions& options) {
-      ++*counter;
-      return BuildSceneGeometry(scene, options);
-    };
+    return
+        [counter](const Scene& scene, const GeometryOptions& options, const CancelToken& cancel) {
+          ++*counter;
+          return BuildSceneGeometry(scene, options, cancel);
+        };
   }
 };
 
@@ -169,13 +170,12 @@ TEST(GeometryCacheTest, ConcurrentRequestsBuildOnce) {
 // A failed build is returned and not kept: the next request tries again.
 TEST(GeometryCacheTest, FailedBuildIsNotKept) {
   auto calls = std::make_shared<int>(0);
-  GeometryCache dut(
-      {}, nullptr,
-      [calls](const Scene&,
-              const GeometryOptions&) -> Result<std::shared_ptr<const SceneGeometry>> {
-        ++*calls;
-        return Fail(ErrorCode::kInvalidArgument, "no geometry");
-      });
+  GeometryCache dut({}, nullptr,
+                    [calls](const Scene&, const GeometryOptions&,
+                            const CancelToken&) -> Result<std::shared_ptr<const SceneGeometry>> {
+                      ++*calls;
+                      return Fail(ErrorCode::kInvalidArgument, "no geometry");
+                    });
   EXPECT_FALSE(dut.Get("a", TwoBoxes(), {}).has_value());
   EXPECT_FALSE(dut.Get("a", TwoBoxes(), {}).has_value());
   EXPECT_EQ(*calls, 2);
