@@ -30,19 +30,7 @@ using testing::HttpReply;
 using testing::kCubeObj;
 using testing::ReadText;
 using testing::ServerProcess;
-
-// Polls a job until it is final or `timeout_s` passes.
-json WaitForJob(HttpClient& http, const std::string& id, double timeout_s) {
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
-  json job;
-  while (std::chrono::steady_clock::now() < deadline) {
-    job = Body(http.Get("/v1/jobs/" + id));
-    const std::string state = job.value("state", "");
-    if (state != "queued" && state != "running") return job;
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
-  return job;
-}
+using testing::WaitForJob;
 
 class ApiSessionTest : public ::testing::Test {
  protected:

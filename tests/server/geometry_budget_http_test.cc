@@ -24,6 +24,7 @@ using testing::Body;
 using testing::HttpClient;
 using testing::HttpReply;
 using testing::ServerProcess;
+using testing::WaitForJob;
 using Clock = std::chrono::steady_clock;
 
 // A closed torus (major radius 0.1 m, minor 0.03 m) of 2 nu nv triangles, as OBJ.
@@ -49,18 +50,6 @@ std::string TorusObj(int nu, int nv) {
     }
   }
   return obj;
-}
-
-json WaitForFinal(HttpClient& http, const std::string& id, double timeout_s) {
-  const auto deadline = Clock::now() + std::chrono::duration<double>(timeout_s);
-  json job;
-  while (Clock::now() < deadline) {
-    job = Body(http.Get("/v1/jobs/" + id));
-    const std::string state = job.value("state", "");
-    if (state != "queued" && state != "running") return job;
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
-  return job;
 }
 
 class GeometryBudgetTest : public ::testing::Test {
@@ -91,7 +80,7 @@ TEST_F(GeometryBudgetTest, TimeLimitEndsThePlanWhileGeometryIsPrepared) {
   const auto start = Clock::now();
   HttpReply accepted = http_->Post(plans_, R"({"time_limit_s": 1})");
   ASSERT_EQ(accepted.status, 202) << accepted.body;
-  const json job = WaitForFinal(*http_, Body(accepted)["id"], 30);
+  const json job = WaitForJob(*http_, Body(accepted)["id"], 30);
   const double seconds = std::chrono::duration<double>(Clock::now() - start).count();
   EXPECT_EQ(job["state"], "failed") << job.dump();
   EXPECT_NE(job["error"].dump().find("time limit"), std::string::npos) << job.dump();
@@ -109,7 +98,7 @@ TEST_F(GeometryBudgetTest, CancelAndShutdownStopTheDecomposition) {
   std::this_thread::sleep_for(std::chrono::milliseconds(300));  // well into the decomposition
   auto start = Clock::now();
   EXPECT_EQ(http_->Post("/v1/jobs/" + id + ":cancel", "").status, 202);
-  const json job = WaitForFinal(*http_, id, 30);
+  const json job = WaitForJob(*http_, id, 30);
   EXPECT_EQ(job["state"], "cancelled") << job.dump();
   EXPECT_LT(std::chrono::duration<double>(Clock::now() - start).count(), 1.0);
 

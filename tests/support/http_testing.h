@@ -2,9 +2,11 @@
 // Small helpers shared by the end-to-end tests of the server (header-only: each test binary
 // that uses them already includes nlohmann).
 
+#include <chrono>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <thread>
 
 #include <nlohmann/json.hpp>
 
@@ -28,6 +30,20 @@ inline std::string Example(const std::string& name) {
 /// A reply's body as JSON (discarded, not thrown, when it is not JSON).
 inline nlohmann::json Body(const HttpReply& r) {
   return nlohmann::json::parse(r.body, nullptr, false);
+}
+
+/// Polls GET /v1/jobs/{id} until the job is final (neither queued nor running) or `timeout_s`
+/// passes; returns the last job read.
+inline nlohmann::json WaitForJob(HttpClient& http, const std::string& id, double timeout_s) {
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+  nlohmann::json job;
+  while (std::chrono::steady_clock::now() < deadline) {
+    job = Body(http.Get("/v1/jobs/" + id));
+    const std::string state = job.value("state", "");
+    if (state != "queued" && state != "running") return job;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return job;
 }
 
 /// A closed 0.1 m cube as OBJ (the "cube" of bad_scenes.h), and the same without its last
