@@ -4,6 +4,8 @@
 #include <cinttypes>
 #include <cstdio>
 #include <ctime>
+#include <map>
+#include <memory>
 #include <thread>
 #include <unordered_map>
 
@@ -162,7 +164,14 @@ std::string SceneResponse(const db::SceneRecord& scene) {
 }  // namespace
 
 MeshResolver StoreMeshResolver(db::Store& store) {
-  return [&store](const MeshRef& ref) -> Result<std::shared_ptr<const TriangleMesh>> {
+  // One scene names a mesh as often as it likes (64 parts of 64 bodies): each mesh is read and
+  // parsed once per resolver, that is once per scene, and shared by every reference.
+  auto parsed_once = std::make_shared<std::map<std::string, std::shared_ptr<const TriangleMesh>>>();
+  return [&store, parsed_once](const MeshRef& ref) -> Result<std::shared_ptr<const TriangleMesh>> {
+    if (ref.kind == MeshRef::Kind::kId) {
+      auto it = parsed_once->find(ref.value);
+      if (it != parsed_once->end()) return it->second;
+    }
     if (ref.kind == MeshRef::Kind::kFile) {
       return FailField(ref.pointer,
                        "the server does not read files; upload the mesh to /v1/meshes and "
@@ -177,7 +186,9 @@ MeshResolver StoreMeshResolver(db::Store& store) {
     }
     auto parsed = ParseMesh(mesh->data, mesh->format);
     if (!parsed) return FailField(ref.pointer, "stored mesh does not parse");
-    return std::make_shared<const TriangleMesh>(std::move(*parsed));
+    auto shared = std::make_shared<const TriangleMesh>(std::move(*parsed));
+    parsed_once->emplace(ref.value, shared);
+    return shared;
   };
 }
 

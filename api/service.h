@@ -117,7 +117,8 @@ class Service {
 };
 
 /// A mesh resolver over the store: mesh ids are looked up, file paths refused (a server never
-/// reads its own files on a client's behalf).
+/// reads its own files on a client's behalf). Each mesh is parsed once per resolver (use one
+/// per scene), however many parts name it.
 MeshResolver StoreMeshResolver(db::Store& store);
 
 /// Parses a stored scene document (as PostScene stored it).

@@ -48,7 +48,7 @@ struct SceneGeometry {
 /// Version of the algorithms that turn shapes into contact geometry (decomposition,
 /// simplification). Part of GeometryOptionsKey, so geometry kept by an older build is not
 /// reused once they change; bump it with any change of their output.
-inline constexpr int kGeometryAlgorithmVersion = 2;
+inline constexpr int kGeometryAlgorithmVersion = 3;  // 3: OBJ vertices no face uses are dropped
 
 /// A canonical text naming every option that changes the geometry, and the algorithm version:
 /// two option sets give the same key exactly when they build the same geometry. For cache keys.

@@ -334,6 +334,28 @@ Result<MeshReport> AnalyzeMesh(const TriangleMesh& mesh, const std::string& poin
   return report;
 }
 
+void DropUnusedVertices(TriangleMesh* mesh) {
+  std::vector<int> index(mesh->vertices.size(), -1);
+  for (const std::array<int, 3>& t : mesh->triangles) {
+    for (int v : t)
+      index[static_cast<size_t>(v)] = 0;
+  }
+  int kept = 0;
+  for (int& i : index) {
+    if (i == 0) i = kept++;
+  }
+  if (kept == static_cast<int>(mesh->vertices.size())) return;
+  std::vector<Eigen::Vector3d> vertices(static_cast<size_t>(kept));
+  for (size_t v = 0; v < index.size(); ++v) {
+    if (index[v] >= 0) vertices[static_cast<size_t>(index[v])] = mesh->vertices[v];
+  }
+  mesh->vertices = std::move(vertices);
+  for (std::array<int, 3>& t : mesh->triangles) {
+    for (int& v : t)
+      v = index[static_cast<size_t>(v)];
+  }
+}
+
 Result<TriangleMesh> ParseObj(std::string_view text) {
   TriangleMesh mesh;
   size_t line_no = 0;
@@ -398,6 +420,7 @@ Result<TriangleMesh> ParseObj(std::string_view text) {
     // Every other record (vt, vn, g, o, s, usemtl, mtllib, l, ...) carries nothing we need.
   }
   if (mesh.triangles.empty()) return Fail(ErrorCode::kInvalidArgument, "OBJ: no faces");
+  DropUnusedVertices(&mesh);
   return mesh;
 }
 

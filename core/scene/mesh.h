@@ -41,6 +41,11 @@ Result<MeshReport> AnalyzeMesh(const TriangleMesh& mesh, const std::string& poin
 /// allowed; other records ignored). Errors: kInvalidArgument with the line number.
 Result<TriangleMesh> ParseObj(std::string_view text);
 
+/// Removes the vertices no triangle uses and renumbers the triangles (order kept). They carry
+/// no geometry, would widen the convex hull, and cost memory: a 4 MB OBJ of 4 triangles and
+/// 500,000 stray vertices becomes 4 triangles and 12 vertices. ParseObj calls it.
+void DropUnusedVertices(TriangleMesh* mesh);
+
 /// Parses STL, ASCII or binary (detected by the "solid" header and the binary size rule).
 /// Coincident vertices are merged so that the mesh is indexed.
 Result<TriangleMesh> ParseStl(std::string_view bytes);

@@ -250,5 +250,23 @@ TEST(ParseMeshTest, SniffsFormat) {
   EXPECT_FALSE(ParseMesh(CubeObj(), "ply"));
 }
 
+// Vertices no face uses are dropped and the faces renumbered: they carry no geometry, would
+// widen the convex hull, and a file of stray vertices would otherwise cost their memory.
+TEST(ParseObjTest, UnusedVerticesAreDropped) {
+  auto mesh = ParseObj(
+      "v 9 9 9\nv 0 0 0\nv 1 0 0\nv 7 7 7\nv 0 1 0\nv 0 0 1\nv 5 5 5\n"
+      "f 2 5 3\nf 2 3 6\nf 2 6 5\nf 3 5 6\n");
+  ASSERT_TRUE(mesh.has_value()) << mesh.error().ToString();
+  ASSERT_EQ(mesh->vertices.size(), 4u);
+  EXPECT_EQ(mesh->vertices[0], Eigen::Vector3d(0, 0, 0));
+  EXPECT_EQ(mesh->vertices[1], Eigen::Vector3d(1, 0, 0));
+  EXPECT_EQ(mesh->vertices[2], Eigen::Vector3d(0, 1, 0));
+  EXPECT_EQ(mesh->vertices[3], Eigen::Vector3d(0, 0, 1));
+  ASSERT_EQ(mesh->triangles.size(), 4u);
+  EXPECT_EQ(mesh->triangles[0], (std::array<int, 3>{0, 2, 1}));
+  EXPECT_EQ(mesh->triangles[3], (std::array<int, 3>{1, 2, 3}));
+  EXPECT_TRUE(AnalyzeMesh(*mesh)->watertight);
+}
+
 }  // namespace
 }  // namespace dismantle
