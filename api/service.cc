@@ -294,7 +294,10 @@ HttpResponse Service::PostMesh(const HttpRequest& req) {
     return Problem(413, "payload-too-large", "Payload too large",
                    "a mesh is at most " + std::to_string(limits_.max_mesh_bytes) + " bytes");
   }
-  auto mesh = ParseMesh(req.body, format);
+  // The triangle limit holds while parsing: a 32 MB face of 16.7M references stops at once.
+  MeshLimits mesh_limits;
+  mesh_limits.max_triangles = limits_.scene.max_triangles_per_mesh;
+  auto mesh = ParseMesh(req.body, format, mesh_limits);
   if (!mesh) {
     Error e = mesh.error();
     if (e.violations.empty()) e.violations.push_back({"", e.message});
@@ -311,7 +314,7 @@ HttpResponse Service::PostMesh(const HttpRequest& req) {
   record.id = db::Sha256Hex(req.body);
   if (format.empty()) {
     // Sniffed: say which one it was, as ParseMesh decided.
-    format = ParseObj(req.body) ? "obj" : "stl";
+    format = ParseObj(req.body, mesh_limits) ? "obj" : "stl";
   }
   record.format = format;
   record.data = req.body;

@@ -124,10 +124,23 @@ float ReadFloatLe(const char* p) {
   return f;
 }
 
-Result<TriangleMesh> ParseBinaryStl(std::string_view bytes) {
+// The error of a mesh over its triangle limit.
+Error TooManyTriangles(const MeshLimits& limits) {
+  return Error{
+      ErrorCode::kInvalidArgument,
+      "more than " + std::to_string(limits.max_triangles) + " triangles (the limit of a mesh)",
+      {}};
+}
+
+bool OverTriangles(const MeshLimits& limits, uint64_t triangles) {
+  return limits.max_triangles >= 0 && triangles > static_cast<uint64_t>(limits.max_triangles);
+}
+
+Result<TriangleMesh> ParseBinaryStl(std::string_view bytes, const MeshLimits& limits) {
   const auto* u = reinterpret_cast<const unsigned char*>(bytes.data() + 80);
   const uint32_t count =
       uint32_t{u[0]} | uint32_t{u[1]} << 8 | uint32_t{u[2]} << 16 | uint32_t{u[3]} << 24;
+  if (OverTriangles(limits, count)) return tl::unexpected(TooManyTriangles(limits));
   if (84 + 50 * static_cast<uint64_t>(count) != bytes.size()) {
     return Fail(ErrorCode::kInvalidArgument,
                 "binary STL: header says " + std::to_string(count) + " triangles, which needs " +
@@ -190,7 +203,7 @@ class StlTokens {
   size_t line_ = 1;
 };
 
-Result<TriangleMesh> ParseAsciiStl(std::string_view text) {
+Result<TriangleMesh> ParseAsciiStl(std::string_view text, const MeshLimits& limits) {
   StlTokens tokens(text);
   std::string_view tok;
   if (!tokens.Next(&tok) || tok != "solid") {
@@ -199,6 +212,7 @@ Result<TriangleMesh> ParseAsciiStl(std::string_view text) {
   tokens.SkipLine();
   VertexWelder welder;
   size_t facets = 0;
+  uint64_t triangles = 0;
   auto expect = [&](std::string_view word) -> bool {
     return tokens.Next(&tok) && tok == word;
   };
@@ -229,10 +243,15 @@ Result<TriangleMesh> ParseAsciiStl(std::string_view text) {
       if (tok != "vertex") return LineError(tokens.line(), "expected \"vertex\" or \"endloop\"");
       Eigen::Vector3d p;
       if (!read3(&p)) return LineError(tokens.line(), "expected 3 finite numbers after vertex");
+      if (OverTriangles(limits, triangles + loop.size())) {
+        return tl::unexpected(TooManyTriangles(limits));
+      }
       loop.push_back(welder.Add(p));
     }
     if (!expect("endfacet")) return LineError(tokens.line(), "expected \"endfacet\"");
     if (loop.size() < 3) return LineError(tokens.line(), "a facet needs at least 3 vertices");
+    triangles += loop.size() - 2;
+    if (OverTriangles(limits, triangles)) return tl::unexpected(TooManyTriangles(limits));
     for (size_t k = 1; k + 1 < loop.size(); ++k)
       welder.AddTriangle(loop[0], loop[k], loop[k + 1]);
     ++facets;
@@ -356,7 +375,20 @@ void DropUnusedVertices(TriangleMesh* mesh) {
   }
 }
 
-Result<TriangleMesh> ParseObj(std::string_view text) {
+// The number of blank-separated words of `line`, counted without splitting it (an OBJ face of
+// millions of references would otherwise cost its split first).
+size_t CountWords(std::string_view line) {
+  size_t words = 0;
+  bool in_word = false;
+  for (char c : line) {
+    const bool blank = c == ' ' || c == '\t' || c == '\r';
+    if (!blank && !in_word) ++words;
+    in_word = !blank;
+  }
+  return words;
+}
+
+Result<TriangleMesh> ParseObj(std::string_view text, const MeshLimits& limits) {
   TriangleMesh mesh;
   size_t line_no = 0;
   size_t pos = 0;
@@ -369,6 +401,13 @@ Result<TriangleMesh> ParseObj(std::string_view text) {
     pos = end + 1;
     const size_t hash = line.find('#');
     if (hash != std::string_view::npos) line = line.substr(0, hash);
+    // A face of n references makes n - 2 triangles: over the limit, it stops here.
+    if (limits.max_triangles >= 0 && line.size() > 64) {
+      const size_t words = CountWords(line);
+      if (words > 3 && OverTriangles(limits, mesh.triangles.size() + (words - 3))) {
+        return LineError(line_no, TooManyTriangles(limits).message);
+      }
+    }
     const std::vector<std::string_view> tokens = SplitBlanks(line);
     if (tokens.empty()) continue;
     if (tokens[0] == "v") {
@@ -389,6 +428,12 @@ Result<TriangleMesh> ParseObj(std::string_view text) {
       }
       if (mesh.vertices.size() >= static_cast<size_t>(std::numeric_limits<int>::max())) {
         return LineError(line_no, "too many vertices");
+      }
+      if (limits.max_triangles >= 0 &&
+          mesh.vertices.size() >= 3 * static_cast<uint64_t>(limits.max_triangles)) {
+        return LineError(line_no, "more than " + std::to_string(3 * limits.max_triangles) +
+                                      " vertices, three per triangle of the limit of " +
+                                      std::to_string(limits.max_triangles));
       }
       mesh.vertices.push_back(p);
     } else if (tokens[0] == "f") {
@@ -413,6 +458,9 @@ Result<TriangleMesh> ParseObj(std::string_view text) {
         }
         polygon.push_back(static_cast<int>(resolved));
       }
+      if (OverTriangles(limits, mesh.triangles.size() + polygon.size() - 2)) {
+        return LineError(line_no, TooManyTriangles(limits).message);
+      }
       for (size_t k = 1; k + 1 < polygon.size(); ++k) {
         mesh.triangles.push_back({polygon[0], polygon[k], polygon[k + 1]});
       }
@@ -424,29 +472,30 @@ Result<TriangleMesh> ParseObj(std::string_view text) {
   return mesh;
 }
 
-Result<TriangleMesh> ParseStl(std::string_view bytes) {
+Result<TriangleMesh> ParseStl(std::string_view bytes, const MeshLimits& limits) {
   // The size rule wins: binary files from some exporters also begin with "solid".
-  if (IsBinaryStlSize(bytes)) return ParseBinaryStl(bytes);
-  if (StartsWithSolid(bytes)) return ParseAsciiStl(bytes);
-  if (bytes.size() >= 84) return ParseBinaryStl(bytes);  // reports the size mismatch
+  if (IsBinaryStlSize(bytes)) return ParseBinaryStl(bytes, limits);
+  if (StartsWithSolid(bytes)) return ParseAsciiStl(bytes, limits);
+  if (bytes.size() >= 84) return ParseBinaryStl(bytes, limits);  // reports the size mismatch
   return Fail(ErrorCode::kInvalidArgument,
               "STL: too short (" + std::to_string(bytes.size()) + " bytes) and not ASCII");
 }
 
-Result<TriangleMesh> ParseMesh(std::string_view bytes, std::string_view format) {
+Result<TriangleMesh> ParseMesh(std::string_view bytes, std::string_view format,
+                               const MeshLimits& limits) {
   std::string lower(format);
   for (char& c : lower)
     c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  if (lower == "obj") return ParseObj(bytes);
-  if (lower == "stl") return ParseStl(bytes);
+  if (lower == "obj") return ParseObj(bytes, limits);
+  if (lower == "stl") return ParseStl(bytes, limits);
   if (!lower.empty()) {
     return Fail(ErrorCode::kInvalidArgument,
                 "unknown mesh format \"" + std::string(format) + "\" (expected obj or stl)");
   }
-  if (IsBinaryStlSize(bytes) || StartsWithSolid(bytes)) return ParseStl(bytes);
+  if (IsBinaryStlSize(bytes) || StartsWithSolid(bytes)) return ParseStl(bytes, limits);
   // OBJ is text: a NUL byte in the first kilobyte means a binary file, i.e. a broken STL.
-  if (bytes.substr(0, 1024).find('\0') != std::string_view::npos) return ParseStl(bytes);
-  return ParseObj(bytes);
+  if (bytes.substr(0, 1024).find('\0') != std::string_view::npos) return ParseStl(bytes, limits);
+  return ParseObj(bytes, limits);
 }
 
 }  // namespace dismantle

@@ -37,20 +37,29 @@ struct MeshReport {
 /// Errors: kInvalidArgument naming `pointer` + "/triangles/i/j" or "/vertices/i/j".
 Result<MeshReport> AnalyzeMesh(const TriangleMesh& mesh, const std::string& pointer = "");
 
+/// What a parser may build, checked while it parses (a file over a limit stops at the record
+/// that crosses it, before it costs the memory). A mesh needs at most three vertices per
+/// triangle, so a file may list at most 3 x max_triangles vertices. Negative: no limit.
+struct MeshLimits {
+  int64_t max_triangles = -1;
+};
+
 /// Parses Wavefront OBJ text (v and f records; polygons are fan-triangulated; negative indices
-/// allowed; other records ignored). Errors: kInvalidArgument with the line number.
-Result<TriangleMesh> ParseObj(std::string_view text);
+/// allowed; other records ignored). Errors: kInvalidArgument with the line number, also for a
+/// file over `limits`.
+Result<TriangleMesh> ParseObj(std::string_view text, const MeshLimits& limits = {});
 
 /// Removes the vertices no triangle uses and renumbers the triangles (order kept). They carry
-/// no geometry, would widen the convex hull, and cost memory: a 4 MB OBJ of 4 triangles and
-/// 500,000 stray vertices becomes 4 triangles and 12 vertices. ParseObj calls it.
+/// no geometry, would widen the convex hull, and cost memory: a 4 MB OBJ of a tetrahedron and
+/// 500,000 stray vertices becomes 4 triangles and 4 vertices. ParseObj calls it.
 void DropUnusedVertices(TriangleMesh* mesh);
 
 /// Parses STL, ASCII or binary (detected by the "solid" header and the binary size rule).
 /// Coincident vertices are merged so that the mesh is indexed.
-Result<TriangleMesh> ParseStl(std::string_view bytes);
+Result<TriangleMesh> ParseStl(std::string_view bytes, const MeshLimits& limits = {});
 
 /// Parses OBJ or STL, chosen by `format` ("obj", "stl") or, when empty, by sniffing the bytes.
-Result<TriangleMesh> ParseMesh(std::string_view bytes, std::string_view format = "");
+Result<TriangleMesh> ParseMesh(std::string_view bytes, std::string_view format = "",
+                               const MeshLimits& limits = {});
 
 }  // namespace dismantle

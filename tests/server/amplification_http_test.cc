@@ -94,5 +94,31 @@ TEST(AmplificationHttpTest, OneMeshNamedBySixtyFourPartsCostsItsSizeOnce) {
       << "peak resident memory " << before << " -> " << after << " MiB";
 }
 
+// Limits hold while parsing: a 30 MB OBJ of one face with 15 million references (15 million
+// triangles in a fan) is refused at that line. Before, the face was split and triangulated first
+// and the triangle limit checked after: 760 MB for one upload.
+TEST(AmplificationHttpTest, AHugeFaceIsRefusedBeforeItIsBuilt) {
+  ServerProcess server;
+  ASSERT_TRUE(server.Start()) << server.log();
+  HttpClient http(server.port());
+  std::string obj = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf";
+  obj.reserve(obj.size() + 30000000);
+  for (int i = 0; i < 5000000; ++i)
+    obj += " 1 2 3";
+  obj += "\n";
+  const double before = PeakMiB(server.pid());
+  const auto start = Clock::now();
+  HttpReply r = http.Post("/v1/meshes?format=obj", obj, {"Content-Type: model/obj"});
+  const double seconds = std::chrono::duration<double>(Clock::now() - start).count();
+  const double after = PeakMiB(server.pid());
+  std::printf("30 MB face: %d in %.3f s, peak resident memory %.0f -> %.0f MiB\n", r.status,
+              seconds, before, after);
+  EXPECT_EQ(r.status, 422) << r.body.substr(0, 300);
+  EXPECT_NE(r.body.find("200000 triangles"), std::string::npos) << r.body.substr(0, 300);
+  EXPECT_LT(seconds, 2.0);
+  // The body itself is held (30 MB, a copy or two); the face's 15M triangles (180 MB) are not.
+  EXPECT_LT(after - before, 120.0);
+}
+
 }  // namespace
 }  // namespace dismantle

@@ -268,5 +268,27 @@ TEST(ParseObjTest, UnusedVerticesAreDropped) {
   EXPECT_TRUE(AnalyzeMesh(*mesh)->watertight);
 }
 
+// Limits are checked while parsing, at the record that crosses them.
+TEST(ParseObjTest, LimitsStopTheParseAtTheLineThatCrossesThem) {
+  MeshLimits two;
+  two.max_triangles = 2;
+  auto pentagon = ParseObj("v 0 0 0\nv 1 0 0\nv 2 1 0\nv 1 2 0\nv 0 1 0\nf 1 2 3 4 5\n", two);
+  ASSERT_FALSE(pentagon.has_value());
+  EXPECT_NE(pentagon.error().ToString().find("line 6"), std::string::npos)
+      << pentagon.error().ToString();
+  EXPECT_NE(pentagon.error().ToString().find("more than 2 triangles"), std::string::npos);
+  MeshLimits one;
+  one.max_triangles = 1;
+  auto vertices = ParseObj("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3\n", one);
+  ASSERT_FALSE(vertices.has_value());
+  EXPECT_NE(vertices.error().ToString().find("line 4"), std::string::npos)
+      << vertices.error().ToString();
+  EXPECT_TRUE(ParseObj("v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n", one).has_value());
+  // A binary STL whose header announces more triangles than allowed is refused before reading.
+  std::string stl(84 + 50 * 2, '\0');
+  stl[80] = 2;
+  EXPECT_FALSE(ParseStl(stl, one).has_value());
+}
+
 }  // namespace
 }  // namespace dismantle
