@@ -1,5 +1,6 @@
 #include "api/http.h"
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 
@@ -108,11 +109,16 @@ nlohmann::json ErrorObject(const Error& error) {
       status >= 500 && error.code == ErrorCode::kInternal ? "internal error" : error.message;
   nlohmann::json j = ProblemObject(status, s.slug, s.title, detail);
   if (!error.violations.empty()) {
+    // A request of 300,000 unknown keys must not get a problem document of 14 MB back: the
+    // first kMaxListedErrors are listed and the rest counted.
     nlohmann::json errors = nlohmann::json::array();
-    for (const FieldViolation& v : error.violations) {
+    const size_t listed = std::min(error.violations.size(), kMaxListedErrors);
+    for (size_t i = 0; i < listed; ++i) {
+      const FieldViolation& v = error.violations[i];
       errors.push_back({{"pointer", v.pointer}, {"detail", v.detail}});
     }
     j["errors"] = std::move(errors);
+    if (error.violations.size() > listed) j["errors_omitted"] = error.violations.size() - listed;
   }
   return j;
 }

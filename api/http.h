@@ -3,6 +3,7 @@
 // The server's adapter (server/http_server.cc, the only file that includes httplib) converts to
 // and from these, so handlers are testable without a socket.
 
+#include <cstddef>
 #include <functional>
 #include <map>
 #include <regex>
@@ -55,8 +56,12 @@ HttpResponse NotModified(const std::string& etag);
 /// The HTTP status of an error code (the one table of the project).
 int HttpStatus(ErrorCode code);
 
+/// At most this many entries of a problem's `errors`; the rest are counted in `errors_omitted`.
+inline constexpr size_t kMaxListedErrors = 100;
+
 /// An RFC 9457 problem+json response for `error`: type urn:dismantle:problem:<slug>, title,
-/// status, detail and, for invalid input, errors [{pointer, detail}].
+/// status, detail and, for invalid input, errors [{pointer, detail}] (the first
+/// kMaxListedErrors, with `errors_omitted` counting the others).
 HttpResponse Problem(const Error& error);
 /// A problem response with an explicit status, slug and detail (protocol-level errors: 405, 411,
 /// 413, 415, 429...).

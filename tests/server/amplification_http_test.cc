@@ -120,5 +120,31 @@ TEST(AmplificationHttpTest, AHugeFaceIsRefusedBeforeItIsBuilt) {
   EXPECT_LT(after - before, 120.0);
 }
 
+// A scene of 300,000 unknown keys (4 MB) is refused with a problem document of bounded size: the
+// first 100 fields listed, the rest counted. Before: a 14 MB document, one error per key.
+TEST(AmplificationHttpTest, AThousandfoldBadRequestGetsABoundedProblem) {
+  ServerProcess server;
+  ASSERT_TRUE(server.Start()) << server.log();
+  HttpClient http(server.port());
+  json scene = json::parse(testing::Example("tower.json"));
+  for (int i = 0; i < 300000; ++i)
+    scene["unknown_" + std::to_string(i)] = 1;
+  const std::string body = scene.dump();
+  ASSERT_GT(body.size(), 4000000u);
+  const auto start = Clock::now();
+  HttpReply r = http.Post("/v1/scenes", body);
+  const double seconds = std::chrono::duration<double>(Clock::now() - start).count();
+  std::printf("300,000 unknown keys: %d, %zu bytes of problem in %.3f s\n", r.status, r.body.size(),
+              seconds);
+  ASSERT_EQ(r.status, 422);
+  const json problem = Body(r);
+  EXPECT_EQ(problem["errors"].size(), 100u);
+  EXPECT_EQ(problem["errors_omitted"], 299900);
+  EXPECT_LT(r.body.size(), 20000u);
+  EXPECT_LT(seconds, 3.0);
+  // Nothing was stored.
+  EXPECT_TRUE(Body(http.Get("/v1/scenes"))["items"].empty());
+}
+
 }  // namespace
 }  // namespace dismantle
