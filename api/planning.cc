@@ -101,8 +101,7 @@ Result<PlanRequest> ParsePlanRequest(std::string_view json_text, const PlanLimit
         request.time_limit_s = value.get<double>();
       }
     } else if (key == "goal") {
-      auto goal = value.is_string() ? ParsePlanGoal(value.get<std::string>(), pointer)
-                                    : ParsePlanGoal("", pointer);
+      auto goal = ParsePlanGoal(value.is_string() ? value.get<std::string>() : "", pointer);
       if (!goal) {
         bad.push_back({pointer, "must be \"graph\", \"sequence\", \"free\" or \"removable\""});
       } else {

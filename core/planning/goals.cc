@@ -92,10 +92,9 @@ class Evaluator {
     if (token_.cancelled()) return Stopped();
     auto can = input_.removal(mask, body, token_);
     if (!can && can.error().code == ErrorCode::kCancelled) return Stopped();
-    if (can) ++(*can ? motions_found_ : motions_blocked_);
+    if (can && !*can) ++motions_blocked_;
     return can;
   }
-  int64_t motions_found() const { return motions_found_; }
   int64_t motions_blocked() const { return motions_blocked_; }
 
   Verdict verdict(uint64_t mask) const {
@@ -134,7 +133,7 @@ class Evaluator {
   CancelToken token_;
   std::unordered_map<uint64_t, Verdict> known_;
   PlanCounters counters_;
-  int64_t motions_found_ = 0, motions_blocked_ = 0;  // distinct removals asked (memoised above)
+  int64_t motions_blocked_ = 0;  // removals with a stable rest and no motion
 };
 
 // Why a search found nothing, in words, for the answer.
