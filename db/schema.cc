@@ -97,7 +97,23 @@ CREATE TABLE scene_geometry (
 ) STRICT;
 )sql";
 
-constexpr std::array<const char*, 2> kMigrations = {kMigration1, kMigration2};
+// Which meshes each scene names (a mesh a scene names cannot be deleted; one that no scene
+// names any more goes with its last scene), filled for the scenes stored before from their
+// documents, and who queued each job (quotas and fair claiming are per owner).
+constexpr const char* kMigration3 = R"sql(
+CREATE TABLE scene_meshes (
+  scene_id TEXT NOT NULL REFERENCES scenes (id) ON DELETE CASCADE,
+  mesh_id TEXT NOT NULL REFERENCES meshes (id),
+  PRIMARY KEY (scene_id, mesh_id)
+) STRICT;
+CREATE INDEX scene_meshes_by_mesh ON scene_meshes (mesh_id);
+INSERT INTO scene_meshes (scene_id, mesh_id)
+  SELECT s.id, m.id FROM scenes s JOIN meshes m ON instr(s.json, '"' || m.id || '"') > 0;
+ALTER TABLE jobs ADD COLUMN owner TEXT NOT NULL DEFAULT '';
+CREATE INDEX jobs_by_owner ON jobs (owner, state);
+)sql";
+
+constexpr std::array<const char*, 3> kMigrations = {kMigration1, kMigration2, kMigration3};
 
 Result<int> UserVersion(sqlite3* db) {
   Result<Statement> stmt = Statement::Prepare(db, "PRAGMA user_version");

@@ -17,6 +17,7 @@
 
 #include <sys/file.h>
 #include <sys/random.h>
+#include <sys/statvfs.h>
 
 #include "db/codec.h"
 #include "db/schema.h"
@@ -183,7 +184,7 @@ Result<int64_t> ScalarInt(sqlite3* db, std::string_view sql, const Args&... args
 constexpr const char* kJobColumns =
     "id, kind, scene_id, graph_id, state, request_json, progress_json, summary_json, "
     "result_json, error_json, idempotency_key, request_hash, attempts, created_at_ms, "
-    "started_at_ms, finished_at_ms, cancel_requested";
+    "started_at_ms, finished_at_ms, cancel_requested, owner";
 
 Result<JobRecord> ReadJob(const Statement& row) {
   JobRecord job;
@@ -207,6 +208,7 @@ Result<JobRecord> ReadJob(const Statement& row) {
   job.started_at_ms = row.Int64(14);
   job.finished_at_ms = row.Int64(15);
   job.cancel_requested = row.Int64(16) != 0;
+  job.owner = row.Text(17);
   return job;
 }
 
@@ -272,11 +274,13 @@ Result<void> InsertGraph(sqlite3* db, const GraphRecord& graph) {
 
 class SqliteStore final : public Store {
  public:
-  SqliteStore(StoreOptions options, FileLock lock, ConnectionPtr writer, int version)
+  SqliteStore(StoreOptions options, FileLock lock, ConnectionPtr writer, int version,
+              std::string folder)
       : options_(std::move(options)),
         lock_(std::move(lock)),
         writer_(std::move(writer)),
-        schema_version_(version) {}
+        schema_version_(version),
+        folder_(std::move(folder)) {}
 
   void AddReader(ConnectionPtr reader) { readers_.Add(std::move(reader)); }
 
@@ -365,6 +369,12 @@ class SqliteStore final : public Store {
                                     "VALUES (?, ?, ?, ?, ?)",
                                     scene.id, scene.name, scene.bodies, created, scene.json);
       if (!inserted) return tl::unexpected(inserted.error());
+      for (const std::string& mesh : scene.mesh_ids) {
+        Result<int> named =
+            Change(db, "INSERT OR IGNORE INTO scene_meshes (scene_id, mesh_id) VALUES (?, ?)",
+                   scene.id, mesh);
+        if (!named) return tl::unexpected(named.error());
+      }
       return true;
     });
   }
@@ -377,7 +387,8 @@ class SqliteStore final : public Store {
       Result<bool> row = stmt->Step();
       if (!row) return tl::unexpected(row.error());
       if (!*row) return Fail(ErrorCode::kNotFound, "scene " + id + " not found");
-      return SceneRecord{stmt->Text(0), stmt->Text(1), stmt->Int(2), stmt->Text(4), stmt->Int64(3)};
+      return SceneRecord{stmt->Text(0), stmt->Text(1),  stmt->Int(2),
+                         stmt->Text(4), stmt->Int64(3), {}};
     });
   }
 
@@ -394,7 +405,7 @@ class SqliteStore final : public Store {
       if (!stmt) return tl::unexpected(stmt.error());
       return CollectPage<SceneRecord>(*stmt, size, 's', [](const Statement& row) {
         return Result<SceneRecord>(
-            SceneRecord{row.Text(0), row.Text(1), row.Int(2), "", row.Int64(3)});
+            SceneRecord{row.Text(0), row.Text(1), row.Int(2), "", row.Int64(3), {}});
       });
     });
   }
@@ -414,9 +425,29 @@ class SqliteStore final : public Store {
                     "scene " + id + " has " + std::to_string(*live) +
                         " queued or running job(s); cancel them first");
       }
-      // Demonstrations, jobs and graphs go with it (ON DELETE CASCADE).
+      std::vector<std::string> meshes;
+      {
+        Result<Statement> named =
+            Query(db, "SELECT mesh_id FROM scene_meshes WHERE scene_id = ?", id);
+        if (!named) return tl::unexpected(named.error());
+        for (;;) {
+          Result<bool> row = named->Step();
+          if (!row) return tl::unexpected(row.error());
+          if (!*row) break;
+          meshes.push_back(named->Text(0));
+        }
+      }
+      // Demonstrations, jobs, graphs and the scene's mesh names go with it (ON DELETE CASCADE).
       Result<int> deleted = Change(db, "DELETE FROM scenes WHERE id = ?", id);
       if (!deleted) return tl::unexpected(deleted.error());
+      // So do the meshes no other scene names.
+      for (const std::string& mesh : meshes) {
+        Result<int> gone = Change(db,
+                                  "DELETE FROM meshes WHERE id = ? AND NOT EXISTS "
+                                  "(SELECT 1 FROM scene_meshes WHERE mesh_id = ?)",
+                                  mesh, mesh);
+        if (!gone) return tl::unexpected(gone.error());
+      }
       return true;
     });
   }
@@ -470,7 +501,27 @@ class SqliteStore final : public Store {
     });
   }
 
-  Result<JobRecord> EnqueueJob(const JobRecord& job, int max_live) override {
+  Result<bool> DeleteMesh(const std::string& id) override {
+    return Write(Sync::kFull, [&](sqlite3* db) -> Result<bool> {
+      Result<bool> exists = Exists(db, "SELECT 1 FROM meshes WHERE id = ?", id);
+      if (!exists) return tl::unexpected(exists.error());
+      if (!*exists) return Fail(ErrorCode::kNotFound, "mesh " + id + " not found");
+      Result<int64_t> named =
+          ScalarInt(db, "SELECT count(*) FROM scene_meshes WHERE mesh_id = ?", id);
+      if (!named) return tl::unexpected(named.error());
+      if (*named > 0) {
+        return Fail(ErrorCode::kFailedPrecondition, "mesh " + id + " is named by " +
+                                                        std::to_string(*named) +
+                                                        " scene(s); delete them first");
+      }
+      Result<int> deleted = Change(db, "DELETE FROM meshes WHERE id = ?", id);
+      if (!deleted) return tl::unexpected(deleted.error());
+      return true;
+    });
+  }
+
+  Result<JobRecord> EnqueueJob(const JobRecord& job, int max_live,
+                               int max_live_per_owner) override {
     JobRecord rec;
     rec.id = job.id.empty() ? NewId() : job.id;
     rec.kind = job.kind.empty() ? "plan" : job.kind;
@@ -479,6 +530,7 @@ class SqliteStore final : public Store {
     rec.request_json = job.request_json;
     rec.idempotency_key = job.idempotency_key;
     rec.request_hash = job.request_hash;
+    rec.owner = job.owner;
     rec.created_at_ms = job.created_at_ms != 0 ? job.created_at_ms : Now();
     return Write(Sync::kFull, [&](sqlite3* db) -> Result<JobRecord> {
       if (!rec.idempotency_key.empty()) {
@@ -508,13 +560,26 @@ class SqliteStore final : public Store {
                           std::to_string(max_live) + "); retry later");
         }
       }
+      if (max_live_per_owner > 0) {
+        Result<int64_t> mine = ScalarInt(db,
+                                         "SELECT count(*) FROM jobs WHERE owner = ? AND "
+                                         "state IN ('queued', 'running')",
+                                         rec.owner);
+        if (!mine) return tl::unexpected(mine.error());
+        if (*mine >= max_live_per_owner) {
+          return Fail(ErrorCode::kResourceExhausted, "you have " + std::to_string(*mine) +
+                                                         " jobs queued or running (limit " +
+                                                         std::to_string(max_live_per_owner) +
+                                                         " per client); retry when one has ended");
+        }
+      }
       Result<int> inserted =
           Change(db,
                  "INSERT INTO jobs (id, kind, scene_id, graph_id, state, "
-                 "request_json, idempotency_key, request_hash, created_at_ms) "
-                 "VALUES (?, ?, ?, ?, 'queued', ?, ?, ?, ?)",
+                 "request_json, idempotency_key, request_hash, created_at_ms, owner) "
+                 "VALUES (?, ?, ?, ?, 'queued', ?, ?, ?, ?, ?)",
                  rec.id, rec.kind, rec.scene_id, TextOrNull{rec.graph_id}, rec.request_json,
-                 TextOrNull{rec.idempotency_key}, rec.request_hash, rec.created_at_ms);
+                 TextOrNull{rec.idempotency_key}, rec.request_hash, rec.created_at_ms, rec.owner);
       if (!inserted) return tl::unexpected(inserted.error());
       return rec;
     });
@@ -548,9 +613,13 @@ class SqliteStore final : public Store {
   Result<std::optional<JobRecord>> ClaimNextJob() override {
     const int64_t now = Now();
     return Write(Sync::kFull, [&](sqlite3* db) -> Result<std::optional<JobRecord>> {
+      // One owner's many long jobs do not keep the others' waiting: the owner with the fewest
+      // running jobs goes first.
       Result<Statement> next = Query(db,
-                                     "SELECT id FROM jobs WHERE state = 'queued' "
-                                     "ORDER BY created_at_ms, rowid LIMIT 1");
+                                     "SELECT q.id FROM jobs q WHERE q.state = 'queued' "
+                                     "ORDER BY (SELECT count(*) FROM jobs r WHERE r.state = "
+                                     "'running' AND r.owner = q.owner), q.created_at_ms, q.rowid "
+                                     "LIMIT 1");
       if (!next) return tl::unexpected(next.error());
       Result<bool> row = next->Step();
       if (!row) return tl::unexpected(row.error());
@@ -659,7 +728,10 @@ class SqliteStore final : public Store {
             db, "UPDATE jobs SET state = 'cancelled', finished_at_ms = ? WHERE id = ?", now, id));
         return false;
       }
-      DISMANTLE_DB_TRY(Change(db, "UPDATE jobs SET state = 'queued' WHERE id = ?", id));
+      // The attempt was given back, not lost: it does not count against max_attempts.
+      DISMANTLE_DB_TRY(Change(
+          db, "UPDATE jobs SET state = 'queued', attempts = max(attempts - 1, 0) WHERE id = ?",
+          id));
       return true;
     });
   }
@@ -681,6 +753,27 @@ class SqliteStore final : public Store {
   Result<GraphRecord> GetGraph(const std::string& id) override { return LoadGraph(id, true); }
   Result<GraphRecord> GetGraphSummary(const std::string& id) override {
     return LoadGraph(id, false);
+  }
+
+  Result<int64_t> AvailableBytes() override {
+    struct statvfs fs {};
+    if (statvfs(folder_.c_str(), &fs) != 0) {
+      return Fail(ErrorCode::kUnavailable, "cannot read the free space of " + folder_);
+    }
+    int64_t room = static_cast<int64_t>(fs.f_bavail) * static_cast<int64_t>(fs.f_frsize);
+    if (options_.max_bytes > 0) {
+      Result<int64_t> used = Read([](sqlite3* db) -> Result<int64_t> {
+        Result<Statement> stmt = Statement::Prepare(
+            db, "SELECT page_count * page_size FROM pragma_page_count(), pragma_page_size()");
+        if (!stmt) return tl::unexpected(stmt.error());
+        Result<bool> row = stmt->Step();
+        if (!row) return tl::unexpected(row.error());
+        return *row ? stmt->Int64(0) : int64_t{0};
+      });
+      if (!used) return tl::unexpected(used.error());
+      room = std::min(room, std::max<int64_t>(0, options_.max_bytes - *used));
+    }
+    return room;
   }
 
   Result<bool> CheckpointWal() override {
@@ -806,6 +899,7 @@ class SqliteStore final : public Store {
   Sync writer_sync_ = Sync::kFull;
   ReaderPool readers_;
   const int schema_version_;
+  const std::string folder_;  // the database's folder, for its file system's free space
 };
 
 // Pragmas every connection gets.
@@ -902,9 +996,18 @@ Result<std::unique_ptr<Store>> Store::Open(const std::string& path, const StoreO
 
   Result<int> version = Migrate(db);
   if (!version) return tl::unexpected(version.error());
+  if (options.max_bytes > 0) {
+    // SQLite keeps max_page_count at least the current page count.
+    Result<std::string> page = PragmaText(db, "PRAGMA page_size");
+    if (!page) return tl::unexpected(page.error());
+    const int64_t pages = options.max_bytes / std::max<int64_t>(1, std::stoll(*page));
+    DISMANTLE_DB_TRY(Exec(db, ("PRAGMA max_page_count = " + std::to_string(pages)).c_str()));
+  }
 
-  auto store =
-      std::make_unique<SqliteStore>(options, std::move(*lock), std::move(*writer), *version);
+  const std::string folder =
+      parent.empty() ? std::string(".") : std::filesystem::absolute(parent).string();
+  auto store = std::make_unique<SqliteStore>(options, std::move(*lock), std::move(*writer),
+                                             *version, folder);
   // Readers open after the migrations: they see the schema, and WAL's -shm file exists.
   for (int i = 0; i < options.reader_connections; ++i) {
     Result<ConnectionPtr> reader = OpenConnection(path, SQLITE_OPEN_READONLY | SQLITE_OPEN_NOMUTEX);

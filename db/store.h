@@ -43,6 +43,8 @@ struct SceneRecord {
   int bodies = 0;
   std::string json;  ///< the normalised scene document, as returned to clients
   int64_t created_at_ms = 0;
+  /// The meshes the scene names (PutScene records them; other reads leave this empty).
+  std::vector<std::string> mesh_ids;
 };
 
 /// A demonstration: body ids in assembly order.
@@ -82,6 +84,7 @@ struct JobRecord {
   int64_t started_at_ms = 0;   ///< 0 if never started
   int64_t finished_at_ms = 0;  ///< 0 if not final
   bool cancel_requested = false;
+  std::string owner;  ///< who queued it ("token:<name>", "addr:<ip>"; "" for older rows)
 };
 
 /// A stored graph: its nodes (mask + how decided) in insertion order, compactly.
@@ -121,6 +124,9 @@ struct StoreOptions {
   int max_attempts = 3;        ///< a job started this many times and lost again is failed
   int busy_timeout_ms = 5000;  ///< SQLite busy timeout
   int reader_connections = 4;  ///< read-only connections for concurrent reads (1..64)
+  /// The database may grow to this many bytes (writes beyond fail: kInsufficientStorage);
+  /// 0 for no limit but the disk's.
+  int64_t max_bytes = 0;
   /// The clock for timestamps the store sets itself (claims, finishes); NowMs when empty.
   std::function<int64_t()> now_ms;
 };
@@ -152,6 +158,8 @@ class Store {
   virtual Result<bool> PutMesh(const MeshRecord& mesh) = 0;
   /// Errors: kNotFound.
   virtual Result<MeshRecord> GetMesh(const std::string& id) = 0;
+  /// Deletes a mesh. Errors: kNotFound; kFailedPrecondition while a scene names it.
+  virtual Result<bool> DeleteMesh(const std::string& id) = 0;
 
   // Scenes. Ids are made by the caller (random, unique).
   /// Inserts a scene; returns true. Errors: kAlreadyExists if the id is taken.
@@ -161,8 +169,9 @@ class Store {
   /// Newest first; `page_token` "" for the first page. Items carry no `json` (summary only).
   /// Errors: kInvalidArgument for a malformed token.
   virtual Result<Page<SceneRecord>> ListScenes(int page_size, const std::string& page_token) = 0;
-  /// Deletes a scene and, in the same transaction, its demonstrations, final jobs and graphs.
-  /// Errors: kNotFound; kFailedPrecondition if one of its jobs is queued or running.
+  /// Deletes a scene and, in the same transaction, its demonstrations, final jobs, graphs and
+  /// the meshes it named that no other scene names. Errors: kNotFound; kFailedPrecondition if
+  /// one of its jobs is queued or running.
   virtual Result<bool> DeleteScene(const std::string& id) = 0;
 
   // Demonstrations. Errors: kNotFound when the scene does not exist; kAlreadyExists if the id
@@ -178,15 +187,17 @@ class Store {
   /// ignored. If `idempotency_key` is set and a job with that key exists, nothing is inserted:
   /// returns the existing job (its id differs from a proposed `job.id`; the caller compares
   /// request_hash). Errors: kNotFound (scene, or `graph_id` when set), kResourceExhausted when
-  /// `max_live` jobs are already queued or running (0 = no limit), kAlreadyExists if `job.id`
-  /// is taken.
-  virtual Result<JobRecord> EnqueueJob(const JobRecord& job, int max_live = 0) = 0;
+  /// `max_live` jobs are already queued or running (0 = no limit) or `max_live_per_owner` of
+  /// `job.owner`'s are, kAlreadyExists if `job.id` is taken.
+  virtual Result<JobRecord> EnqueueJob(const JobRecord& job, int max_live = 0,
+                                       int max_live_per_owner = 0) = 0;
   /// Errors: kNotFound.
   virtual Result<JobRecord> GetJob(const std::string& id) = 0;
   /// Newest first, optionally of one scene ("" = all). Errors: kInvalidArgument (token).
   virtual Result<Page<JobRecord>> ListJobs(const std::string& scene_id, int page_size,
                                            const std::string& page_token) = 0;
-  /// The oldest queued job becomes running (attempts + 1, started_at set); nullopt if none.
+  /// A queued job becomes running (attempts + 1, started_at set); nullopt if none. Fair among
+  /// owners: the oldest job of the owner with the fewest running jobs.
   /// Durable (synchronous=FULL), so a job lost in a crash is counted as an attempt.
   virtual Result<std::optional<JobRecord>> ClaimNextJob() = 0;
   /// Stores the last progress of a running job (cheap; synchronous=NORMAL: survives a process
@@ -210,7 +221,8 @@ class Store {
                                  const std::string& summary_json, const std::string& result_json,
                                  const std::string& error_json,
                                  const std::optional<GraphRecord>& graph) = 0;
-  /// Puts a running job back in the queue (graceful shutdown); attempts are kept. Returns true
+  /// Puts a running job back in the queue (graceful shutdown); the attempt is given back
+  /// (attempts - 1), so graceful restarts never fail a job as lost. Returns true
   /// if requeued, false if it became cancelled instead because its cancel had been requested.
   /// Errors: kNotFound; kFailedPrecondition if the job is not running.
   virtual Result<bool> RequeueJob(const std::string& id) = 0;
@@ -233,6 +245,9 @@ class Store {
                                         const StoredGeometry& geometry) = 0;
 
   // Maintenance.
+  /// Bytes a write may still add: the free space of the database's file system, and at most
+  /// what StoreOptions::max_bytes leaves. Errors: kUnavailable when it cannot be read.
+  virtual Result<int64_t> AvailableBytes() = 0;
   /// Checkpoints the WAL into the database and truncates it (call when idle). Returns false if
   /// readers kept it from completing (try again later).
   virtual Result<bool> CheckpointWal() = 0;

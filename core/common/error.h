@@ -22,6 +22,7 @@ enum class ErrorCode {
   kUnimplemented,
   kInternal,
   kUnavailable,
+  kInsufficientStorage,  ///< the disk (or the database's size limit) has no room for a write
 };
 
 /// Returns a stable lower-case name for `code` ("invalid_argument", ...).

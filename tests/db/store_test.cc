@@ -80,14 +80,14 @@ class StoreTest : public ::testing::Test {
   std::unique_ptr<Store> dut_;
 };
 
-// Open creates the folder, enables WAL and applies migrations 1 and 2 (scene_geometry);
-// reopening keeps the version.
+// Open creates the folder, enables WAL and applies migrations 1 to 3 (scene_geometry,
+// scene_meshes and job owners); reopening keeps the version.
 TEST_F(StoreTest, OpenAppliesSchemaAndWal) {
-  EXPECT_EQ(dut_->schema_version(), 2);
+  EXPECT_EQ(dut_->schema_version(), 3);
   EXPECT_EQ(RawQuery(path(), "PRAGMA journal_mode"), "wal");
-  EXPECT_EQ(RawQuery(path(), "PRAGMA user_version"), "2");
+  EXPECT_EQ(RawQuery(path(), "PRAGMA user_version"), "3");
   Reopen();
-  EXPECT_EQ(dut_->schema_version(), 2);
+  EXPECT_EQ(dut_->schema_version(), 3);
   DB_ASSERT_OK_AND_ASSIGN(check, dut_->IntegrityCheck());
   EXPECT_EQ(check, "ok");
   DB_ASSERT_OK_AND_ASSIGN(checkpointed, dut_->CheckpointWal());
@@ -95,20 +95,49 @@ TEST_F(StoreTest, OpenAppliesSchemaAndWal) {
 }
 
 // A database of schema 1 (before scene_geometry) keeps its scenes and gains the table.
-TEST_F(StoreTest, SchemaOneMigratesToTwo) {
+// Turns the database back into schema 2 (no scene_meshes, no jobs.owner), or 1 (no
+// scene_geometry either), as an older binary left it.
+void Downgrade(const std::string& path, int version) {
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
+  std::string sql =
+      "DROP TABLE scene_meshes; DROP INDEX jobs_by_owner; ALTER TABLE jobs DROP COLUMN owner;";
+  if (version == 1) sql += "DROP TABLE scene_geometry;";
+  sql += "PRAGMA user_version = " + std::to_string(version);
+  char* error = nullptr;
+  EXPECT_EQ(sqlite3_exec(db, sql.c_str(), nullptr, nullptr, &error), SQLITE_OK)
+      << (error ? error : "");
+  sqlite3_free(error);
+  sqlite3_close(db);
+}
+
+TEST_F(StoreTest, SchemaOneMigratesToTheLatest) {
   DB_ASSERT_OK(dut_->PutScene(MakeScene("s1")));
   dut_.reset();
-  sqlite3* db = nullptr;
-  ASSERT_EQ(sqlite3_open(path().c_str(), &db), SQLITE_OK);
-  ASSERT_EQ(sqlite3_exec(db, "DROP TABLE scene_geometry; PRAGMA user_version = 1", nullptr, nullptr,
-                         nullptr),
-            SQLITE_OK);
-  sqlite3_close(db);
+  Downgrade(path(), 1);
   Reopen();
-  EXPECT_EQ(dut_->schema_version(), 2);
+  EXPECT_EQ(dut_->schema_version(), 3);
   DB_ASSERT_OK(dut_->GetScene("s1"));
   DB_ASSERT_OK_AND_ASSIGN(put, dut_->PutSceneGeometry("s1", "k", StoredGeometry{1, "bytes"}));
   EXPECT_TRUE(put);
+}
+
+// Migration 3 finds which stored scenes name which meshes from their documents, so a mesh an
+// older scene names cannot be deleted, and it goes with that scene.
+TEST_F(StoreTest, SchemaTwoLearnsWhichScenesNameWhichMeshes) {
+  const std::string mesh_id(64, 'a');
+  DB_ASSERT_OK(dut_->PutMesh(MeshRecord{mesh_id, "obj", "v 0 0 0\n", 0, 0.0, false, 0}));
+  SceneRecord scene = MakeScene("s1");
+  scene.json = R"({"bodies":[{"shape":{"type":"mesh","mesh":")" + mesh_id + R"("}}]})";
+  DB_ASSERT_OK(dut_->PutScene(scene));
+  dut_.reset();
+  Downgrade(path(), 2);
+  Reopen();
+  EXPECT_EQ(dut_->schema_version(), 3);
+  EXPECT_EQ(RawQuery(path(), "SELECT count(*) FROM scene_meshes WHERE scene_id = 's1'"), "1");
+  EXPECT_EQ(dut_->DeleteMesh(mesh_id).error().code, ErrorCode::kFailedPrecondition);
+  DB_ASSERT_OK(dut_->DeleteScene("s1"));
+  EXPECT_EQ(dut_->GetMesh(mesh_id).error().code, ErrorCode::kNotFound);
 }
 
 // Scene geometry rows: absent until put, replaced by a second put, refused for a missing
@@ -551,18 +580,27 @@ TEST_F(StoreTest, Progress) {
   DB_ASSERT_OK(dut_->EnqueueJob(MakeJob("s1")));
 }
 
-// A graceful shutdown puts running jobs back with their attempts, or ends cancelled ones.
+// A graceful shutdown puts running jobs back and gives their attempt back (a requeue is no
+// crash: it must not spend the crash budget), or ends cancelled ones.
 TEST_F(StoreTest, Requeue) {
   AddScene("s1");
   const JobRecord job = StartJob("s1");
+  EXPECT_EQ(job.attempts, 1);
   DB_ASSERT_OK_AND_ASSIGN(requeued, dut_->RequeueJob(job.id));
   EXPECT_TRUE(requeued);
   DB_ASSERT_OK_AND_ASSIGN(back, dut_->GetJob(job.id));
   EXPECT_EQ(back.state, JobState::kQueued);
-  EXPECT_EQ(back.attempts, 1);
+  EXPECT_EQ(back.attempts, 0);
   EXPECT_EQ(dut_->RequeueJob(job.id).error().code, ErrorCode::kFailedPrecondition);
+  // Requeued as often as the budget allows and more, it still runs.
+  for (int i = 0; i < 3; ++i) {
+    DB_ASSERT_OK_AND_ASSIGN(claimed, dut_->ClaimNextJob());
+    ASSERT_TRUE(claimed.has_value());
+    EXPECT_EQ(claimed->attempts, 1);
+    DB_ASSERT_OK(dut_->RequeueJob(job.id));
+  }
   DB_ASSERT_OK_AND_ASSIGN(again, dut_->ClaimNextJob());
-  EXPECT_EQ((*again).attempts, 2);
+  EXPECT_EQ((*again).attempts, 1);
   DB_ASSERT_OK(dut_->RequestCancel(job.id));
   DB_ASSERT_OK_AND_ASSIGN(requeued_cancelled, dut_->RequeueJob(job.id));
   EXPECT_FALSE(requeued_cancelled);
