@@ -104,7 +104,8 @@ bool Measure(const fcl::CollisionObjectd& a, const fcl::CollisionObjectd& b, dou
 
 }  // namespace
 
-Result<ContactGraph> BuildContactGraph(const Scene& scene, const ContactGraphOptions& options) {
+Result<ContactGraph> BuildContactGraph(const Scene& scene, const ContactGraphOptions& options,
+                                       const CancelToken& cancel) {
   const size_t n = scene.bodies.size();
   if (n > static_cast<size_t>(kMaxBodies)) {
     return Fail(ErrorCode::kInvalidArgument,
@@ -163,6 +164,12 @@ Result<ContactGraph> BuildContactGraph(const Scene& scene, const ContactGraphOpt
         for (const WorldObject& oa : bodies[i].objects) {
           for (const WorldObject& ob : bodies[j].objects) {
             if (!BoxesOverlap(oa.lo, oa.hi, ob.lo, ob.hi, tolerance)) continue;
+            if (cancel.cancelled()) {
+              return cancel.expired()
+                         ? Fail(ErrorCode::kDeadlineExceeded,
+                                "the contact graph was not done within the time allowed")
+                         : Fail(ErrorCode::kCancelled, "the contact graph was cancelled");
+            }
             ContactPair pair;
             if (!Measure(*oa.object, *ob.object, tolerance, &pair)) continue;
             if (!touching || pair.distance < best.distance) best = pair;

@@ -7,6 +7,7 @@
 
 #include <Eigen/Core>
 
+#include "core/common/cancel.h"
 #include "core/common/error.h"
 #include "core/scene/scene.h"
 
@@ -36,8 +37,11 @@ struct ContactGraphOptions {
   double tolerance = 0.0;
 };
 
-/// Builds the contact graph of a validated scene. Errors: kInternal if FCL fails.
-Result<ContactGraph> BuildContactGraph(const Scene& scene, const ContactGraphOptions& options = {});
+/// Builds the contact graph of a validated scene. `cancel` is polled between distance queries
+/// (64 bodies of 64 overlapping parts are 8 million of them). Errors: kDeadlineExceeded or
+/// kCancelled when `cancel` stops it (its deadline, or a Cancel()); kInternal if FCL fails.
+Result<ContactGraph> BuildContactGraph(const Scene& scene, const ContactGraphOptions& options = {},
+                                       const CancelToken& cancel = CancelToken());
 
 /// The clusters of configuration `mask`: connected components of the adjacency restricted to the
 /// non-fixed bodies in `mask` (fixed bodies and the ground join no cluster). Sorted by lowest bit.

@@ -19,6 +19,8 @@ struct MotionRequest {
   uint32_t seed = 1;
   int threads = 0;            ///< 0: the process's default
   double time_limit_s = 5.0;  ///< RRT budget per removal
+  /// Budget of the whole job (all removals); the job fails when it runs out.
+  double total_time_limit_s = 600.0;
 };
 
 /// The removal options of a request (the rest at their defaults).

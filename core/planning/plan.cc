@@ -36,6 +36,13 @@ GeometryOptions PlanGeometryOptions(const PlanRequest& request) {
   return options;
 }
 
+CancelToken PreparationToken(const PlanRequest& request, const CancelToken& cancel) {
+  if (!(request.time_limit_s > 0.0)) return cancel;
+  return cancel.WithDeadline(CancelToken::Clock::now() +
+                             std::chrono::duration_cast<CancelToken::Clock::duration>(
+                                 std::chrono::duration<double>(request.time_limit_s)));
+}
+
 StabilityFn MakeStabilityFn(const Scene& scene, std::shared_ptr<const SceneGeometry> geometry,
                             const StabilityOptions& options,
                             std::shared_ptr<std::atomic<int64_t>> decided_by_statics) {
@@ -65,7 +72,7 @@ Result<PlanResult> RunPlan(const Scene& scene, std::shared_ptr<const SceneGeomet
     std::fprintf(stderr, "RunPlan: geometry does not belong to the scene\n");
     std::abort();
   }
-  auto contacts = BuildContactGraph(scene);
+  auto contacts = BuildContactGraph(scene, {}, PreparationToken(request, cancel));
   if (!contacts) return tl::unexpected(contacts.error());
   PlanInput input;
   input.root = scene.MovableMask();
@@ -88,9 +95,9 @@ namespace {
 // Runs `search` on a GoalInput wired like the graph's.
 template <class Search>
 auto WithGoalInput(const Scene& scene, std::shared_ptr<const SceneGeometry> geometry,
-                   const PlanRequest& request, Search&& search)
+                   const PlanRequest& request, const CancelToken& cancel, Search&& search)
     -> decltype(search(std::declval<GoalInput&>())) {
-  auto contacts = BuildContactGraph(scene);
+  auto contacts = BuildContactGraph(scene, {}, PreparationToken(request, cancel));
   if (!contacts) return tl::unexpected(contacts.error());
   GoalInput input;
   input.scene = &scene;
@@ -178,7 +185,7 @@ Result<RemovableResult> RunRemovable(const Scene& scene,
                                      std::shared_ptr<const SceneGeometry> geometry,
                                      const PlanRequest& request, TaskRunner& runner,
                                      const ProgressFn& progress, const CancelToken& cancel) {
-  return WithGoalInput(scene, std::move(geometry), request, [&](GoalInput& input) {
+  return WithGoalInput(scene, std::move(geometry), request, cancel, [&](GoalInput& input) {
     return FindRemovable(input, request.from, runner, progress, cancel);
   });
 }
@@ -187,7 +194,7 @@ Result<SequenceResult> RunSequence(const Scene& scene,
                                    std::shared_ptr<const SceneGeometry> geometry,
                                    const PlanRequest& request, TaskRunner& runner,
                                    const ProgressFn& progress, const CancelToken& cancel) {
-  return WithGoalInput(scene, std::move(geometry), request,
+  return WithGoalInput(scene, std::move(geometry), request, cancel,
                        [&](GoalInput& input) -> Result<SequenceResult> {
                          auto memo = WireMotions(scene, request, runner, &input);
                          if (!memo) return tl::unexpected(memo.error());
@@ -203,7 +210,7 @@ Result<FreeResult> RunFree(const Scene& scene, std::shared_ptr<const SceneGeomet
                            const PlanRequest& request, TaskRunner& runner,
                            const ProgressFn& progress, const CancelToken& cancel) {
   return WithGoalInput(
-      scene, std::move(geometry), request, [&](GoalInput& input) -> Result<FreeResult> {
+      scene, std::move(geometry), request, cancel, [&](GoalInput& input) -> Result<FreeResult> {
         auto memo = WireMotions(scene, request, runner, &input);
         if (!memo) return tl::unexpected(memo.error());
         auto result = FindFewestRemovals(input, request.target, runner, progress, cancel);

@@ -55,6 +55,10 @@ struct PlanRequest {
 /// The options the contact geometry of a plan with `request` is built with.
 GeometryOptions PlanGeometryOptions(const PlanRequest& request);
 
+/// The token that bounds a plan's preparation (its contact graph): `cancel` with the request's
+/// time limit as a deadline.
+CancelToken PreparationToken(const PlanRequest& request, const CancelToken& cancel);
+
 /// The stability check as a search's StabilityFn: CheckStability on `geometry`, its verdict.
 /// `decided_by_statics`, if given, counts the checks the static-equilibrium certificate decided.
 StabilityFn MakeStabilityFn(const Scene& scene, std::shared_ptr<const SceneGeometry> geometry,

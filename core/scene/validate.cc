@@ -1,11 +1,14 @@
 #include "core/scene/validate.h"
 
+#include <algorithm>
 #include <cmath>
 #include <optional>
 #include <sstream>
 #include <string>
+#include <type_traits>
 #include <unordered_map>
 #include <unordered_set>
+#include <variant>
 
 #include <Eigen/Eigenvalues>
 
@@ -318,6 +321,53 @@ class Checker {
   int64_t scene_triangles_ = 0;
 };
 
+// The farthest any point of `shape` (posed by X_BS in the body frame) is from `c_B`.
+double FarthestFrom(const PrimitiveShape& shape, const Pose& X_BS, const Eigen::Vector3d& c_B) {
+  double r = 0.0;
+  auto corners = [&](const Eigen::Vector3d& half) {
+    for (int k = 0; k < 8; ++k) {
+      const Eigen::Vector3d corner((k & 1) ? half.x() : -half.x(), (k & 2) ? half.y() : -half.y(),
+                                   (k & 4) ? half.z() : -half.z());
+      r = std::max(r, (X_BS * corner - c_B).norm());
+    }
+  };
+  std::visit(
+      [&](const auto& s) {
+        using S = std::decay_t<decltype(s)>;
+        if constexpr (std::is_same_v<S, BoxShape>) {
+          corners(0.5 * s.size);
+        } else if constexpr (std::is_same_v<S, SphereShape>) {
+          r = (X_BS.p - c_B).norm() + s.radius;
+        } else if constexpr (std::is_same_v<S, CylinderShape>) {
+          corners(Eigen::Vector3d(s.radius, s.radius, 0.5 * s.length));
+        } else if (s.mesh) {
+          for (const Eigen::Vector3d& v : s.mesh->vertices)
+            r = std::max(r, (X_BS * v - c_B).norm());
+        }
+      },
+      shape);
+  return r;
+}
+
+double FarthestFrom(const Shape& shape, const Eigen::Vector3d& c_B) {
+  if (const auto* compound = std::get_if<CompoundShape>(&shape)) {
+    double r = 0.0;
+    for (const CompoundPart& part : compound->parts)
+      r = std::max(r, FarthestFrom(part.shape, part.X_BP, c_B));
+    return r;
+  }
+  return std::visit(
+      [&](const auto& s) -> double {
+        using S = std::decay_t<decltype(s)>;
+        if constexpr (std::is_same_v<S, CompoundShape>) {
+          return 0.0;
+        } else {
+          return FarthestFrom(PrimitiveShape(s), Pose(), c_B);
+        }
+      },
+      shape);
+}
+
 void CheckFriction(Checker& c, double friction, const std::string& pointer) {
   if (!c.Finite(friction, pointer)) return;
   if (friction < 0.0 || friction > kMaxFriction) {
@@ -387,6 +437,19 @@ bool CheckBody(Checker& c, Body& body, const std::string& ptr) {
     mp.I_Bcm = *body.inertia;
     // Without a closed shape there is no centroid to fall back on: the body origin is used.
     if (volume) mp.p_BoBcm = volume->p_BoBcm;
+    // No mass inside the shape has a moment above m r^2, r the farthest the shape reaches from
+    // the centre of mass: 1e308 on a 1 kg box of 0.1 m is a typo, and it made a garbage verdict.
+    const Eigen::Vector3d com = body.p_BoBcm ? *body.p_BoBcm : mp.p_BoBcm;
+    const double r = FarthestFrom(body.shape, com);
+    const double bound = mp.mass * r * r * (1.0 + kInertiaSlop);
+    const double largest = mp.I_Bcm.diagonal().maxCoeff();
+    if (r > 0.0 && largest > bound) {
+      c.Add(ptr + "/inertia", "a principal moment of " + Num(largest) + " kg m^2 is more than a " +
+                                  Num(mp.mass) +
+                                  " kg body of this shape can have (at most m r^2 = " + Num(bound) +
+                                  " kg m^2, r = " + Num(r) + " m from its centre of mass)");
+      return false;
+    }
   } else {
     // Explicit mass only: the shape's inertia, scaled to that mass (uniform density).
     mp = ScaleByDensity(*volume, *body.mass / volume->mass);

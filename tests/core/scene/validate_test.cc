@@ -78,10 +78,10 @@ TEST(ValidateSceneTest, OpenMeshNeedsExplicitInertia) {
   Result<Scene> rejected = ValidateScene(scene);
   EXPECT_EQ(Pointers(rejected), std::vector<std::string>{"/bodies/0/shape"});
   scene.bodies[0].mass = 1.0;
-  scene.bodies[0].inertia = Eigen::Vector3d(0.01, 0.01, 0.01).asDiagonal().toDenseMatrix();
+  scene.bodies[0].inertia = Eigen::Vector3d(0.002, 0.002, 0.002).asDiagonal().toDenseMatrix();
   Result<Scene> dut = ValidateScene(scene);
   ASSERT_TRUE(dut) << dut.error().ToString();
-  EXPECT_EQ(dut->bodies[0].mass_properties.I_Bcm(1, 1), 0.01);
+  EXPECT_EQ(dut->bodies[0].mass_properties.I_Bcm(1, 1), 0.002);
   EXPECT_EQ(dut->bodies[0].mass_properties.p_BoBcm, Eigen::Vector3d::Zero());
 }
 
@@ -150,22 +150,39 @@ TEST(ValidateSceneTest, CollectsEveryViolation) {
 TEST(ValidateSceneTest, ChecksExplicitInertia) {
   Scene scene = TwoBoxes();
   scene.bodies[0].mass = 1.0;
-  Eigen::Matrix3d I = Eigen::Vector3d(1, 1, 2).asDiagonal();  // 1 + 1 >= 2: fine
+  // Moments in 0.01 kg m^2: a 1 kg box of 0.1 x 0.2 x 0.3 m has at most m r^2 = 0.035.
+  Eigen::Matrix3d I = 0.01 * Eigen::Vector3d(1, 1, 2).asDiagonal().toDenseMatrix();  // fine
   scene.bodies[0].inertia = I;
   EXPECT_TRUE(ValidateScene(scene));
-  I(2, 2) = 2.1;
+  I(2, 2) = 0.021;
   scene.bodies[0].inertia = I;
   EXPECT_EQ(Pointers(ValidateScene(scene)), std::vector<std::string>{"/bodies/0/inertia"});
-  I = Eigen::Vector3d(1, 1, 1).asDiagonal();
-  I(0, 1) = I(1, 0) = 1.5;  // eigenvalues -0.5, 1, 2.5
+  I = 0.01 * Eigen::Vector3d(1, 1, 1).asDiagonal().toDenseMatrix();
+  I(0, 1) = I(1, 0) = 0.015;  // eigenvalues -0.005, 0.01, 0.025
   scene.bodies[0].inertia = I;
   EXPECT_EQ(Pointers(ValidateScene(scene)), std::vector<std::string>{"/bodies/0/inertia"});
-  I(0, 1) = 0.2;  // asymmetric
+  I(0, 1) = 0.002;  // asymmetric
   scene.bodies[0].inertia = I;
   EXPECT_EQ(Pointers(ValidateScene(scene)), std::vector<std::string>{"/bodies/0/inertia"});
-  I = Eigen::Vector3d(1, 0, 1).asDiagonal();
+  I = 0.01 * Eigen::Vector3d(1, 0, 1).asDiagonal().toDenseMatrix();
   scene.bodies[0].inertia = I;
   EXPECT_EQ(Pointers(ValidateScene(scene)), std::vector<std::string>{"/bodies/0/inertia/1"});
+}
+
+// No mass inside a shape has a moment above m r^2 (r: the farthest the shape reaches from the
+// centre of mass). 1e308 on a 1 kg box was accepted and gave a garbage verdict.
+TEST(ValidateSceneTest, ExplicitInertiaIsBoundedByTheShape) {
+  Scene scene = TwoBoxes();
+  scene.bodies[0].mass = 1.0;
+  scene.bodies[0].inertia = 1e308 * Eigen::Vector3d(1, 1, 1).asDiagonal().toDenseMatrix();
+  Result<Scene> dut = ValidateScene(scene);
+  ASSERT_EQ(Pointers(dut), std::vector<std::string>{"/bodies/0/inertia"});
+  EXPECT_NE(dut.error().violations[0].detail.find("m r^2"), std::string::npos);
+  // A point mass at the farthest corner is the bound: r^2 = 0.05^2 + 0.1^2 + 0.15^2 = 0.035.
+  scene.bodies[0].inertia = 0.0349 * Eigen::Vector3d(1, 1, 1).asDiagonal().toDenseMatrix();
+  EXPECT_TRUE(ValidateScene(scene));
+  scene.bodies[0].inertia = 0.0351 * Eigen::Vector3d(1, 1, 1).asDiagonal().toDenseMatrix();
+  EXPECT_FALSE(ValidateScene(scene));
 }
 
 // The mass ratio is checked among moving bodies only.
