@@ -16,6 +16,7 @@ option(DISMANTLE_BUILD_BENCH "Build the benchmarks" ON)
 
 include(cmake/Dependencies.cmake)
 include(cmake/Warnings.cmake)
+include(cmake/Fuzz.cmake)  # -DDISMANTLE_FUZZ=ON: libFuzzer targets (tests/fuzz), clang only
 
 # --- core: scene model, geometry (FCL), pure C++20 ------------------------------------------
 file(GLOB DISMANTLE_CORE_SOURCES CONFIGURE_DEPENDS
@@ -74,7 +75,7 @@ add_library(dismantle_api STATIC ${DISMANTLE_API_SOURCES} ${DISMANTLE_OPENAPI_CC
 add_library(dismantle::api ALIAS dismantle_api)
 target_link_libraries(dismantle_api
   PUBLIC dismantle_core dismantle_physics dismantle_motion dismantle_planning dismantle_db
-  PRIVATE nlohmann_json::nlohmann_json dismantle_warnings)
+  PRIVATE nlohmann_json::nlohmann_json OpenSSL::Crypto dismantle_warnings)
 
 # --- db: the SQLite store (schema, jobs, graphs), no JSON, no HTTP ---------------------------
 file(GLOB DISMANTLE_DB_SOURCES CONFIGURE_DEPENDS db/*.cc)

@@ -63,6 +63,7 @@ int HttpStatus(ErrorCode code) {
     case ErrorCode::kDeadlineExceeded: return 504;
     case ErrorCode::kUnimplemented: return 501;
     case ErrorCode::kUnavailable: return 503;
+    case ErrorCode::kInsufficientStorage: return 507;
     case ErrorCode::kInternal: return 500;
   }
   return 500;
@@ -89,6 +90,7 @@ Slug SlugOf(int status) {
     case 501: return {"not-implemented", "Not implemented"};
     case 503: return {"unavailable", "Service unavailable"};
     case 504: return {"timeout", "Timed out"};
+    case 507: return {"insufficient-storage", "Insufficient storage"};
     default: return {"internal", "Internal server error"};
   }
 }

@@ -24,6 +24,11 @@ struct HttpRequest {
   std::multimap<std::string, std::string> headers;  ///< names lower-case
   std::string body;
   std::string remote_addr;
+  /// Who sent it: "token:<name>" or "addr:<address>" (api/admission.h).
+  std::string principal;
+  /// True once the client has closed its connection (set by the server's adapter; empty in
+  /// tests). Long handlers poll it (api/heavy_work.h) to stop work nobody will read.
+  std::function<bool()> client_gone;
 
   /// First query value of `name`, or nullptr.
   const std::string* Query(const std::string& name) const;

@@ -46,6 +46,12 @@ Result<MotionRequest> ParseMotionRequest(std::string_view json_text, int max_thr
       } else {
         request.threads = value.get<int>();
       }
+    } else if (key == "total_time_limit_s") {
+      if (!value.is_number() || !(value.get<double>() > 0.0) || value.get<double>() > 3600.0) {
+        bad.push_back({pointer, "must be a number > 0 and <= 3600 (seconds for the whole job)"});
+      } else {
+        request.total_time_limit_s = value.get<double>();
+      }
     } else if (key == "time_limit_s") {
       if (!value.is_number() || !(value.get<double>() > 0.0) || value.get<double>() > 600.0) {
         bad.push_back({pointer, "must be a number > 0 and <= 600 (seconds of RRT per body)"});
@@ -63,7 +69,8 @@ Result<MotionRequest> ParseMotionRequest(std::string_view json_text, int max_thr
 std::string MotionRequestToJson(const MotionRequest& request) {
   json j{{"sequence", request.sequence},
          {"seed", request.seed},
-         {"time_limit_s", request.time_limit_s}};
+         {"time_limit_s", request.time_limit_s},
+         {"total_time_limit_s", request.total_time_limit_s}};
   if (request.threads > 0) j["threads"] = request.threads;
   return j.dump();
 }

@@ -6,8 +6,11 @@
 #include <ctime>
 #include <map>
 #include <memory>
+#include <set>
 #include <thread>
+#include <type_traits>
 #include <unordered_map>
+#include <variant>
 
 #include <nlohmann/json.hpp>
 
@@ -30,6 +33,11 @@ constexpr int kDefaultPageSize = 50;
 constexpr int kMaxPageSize = 1000;
 // A constrained sequence listing scans at most this many ranks per page.
 constexpr uint64_t kMaxConstrainedScan = 200000;
+// A constrained page stops scanning after this long too (the token resumes the scan): 200,000
+// ranks took 5.8 s on a large graph.
+constexpr double kConstrainedPageSeconds = 0.25;
+// Contact graph answers kept in memory (each at most 2,016 pairs).
+constexpr size_t kContactAnswersKept = 32;
 
 std::string Rfc3339(int64_t ms) {
   if (ms <= 0) return "";
@@ -240,7 +248,8 @@ Service::Service(db::Store& store, JobControl& jobs, ServiceLimits limits, Metri
       jobs_(jobs),
       limits_(std::move(limits)),
       metrics_(metrics),
-      geometry_(geometry) {}
+      geometry_(geometry),
+      heavy_(limits_.heavy) {}
 
 Service::~Service() = default;
 
@@ -253,6 +262,7 @@ void Service::Register(Router& router) {
   router.Add("POST", "/v1/meshes", bind(&Service::PostMesh));
   router.Add("GET", "/v1/meshes/{id}", bind(&Service::GetMesh));
   router.Add("GET", "/v1/meshes/{id}/data", bind(&Service::GetMeshData));
+  router.Add("DELETE", "/v1/meshes/{id}", bind(&Service::DeleteMesh));
   router.Add("POST", "/v1/scenes", bind(&Service::PostScene));
   router.Add("GET", "/v1/scenes", bind(&Service::ListScenes));
   router.Add("GET", "/v1/scenes/{id}", bind(&Service::GetScene));
@@ -322,6 +332,7 @@ HttpResponse Service::PostMesh(const HttpRequest& req) {
   record.volume = report->signed_volume;
   record.watertight = report->watertight;
   record.created_at_ms = db::NowMs();
+  if (auto full = NoRoomFor(record.data.size())) return *full;
   auto added = store_.PutMesh(record);
   if (!added) return Problem(added.error());
   auto stored = store_.GetMesh(record.id);
@@ -338,6 +349,15 @@ HttpResponse Service::GetMesh(const HttpRequest& req) {
   return Json(200, MeshToJson(*mesh, -1).dump());
 }
 
+HttpResponse Service::DeleteMesh(const HttpRequest& req) {
+  auto deleted = store_.DeleteMesh(req.params[0]);
+  if (!deleted) return Problem(deleted.error());
+  HttpResponse r;
+  r.status = 204;
+  r.content_type.clear();
+  return r;
+}
+
 HttpResponse Service::GetMeshData(const HttpRequest& req) {
   auto mesh = store_.GetMesh(req.params[0]);
   if (!mesh) return Problem(mesh.error());
@@ -350,6 +370,33 @@ HttpResponse Service::GetMeshData(const HttpRequest& req) {
 }
 
 // --- scenes ---------------------------------------------------------------------------------
+
+namespace {
+
+// The stored meshes a scene names, each once.
+std::vector<std::string> NamedMeshes(const Scene& scene) {
+  std::set<std::string> ids;
+  auto add = [&](const auto& shape) {
+    if constexpr (std::is_same_v<std::decay_t<decltype(shape)>, MeshShape>) {
+      if (!shape.mesh_id.empty()) ids.insert(shape.mesh_id);
+    }
+  };
+  for (const Body& body : scene.bodies) {
+    std::visit(
+        [&](const auto& shape) {
+          if constexpr (std::is_same_v<std::decay_t<decltype(shape)>, CompoundShape>) {
+            for (const CompoundPart& part : shape.parts)
+              std::visit(add, part.shape);
+          } else {
+            add(shape);
+          }
+        },
+        body.shape);
+  }
+  return {ids.begin(), ids.end()};
+}
+
+}  // namespace
 
 HttpResponse Service::PostScene(const HttpRequest& req) {
   auto scene = ParseScene(req.body, StoreMeshResolver(store_), limits_.scene);
@@ -364,6 +411,8 @@ HttpResponse Service::PostScene(const HttpRequest& req) {
   record.bodies = static_cast<int>(scene->bodies.size());
   record.json = SceneToJson(*scene);
   record.created_at_ms = db::NowMs();
+  record.mesh_ids = NamedMeshes(*scene);
+  if (auto full = NoRoomFor(record.json.size())) return *full;
   auto put = store_.PutScene(record);
   if (!put) return Problem(put.error());
   // Demonstrations given inside the scene become stored demonstrations, in order.
@@ -412,6 +461,9 @@ HttpResponse Service::GetScene(const HttpRequest& req) {
 }
 
 HttpResponse Service::DeleteScene(const HttpRequest& req) {
+  // No graph of the scene is being loaded meanwhile: one read before the delete would be
+  // cached after the eviction below and outlive its scene.
+  std::lock_guard<std::mutex> loading(load_mu_);
   auto done = store_.DeleteScene(req.params[0]);
   if (!done) return Problem(done.error());
   {
@@ -423,6 +475,12 @@ HttpResponse Service::DeleteScene(const HttpRequest& req) {
   }
   // So is its prepared geometry (the stored rows went with the scene's row).
   if (geometry_ != nullptr) geometry_->Evict(req.params[0]);
+  {
+    std::lock_guard<std::mutex> lock(contacts_mu_);
+    contacts_.remove_if([&](const auto& entry) {
+      return entry.first == req.params[0];
+    });
+  }
   HttpResponse r;
   r.status = 204;
   r.content_type.clear();
@@ -434,11 +492,46 @@ HttpResponse Service::GetContacts(const HttpRequest& req) {
   auto record = store_.GetScene(req.params[0]);
   if (!record) return Problem(record.error());
   // A scene never changes, so neither does its contact graph: let clients keep it (answered
-  // before the scene's meshes are parsed).
+  // before the scene's meshes are parsed), and keep the last few answers here.
   if (IfNoneMatch(req, etag)) return NotModified(etag);
+  auto answer = [&](std::shared_ptr<const std::string> body) {
+    HttpResponse r = Json(200, *body);
+    r.headers.emplace_back("ETag", etag);
+    return r;
+  };
+  {
+    std::lock_guard<std::mutex> lock(contacts_mu_);
+    for (auto it = contacts_.begin(); it != contacts_.end(); ++it) {
+      if (it->first != req.params[0]) continue;
+      contacts_.splice(contacts_.begin(), contacts_, it);
+      return answer(it->second);
+    }
+  }
+  // Computed here, on the HTTP thread: bounded in number, time, and by the client's presence.
+  std::optional<HeavyWork::Ticket> ticket = heavy_.Begin(req.client_gone);
+  if (!ticket) {
+    HttpResponse r = Problem(503, "busy", "Busy",
+                             std::to_string(limits_.heavy.max_concurrent) +
+                                 " contact graphs are being computed, the most at once "
+                                 "(--max-heavy-requests); retry in a moment");
+    r.headers.emplace_back("Retry-After", "1");
+    return r;
+  }
   auto scene = ParseStoredScene(store_, record->json);
   if (!scene) return Problem(scene.error());
-  auto graph = BuildContactGraph(*scene);
+  auto graph = BuildContactGraph(*scene, {}, ticket->token());
+  if (!graph && (graph.error().code == ErrorCode::kDeadlineExceeded ||
+                 graph.error().code == ErrorCode::kCancelled)) {
+    char limit[32];
+    std::snprintf(limit, sizeof(limit), "%g", limits_.heavy.time_limit_s);
+    return Problem(503, "request-time-limit", "Request time limit",
+                   graph.error().code == ErrorCode::kCancelled
+                       ? std::string("the client left; the contact graph was not finished")
+                       : "the contact graph of this scene takes longer than the " +
+                             std::string(limit) +
+                             " s a request may compute (--request-time-limit); a plan "
+                             "computes it under its own time limit");
+  }
   if (!graph) return Problem(graph.error());
   const auto ids = [&](uint64_t mask) {
     json out = json::array();
@@ -461,9 +554,27 @@ HttpResponse Service::GetContacts(const HttpRequest& req) {
                     {"pairs", std::move(pairs)},
                     {"on_ground", ids(graph->on_ground)},
                     {"clusters", std::move(clusters)}};
-  HttpResponse r = Json(200, out.dump());
-  r.headers.emplace_back("ETag", etag);
-  return r;
+  auto body = std::make_shared<const std::string>(out.dump());
+  {
+    std::lock_guard<std::mutex> lock(contacts_mu_);
+    contacts_.emplace_front(req.params[0], body);
+    if (contacts_.size() > kContactAnswersKept) contacts_.pop_back();
+  }
+  return answer(body);
+}
+
+std::optional<HttpResponse> Service::NoRoomFor(size_t bytes) {
+  auto room = store_.AvailableBytes();
+  if (!room) return std::nullopt;  // unknown: let the write itself say
+  // The row, its index entries and the WAL's copy, with a margin for the jobs' writes.
+  const int64_t needed = 3 * static_cast<int64_t>(bytes) + limits_.storage_reserve_bytes;
+  if (*room >= needed) return std::nullopt;
+  return Problem(Error{ErrorCode::kInsufficientStorage,
+                       "the store has room for " + std::to_string(*room / 1024) +
+                           " KiB more; this write needs about " + std::to_string(needed / 1024) +
+                           " KiB and keeps --storage-reserve free for jobs' results (the disk's "
+                           "free space, or --max-db-size); nothing was stored",
+                       {}});
 }
 
 Result<Scene> Service::LoadScene(const std::string& id) {
@@ -567,17 +678,25 @@ HttpResponse Service::Accept(db::JobRecord job, const HttpRequest& req) {
     return Problem(400, "bad-request", "Bad request", "Idempotency-Key: at most 200 characters");
   }
   job.id = db::NewId();
-  job.idempotency_key = key;
+  job.owner = req.principal;
+  // A key is the client's own: two clients (or one client on two scenes) never share one.
+  if (!key.empty()) {
+    job.idempotency_key =
+        req.principal + "\n" + (job.kind == "plan" ? job.scene_id : job.graph_id) + "\n" + key;
+  }
   // Scoped by what the job runs on, so one key and body on two scenes are two requests.
   job.request_hash =
       db::Sha256Hex((job.kind == "plan" ? job.scene_id : job.graph_id) + "\n" + job.request_json);
   job.created_at_ms = db::NowMs();
-  auto stored = store_.EnqueueJob(job, limits_.max_live_jobs);
+  auto stored = store_.EnqueueJob(job, limits_.max_live_jobs, limits_.max_live_jobs_per_client);
   if (!stored) {
     if (stored.error().code == ErrorCode::kResourceExhausted) {
-      HttpResponse r = Problem(429, "too-many-requests", "Too many requests",
-                               "the job queue is full (" + std::to_string(limits_.max_live_jobs) +
-                                   " jobs queued or running); retry later");
+      HttpResponse r =
+          Problem(429, "too-many-requests", "Too many requests",
+                  stored.error().message.rfind("you have", 0) == 0
+                      ? stored.error().message + " (--max-jobs-per-client)"
+                      : "the job queue is full (" + std::to_string(limits_.max_live_jobs) +
+                            " jobs queued or running); retry later");
       r.headers.emplace_back("Retry-After", "10");
       return r;
     }
@@ -938,8 +1057,12 @@ HttpResponse Service::ListSequences(const HttpRequest& req) {
   const BigUint one(1);
   // Without constraints a page is one unranking call; with them, ranks are scanned in chunks
   // and filtered, at most kMaxConstrainedScan per request (the token resumes the scan).
+  const auto scan_until = std::chrono::steady_clock::now() +
+                          std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                              std::chrono::duration<double>(kConstrainedPageSeconds));
   while (items.size() < static_cast<size_t>(page.size) && next < total &&
-         scanned < (before.empty() ? 1 : kMaxConstrainedScan)) {
+         scanned < (before.empty() ? 1 : kMaxConstrainedScan) &&
+         (scanned == 0 || std::chrono::steady_clock::now() < scan_until)) {
     const size_t chunk = before.empty() ? static_cast<size_t>(page.size) : 1000;
     auto seqs = SequencesPage(*lg.counter, lg.graph, from, next, chunk);
     if (!seqs) return Problem(seqs.error());

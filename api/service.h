@@ -11,6 +11,7 @@
 #include <string>
 
 #include "api/geometry_cache.h"
+#include "api/heavy_work.h"
 #include "api/http.h"
 #include "api/metrics.h"
 #include "api/planning.h"
@@ -38,12 +39,19 @@ struct ServiceLimits {
   size_t max_mesh_bytes = 32u << 20;  ///< mesh uploads
   SceneLimits scene;
   PlanLimits plan;
-  int default_threads = 2;      ///< threads of a plan that does not ask
-  int max_live_jobs = 100;      ///< queued + running; beyond: 429
-  int max_demonstrations = 64;  ///< per scene
-  int max_event_streams = 16;   ///< concurrent server-sent event streams
+  int default_threads = 2;            ///< threads of a plan that does not ask
+  int max_live_jobs = 100;            ///< queued + running; beyond: 429
+  int max_live_jobs_per_client = 20;  ///< queued + running of one token (or address); 429
+  int max_demonstrations = 64;        ///< per scene
+  int max_event_streams = 16;         ///< concurrent server-sent event streams
   double event_poll_interval_s = 0.1;
   double event_keepalive_s = 15.0;
+  /// Requests that compute on the HTTP thread (a scene's contact graph): how many at once and
+  /// for how long each.
+  HeavyWorkLimits heavy;
+  /// Uploads (meshes, scenes) are refused (507) unless this much room would stay free in the
+  /// store for jobs' results.
+  int64_t storage_reserve_bytes = int64_t{64} << 20;
 };
 
 class Service {
@@ -72,6 +80,7 @@ class Service {
   HttpResponse PostMesh(const HttpRequest& req);
   HttpResponse GetMesh(const HttpRequest& req);
   HttpResponse GetMeshData(const HttpRequest& req);
+  HttpResponse DeleteMesh(const HttpRequest& req);
   HttpResponse PostScene(const HttpRequest& req);
   HttpResponse ListScenes(const HttpRequest& req);
   HttpResponse GetScene(const HttpRequest& req);
@@ -100,6 +109,8 @@ class Service {
 
   /// Loads a stored graph with its layout and counts (cached, a few graphs at a time).
   Result<std::shared_ptr<const LoadedGraph>> Graph(const std::string& id);
+  /// The 507 answer when the store has no room for a write of about `bytes`.
+  std::optional<HttpResponse> NoRoomFor(size_t bytes);
   /// The scene of `id`, parsed (meshes resolved from the store).
   Result<Scene> LoadScene(const std::string& id);
 
@@ -114,6 +125,10 @@ class Service {
   std::mutex load_mu_;  // held while a graph is loaded into the cache
   std::mutex cache_mu_;
   std::list<std::shared_ptr<const LoadedGraph>> cache_;  // most recently used first
+  HeavyWork heavy_;
+  // Contact graph answers by scene id, most recently used first (a scene never changes).
+  std::mutex contacts_mu_;
+  std::list<std::pair<std::string, std::shared_ptr<const std::string>>> contacts_;
 };
 
 /// A mesh resolver over the store: mesh ids are looked up, file paths refused (a server never

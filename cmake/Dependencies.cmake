@@ -12,6 +12,8 @@ find_package(spdlog REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 find_package(SQLite3 3.37 REQUIRED)  # STRICT tables
+# OpenSSL's libcrypto (libssl-dev): API tokens are random bytes from it, kept as SHA-256 hashes.
+find_package(OpenSSL REQUIRED COMPONENTS Crypto)
 # COIN-OR Clp (coinor-libclp-dev), the LP solver of the static-equilibrium certificate
 # (core/physics/statics.cc); measured against GLPK in bench/lp_solver_bench.cc.
 pkg_check_modules(CLP REQUIRED IMPORTED_TARGET clp)

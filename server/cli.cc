@@ -17,6 +17,7 @@
 #include "api/planning.h"
 #include "api/scene_json.h"
 #include "api/stability_json.h"
+#include "api/tokens.h"
 #include "core/geometry/body_geometry.h"
 #include "core/geometry/contact_graph.h"
 #include "core/graph/graph_builder.h"
@@ -372,7 +373,7 @@ int RunCli(int argc, char** argv) {
 
   ServeConfig serve_config;
   CLI::App* serve = app.add_subcommand(
-      "serve", "Run the HTTP server (every flag also reads DISMANTLE_<FLAG> from the environment)");
+      "serve", "Run the HTTP server (flags marked (Env:...) also read that variable)");
   serve->add_option("--host", serve_config.http.host, "address to bind")
       ->envname("DISMANTLE_HOST")
       ->capture_default_str();
@@ -393,6 +394,36 @@ int RunCli(int argc, char** argv) {
       ->envname("DISMANTLE_HTTP_THREADS")
       ->check(CLI::Range(2, 1024))
       ->capture_default_str();
+  serve
+      ->add_option("--max-heavy-requests", serve_config.limits.heavy.max_concurrent,
+                   "requests that compute on a connection thread (a scene's contacts) at once; "
+                   "more get 503")
+      ->envname("DISMANTLE_MAX_HEAVY_REQUESTS")
+      ->check(CLI::Range(0, 64))
+      ->capture_default_str();
+  serve
+      ->add_option("--request-time-limit", serve_config.limits.heavy.time_limit_s,
+                   "seconds such a request may compute (503 after)")
+      ->envname("DISMANTLE_REQUEST_TIME_LIMIT")
+      ->check(CLI::Range(0.1, 3600.0))
+      ->capture_default_str();
+  serve
+      ->add_option("--header-timeout", serve_config.http.header_timeout_s,
+                   "seconds a request's line and headers may take to arrive (408 after)")
+      ->envname("DISMANTLE_HEADER_TIMEOUT")
+      ->check(CLI::Range(1, 3600))
+      ->capture_default_str();
+  serve
+      ->add_option("--max-client-connections", serve_config.http.max_client_connections,
+                   "connections one client address may hold at once, 0 for no limit "
+                   "(loopback clients are not limited unless --limit-loopback-clients)")
+      ->envname("DISMANTLE_MAX_CLIENT_CONNECTIONS")
+      ->check(CLI::Range(0, 1024))
+      ->capture_default_str();
+  serve
+      ->add_flag("--limit-loopback-clients", serve_config.http.limit_loopback_clients,
+                 "apply --max-client-connections to loopback clients too")
+      ->envname("DISMANTLE_LIMIT_LOOPBACK_CLIENTS");
   serve
       ->add_option("--default-threads", serve_config.limits.default_threads,
                    "threads of a plan that does not ask (optimization D)")
@@ -450,6 +481,13 @@ int RunCli(int argc, char** argv) {
       ->check(CLI::Range(1, 1000000))
       ->capture_default_str();
   serve
+      ->add_option("--max-jobs-per-client", serve_config.limits.max_live_jobs_per_client,
+                   "jobs one token (or address, without tokens) may have queued or running; 0 "
+                   "for no limit but --max-live-jobs")
+      ->envname("DISMANTLE_MAX_JOBS_PER_CLIENT")
+      ->check(CLI::Range(0, 1000000))
+      ->capture_default_str();
+  serve
       ->add_option("--max-configurations", serve_config.limits.plan.max_configurations,
                    "largest configuration budget a plan may ask for")
       ->envname("DISMANTLE_MAX_CONFIGURATIONS")
@@ -485,6 +523,42 @@ int RunCli(int argc, char** argv) {
                    "node_modules folder with three and cytoscape (default: beside --web-root)")
       ->envname("DISMANTLE_VENDOR_ROOT");
 
+  serve
+      ->add_option("--max-db-size", serve_config.max_db_bytes,
+                   "bytes the database may grow to (writes beyond get 507); 0 for the disk's size")
+      ->envname("DISMANTLE_MAX_DB_SIZE")
+      ->check(CLI::Range(int64_t{0}, int64_t{1} << 50))
+      ->capture_default_str();
+  serve
+      ->add_option("--storage-reserve", serve_config.limits.storage_reserve_bytes,
+                   "bytes kept free for jobs' results: uploads that would leave less get 507")
+      ->envname("DISMANTLE_STORAGE_RESERVE")
+      ->check(CLI::Range(int64_t{0}, int64_t{1} << 50))
+      ->capture_default_str();
+  serve
+      ->add_option("--auth-token-file", serve_config.auth_token_file,
+                   "API tokens (hashed); required unless --host is loopback. A missing file is "
+                   "created with one write token, printed once")
+      ->envname("DISMANTLE_AUTH_TOKEN_FILE");
+  serve
+      ->add_option("--allowed-host", serve_config.allowed_hosts,
+                   "a host name clients use for this server (Host header), besides localhost "
+                   "and the bound address; repeatable")
+      ->envname("DISMANTLE_ALLOWED_HOSTS")
+      ->delimiter(',');
+
+  std::string token_file, token_name, token_scope = "write";
+  CLI::App* token = app.add_subcommand("token", "Manage API tokens");
+  token->require_subcommand(1);
+  CLI::App* token_create = token->add_subcommand(
+      "create", "Make a token, add its hash to the token file and print the token (once)");
+  token_create->add_option("--file", token_file, "the token file (created if missing)")->required();
+  token_create->add_option("--name", token_name, "who holds it (quotas are kept per name)")
+      ->required();
+  token_create->add_option("--scope", token_scope, "read (GET only) or write (everything)")
+      ->check(CLI::IsMember({"read", "write"}))
+      ->capture_default_str();
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -501,6 +575,17 @@ int RunCli(int argc, char** argv) {
         serve_config.limits.max_event_streams = std::max(0, serve_config.http.threads / 2);
       }
       return RunServe(serve_config);
+    }
+    if (*token_create) {
+      auto made = api::AddToken(
+          token_file, token_scope == "read" ? api::TokenScope::kRead : api::TokenScope::kWrite,
+          token_name);
+      if (!made) {
+        std::fprintf(stderr, "dismantle token create: %s\n", made.error().message.c_str());
+        return kExitBadInput;
+      }
+      std::printf("%s\n", made->c_str());
+      return kExitOk;
     }
     if (*check) return RunCheck(scene_file, bodies, json, settings);
     if (*plan) return RunPlanCommand(plan_args);

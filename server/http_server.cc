@@ -12,6 +12,9 @@
 #include <spdlog/spdlog.h>
 #include <sys/socket.h>
 
+#include "server/http_connection.h"
+#include "server/log_text.h"
+
 namespace dismantle {
 
 namespace {
@@ -96,20 +99,135 @@ void WriteProblem(int status, const std::string& slug, const std::string& title,
   Write(api::Problem(status, slug, title, detail), res);
 }
 
+// The connection this thread is serving (each connection is served by one thread throughout),
+// so that the routing guard can set the body's deadline and the error handler can tell a
+// deadline from a malformed request.
+thread_local Connection* tls_connection = nullptr;
+// Who sent the request being served (api::AdmissionVerdict::principal), from the routing
+// guard to the dispatch.
+thread_local std::string tls_principal;
+// Set by the routing guard when it answers before the body is read: the bytes still on the
+// wire are no next request, so the connection ends after this answer.
+thread_local bool tls_body_unread = false;
+
+// httplib's view of a Connection.
+class ConnectionStream final : public httplib::Stream {
+ public:
+  explicit ConnectionStream(Connection& connection) : c_(connection) {}
+  bool is_readable() const override { return c_.Readable(); }
+  bool is_writable() const override { return c_.Writable(); }
+  ssize_t read(char* ptr, size_t size) override { return c_.Read(ptr, size); }
+  ssize_t write(const char* ptr, size_t size) override { return c_.Write(ptr, size); }
+  void get_remote_ip_and_port(std::string& ip, int& port) const override {
+    ip = c_.peer_ip();
+    port = c_.peer_port();
+  }
+  void get_local_ip_and_port(std::string& ip, int& port) const override {
+    ip = c_.local_ip();
+    port = c_.local_port();
+  }
+  socket_t socket() const override { return c_.fd(); }
+
+ private:
+  Connection& c_;
+};
+
+// httplib's server with the connection loop replaced: the whole request (not each read) has a
+// deadline, a client holds at most options.max_client_connections connection threads, and the
+// wait for a keep-alive connection's next request ends as soon as the server stops.
+class GuardedServer final : public httplib::Server {
+ public:
+  GuardedServer(const HttpServerOptions& options, api::Metrics& metrics)
+      : options_(options), metrics_(metrics), slots_(options.max_client_connections) {}
+
+  // What a 408 says.
+  std::string RequestTimeoutDetail() const {
+    return "the request did not arrive in time (headers within " +
+           std::to_string(options_.header_timeout_s) + " s, a body at " +
+           std::to_string(static_cast<int64_t>(options_.min_body_bytes_per_s)) +
+           " bytes/s at least)";
+  }
+
+ private:
+  bool process_and_close_socket(socket_t sock) override {
+    int yes = 1;
+    setsockopt(sock, IPPROTO_TCP, TCP_NODELAY, &yes, sizeof(yes));
+    Connection connection(sock, std::chrono::seconds(options_.read_timeout_s),
+                          std::chrono::seconds(options_.write_timeout_s));
+    const bool limited = !connection.peer_is_loopback() || options_.limit_loopback_clients;
+    ClientSlots::Slot slot = limited ? slots_.Acquire(connection.peer_ip())
+                                     : slots_.AcquireUnlimited(connection.peer_ip());
+    if (!slot) {
+      Refuse(connection, 503, "too-many-connections", "Too many connections",
+             "this client already holds " + std::to_string(slots_.limit()) +
+                 " connections (the limit per client); reuse one or retry later");
+      return false;
+    }
+    ConnectionStream stream(connection);
+    tls_connection = &connection;
+    bool ok = false;
+    const auto stopping = [this] {
+      return svr_sock_ == INVALID_SOCKET;
+    };
+    for (int served = 0; served < std::max(1, options_.keep_alive_max_count); ++served) {
+      const auto idle = std::chrono::seconds(options_.keep_alive_timeout_s);
+      if (!connection.WaitForRequest(idle, stopping)) break;
+      connection.SetReadDeadline(Connection::Clock::now() +
+                                 std::chrono::seconds(options_.header_timeout_s));
+      const size_t written = connection.bytes_written();
+      bool closed = false;
+      tls_body_unread = false;
+      ok = process_request(stream, served + 1 == options_.keep_alive_max_count, closed, nullptr);
+      if (connection.deadline_hit()) {
+        // httplib gives up without an answer when the request line itself is cut short.
+        if (connection.bytes_written() == written) {
+          Refuse(connection, 408, "request-timeout", "Request timeout", RequestTimeoutDetail());
+        }
+        break;
+      }
+      if (!ok || closed || tls_body_unread) break;
+    }
+    tls_connection = nullptr;
+    return ok;
+  }
+
+  // Answers on a connection httplib is not reading (refused, or cut short) and counts it.
+  void Refuse(Connection& connection, int status, const std::string& slug, const std::string& title,
+              const std::string& detail) {
+    const api::HttpResponse problem = api::Problem(status, slug, title, detail);
+    std::string head = "HTTP/1.1 " + std::to_string(status) + " " + title + "\r\n";
+    head += "Content-Type: " + problem.content_type + "\r\n";
+    head += "Content-Length: " + std::to_string(problem.body.size()) + "\r\n";
+    if (status == 503) head += "Retry-After: 1\r\n";
+    head += "Connection: close\r\n\r\n";
+    connection.WriteAll(head + problem.body);
+    metrics_.ObserveRequest("-", "refused", status, 0.0);
+    if (options_.access_log) {
+      spdlog::info("{} connection refused: {} {}", Printable(connection.peer_ip()), status,
+                   Printable(detail));
+    }
+  }
+
+  const HttpServerOptions& options_;
+  api::Metrics& metrics_;
+  ClientSlots slots_;
+};
+
 }  // namespace
 
 struct HttpServer::Impl {
   const api::Router& router;
   api::Metrics& metrics;
+  const api::Admission* admission;
   HttpServerOptions options;
-  httplib::Server server;
+  GuardedServer server;
   std::atomic<int> listen_fd{-1};
   std::atomic<bool> stop_requested{false};
   std::atomic<bool> run_started{false};
   std::atomic<bool> run_exited{false};
 
-  Impl(const api::Router& r, api::Metrics& m, HttpServerOptions o)
-      : router(r), metrics(m), options(std::move(o)) {}
+  Impl(const api::Router& r, api::Metrics& m, const api::Admission* a, HttpServerOptions o)
+      : router(r), metrics(m), admission(a), options(std::move(o)), server(options, metrics) {}
 
   void Dispatch(const httplib::Request& req, httplib::Response& res) {
     const auto start = std::chrono::steady_clock::now();
@@ -121,6 +239,12 @@ struct HttpServer::Impl {
       in.headers.emplace(Lower(k), v);
     in.body = req.body;
     in.remote_addr = req.remote_addr;
+    in.principal = tls_principal.empty() ? "addr:" + req.remote_addr : tls_principal;
+    if (Connection* connection = tls_connection) {
+      in.client_gone = [connection] {
+        return connection->PeerGone();
+      };
+    }
     bool path_known = false;
     const api::Route* route = router.Match(req.method, req.path, &in.params, &path_known);
     std::string route_name = "unmatched";
@@ -139,19 +263,28 @@ struct HttpServer::Impl {
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     metrics.ObserveRequest(req.method, route_name, res.status, seconds);
     if (options.access_log) {
-      spdlog::info("{} \"{} {}\" {} {:.1f} ms", req.remote_addr, req.method, req.path, res.status,
-                   seconds * 1e3);
+      spdlog::info("{} \"{} {}\" {} {:.1f} ms", Printable(req.remote_addr), Printable(req.method),
+                   Printable(req.path), res.status, seconds * 1e3);
     }
   }
 
   // Runs before the body is read: refuse what httplib 0.11.4 would otherwise accept unbounded.
   httplib::Server::HandlerResponse Guard(const httplib::Request& req, httplib::Response& res) {
+    // An answer given here leaves any body unread: it ends the connection.
+    auto unread = [&] {
+      if ((req.has_header("Content-Length") && req.get_header_value("Content-Length") != "0") ||
+          req.has_header("Transfer-Encoding")) {
+        tls_body_unread = true;
+        res.set_header("Connection", "close");
+      }
+    };
     auto reject = [&](int status, const char* slug, const char* title, const std::string& detail) {
       WriteProblem(status, slug, title, detail, res);
+      unread();
       metrics.ObserveRequest(req.method, "rejected", status, 0.0);
       if (options.access_log) {
-        spdlog::info("{} \"{} {}\" {} rejected: {}", req.remote_addr, req.method, req.path, status,
-                     detail);
+        spdlog::info("{} \"{} {}\" {} rejected: {}", Printable(req.remote_addr),
+                     Printable(req.method), Printable(req.path), status, Printable(detail));
       }
       return httplib::Server::HandlerResponse::Handled;
     };
@@ -172,24 +305,43 @@ struct HttpServer::Impl {
       return reject(411, "length-required", "Length required",
                     "a " + req.method + " needs a Content-Length header");
     }
+    size_t length = 0;
+    std::string length_text = "0";
     if (req.has_header("Content-Length")) {
-      const std::string text = req.get_header_value("Content-Length");
-      const bool digits = !text.empty() && text.size() <= 18 &&
-                          std::all_of(text.begin(), text.end(), [](unsigned char c) {
+      length_text = req.get_header_value("Content-Length");
+      const bool digits = !length_text.empty() && length_text.size() <= 18 &&
+                          std::all_of(length_text.begin(), length_text.end(), [](unsigned char c) {
                             return std::isdigit(c) != 0;
                           });
       if (!digits) {
         return reject(400, "bad-request", "Bad request", "Content-Length is not a number");
       }
-      const size_t length = std::stoull(text);
-      // httplib caps form-encoded bodies at 8 KiB with a bare 413; `curl -d` labels JSON so.
-      const std::string type = Lower(req.get_header_value("Content-Type"));
-      if (type.rfind("application/x-www-form-urlencoded", 0) == 0 && length > 8192) {
-        return reject(415, "unsupported-media-type", "Unsupported media type",
-                      "a form-encoded body over 8 KiB is refused; send the JSON with "
-                      "Content-Type: application/json (curl: -H 'Content-Type: "
-                      "application/json' --data-binary @file.json)");
+      length = std::stoull(length_text);
+    }
+    // Host, Origin, token and media type, before the body is read.
+    if (admission != nullptr) {
+      std::multimap<std::string, std::string> headers;
+      for (const auto& [k, v] : req.headers)
+        headers.emplace(Lower(k), v);
+      api::AdmissionVerdict verdict =
+          admission->Check(req.method, req.path, headers, req.remote_addr, length > 0);
+      if (verdict.refusal) {
+        Write(*verdict.refusal, res);
+        unread();
+        metrics.ObserveRequest(req.method, "refused", verdict.refusal->status, 0.0);
+        if (options.access_log) {
+          spdlog::info("{} \"{} {}\" {} refused: {}", Printable(req.remote_addr),
+                       Printable(req.method), Printable(req.path), verdict.refusal->status,
+                       Printable(verdict.refusal->body));
+        }
+        return httplib::Server::HandlerResponse::Handled;
       }
+      tls_principal = std::move(verdict.principal);
+    } else {
+      tls_principal = "addr:" + req.remote_addr;
+    }
+    if (req.has_header("Content-Length")) {
+      const std::string& text = length_text;
       const size_t limit =
           req.path == "/v1/meshes" ? options.max_mesh_bytes : options.max_body_bytes;
       if (length > limit) {
@@ -197,13 +349,24 @@ struct HttpServer::Impl {
                       "the body has " + text + " bytes; the limit of " + req.path + " is " +
                           std::to_string(limit));
       }
+      // The body must come at the least rate: a base of header_timeout_s, plus its length at
+      // min_body_bytes_per_s.
+      if (tls_connection != nullptr) {
+        const double seconds =
+            options.header_timeout_s +
+            static_cast<double>(length) / std::max(1.0, options.min_body_bytes_per_s);
+        tls_connection->SetReadDeadline(Connection::Clock::now() +
+                                        std::chrono::duration_cast<Connection::Clock::duration>(
+                                            std::chrono::duration<double>(seconds)));
+      }
     }
     return httplib::Server::HandlerResponse::Unhandled;
   }
 };
 
-HttpServer::HttpServer(const api::Router& router, api::Metrics& metrics, HttpServerOptions options)
-    : impl_(std::make_unique<Impl>(router, metrics, std::move(options))) {
+HttpServer::HttpServer(const api::Router& router, api::Metrics& metrics, HttpServerOptions options,
+                       const api::Admission* admission)
+    : impl_(std::make_unique<Impl>(router, metrics, admission, std::move(options))) {
   httplib::Server& svr = impl_->server;
   Impl* impl = impl_.get();
   const int threads = std::max(1, impl->options.threads);
@@ -228,12 +391,15 @@ HttpServer::HttpServer(const api::Router& router, api::Metrics& metrics, HttpSer
   auto dispatch = [impl](const httplib::Request& req, httplib::Response& res) {
     impl->Dispatch(req, res);
   };
-  svr.Get(".*", dispatch);
-  svr.Post(".*", dispatch);
-  svr.Put(".*", dispatch);
-  svr.Patch(".*", dispatch);
-  svr.Delete(".*", dispatch);
-  svr.Options(".*", dispatch);
+  // Every path, control characters included (".*" stops at a decoded newline, and httplib then
+  // answered 404 by itself, past the log and the metrics).
+  const std::string any = R"([\s\S]*)";
+  svr.Get(any, dispatch);
+  svr.Post(any, dispatch);
+  svr.Put(any, dispatch);
+  svr.Patch(any, dispatch);
+  svr.Delete(any, dispatch);
+  svr.Options(any, dispatch);
   svr.set_exception_handler(
       [](const httplib::Request& req, httplib::Response& res, std::exception_ptr ep) {
         std::string what = "unknown exception";
@@ -245,21 +411,35 @@ HttpServer::HttpServer(const api::Router& router, api::Metrics& metrics, HttpSer
         }
         res.headers.clear();
         // The text goes to the log, never to the client.
-        spdlog::error("unhandled exception in {} {}: {}", req.method, req.path, what);
+        spdlog::error("unhandled exception in {} {}: {}", Printable(req.method),
+                      Printable(req.path), Printable(what));
         WriteProblem(500, "internal", "Internal server error", "internal error", res);
       });
   // Errors httplib answers by itself (bad request line, 413 without our guard, 414...).
-  svr.set_error_handler(
-      httplib::Server::HandlerWithResponse([](const httplib::Request&, httplib::Response& res) {
+  svr.set_error_handler(httplib::Server::HandlerWithResponse(
+      [impl](const httplib::Request& req, httplib::Response& res) {
         if (!res.body.empty()) return httplib::Server::HandlerResponse::Unhandled;
-        const int status = res.status;
-        const char* detail = status == 414   ? "the request line is too long"
+        int status = res.status;
+        std::string detail = status == 414   ? "the request line is too long"
                              : status == 413 ? "the body is too large"
                              : status == 400 ? "malformed request"
                                              : "request refused";
-        WriteProblem(status, status == 413 ? "payload-too-large" : "bad-request",
-                     status == 413 ? "Payload too large" : "Bad request", detail, res);
+        std::string slug = status == 413 ? "payload-too-large" : "bad-request";
+        std::string title = status == 413 ? "Payload too large" : "Bad request";
+        if (tls_connection != nullptr && tls_connection->deadline_hit()) {
+          status = 408;
+          slug = "request-timeout";
+          title = "Request timeout";
+          detail = impl->server.RequestTimeoutDetail();
+        }
+        WriteProblem(status, slug, title, detail, res);
         res.status = status;
+        impl->metrics.ObserveRequest(req.method.empty() ? "-" : req.method, "refused", status, 0.0);
+        if (impl->options.access_log) {
+          const std::string peer = tls_connection != nullptr ? tls_connection->peer_ip() : "";
+          spdlog::info("{} \"{} {}\" {} refused: {}", Printable(peer), Printable(req.method),
+                       Printable(req.path), status, detail);
+        }
         return httplib::Server::HandlerResponse::Handled;
       }));
 }

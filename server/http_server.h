@@ -6,6 +6,7 @@
 #include <memory>
 #include <string>
 
+#include "api/admission.h"
 #include "api/http.h"
 #include "api/metrics.h"
 #include "core/common/error.h"
@@ -22,6 +23,15 @@ struct HttpServerOptions {
   int write_timeout_s = 10;
   int keep_alive_timeout_s = 5;
   int keep_alive_max_count = 100;
+  /// A request's line and headers must arrive within this many seconds of its first byte
+  /// (408 otherwise); its body within as many again plus its length at min_body_bytes_per_s.
+  int header_timeout_s = 10;
+  double min_body_bytes_per_s = 64 * 1024;
+  /// Connection threads one client address may hold at once (503 beyond); 0: no limit.
+  /// Loopback clients are not limited unless limit_loopback_clients (a proxy on this machine
+  /// makes every client loopback).
+  int max_client_connections = 8;
+  bool limit_loopback_clients = false;
   int listen_backlog = 1024;
   bool access_log = true;
   std::string static_dir;  ///< served at / when set (the viewer)
@@ -29,7 +39,10 @@ struct HttpServerOptions {
 
 class HttpServer {
  public:
-  HttpServer(const api::Router& router, api::Metrics& metrics, HttpServerOptions options);
+  /// `admission` (may be null: every request admitted) checks each request's Host, Origin,
+  /// token and media type before its body is read; it must outlive the server.
+  HttpServer(const api::Router& router, api::Metrics& metrics, HttpServerOptions options,
+             const api::Admission* admission = nullptr);
   ~HttpServer();
   HttpServer(const HttpServer&) = delete;
   HttpServer& operator=(const HttpServer&) = delete;

@@ -4,6 +4,7 @@
 #include <exception>
 #include <new>
 #include <string>
+#include <thread>
 
 #include <spdlog/spdlog.h>
 
@@ -68,12 +69,35 @@ std::optional<std::string> JobRunner::LiveProgress(const std::string& job_id) {
   return it->second.progress_json;
 }
 
+void JobRunner::RetryUnstored() {
+  std::vector<Unstored> pending;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    pending.swap(unstored_);
+  }
+  std::vector<Unstored> still;
+  for (Unstored& u : pending) {
+    auto done =
+        store_.FinishJob(u.job_id, db::JobState::kFailed, "", "", u.error_json, std::nullopt);
+    if (done || done.error().code == ErrorCode::kFailedPrecondition ||
+        done.error().code == ErrorCode::kNotFound) {
+      if (done) spdlog::info("job {} failed (its result could not be stored)", u.job_id);
+      continue;
+    }
+    still.push_back(std::move(u));
+  }
+  std::lock_guard<std::mutex> lock(mu_);
+  for (Unstored& u : still)
+    unstored_.push_back(std::move(u));
+}
+
 void JobRunner::WorkerLoop() {
   for (;;) {
     {
       std::unique_lock<std::mutex> lock(mu_);
       if (stopping_) return;
     }
+    RetryUnstored();
     auto claimed = store_.ClaimNextJob();
     if (!claimed) {
       spdlog::error("claiming a job failed: {}", claimed.error().ToString());
@@ -105,9 +129,18 @@ void JobRunner::RunJob(const db::JobRecord& job) {
     std::lock_guard<std::mutex> lock(mu_);
     Running& run = running_[job.id];
     run.cancel = cancel;
-    // A cancel that arrived between the claim and now.
     if (job.cancel_requested || stopping_) {
       run.user_cancel = job.cancel_requested;
+      cancel.Cancel();
+    }
+  }
+  // A cancel between the claim and the registration above found no running job to stop; it
+  // is in the store, which a cancel writes before it looks for the job here: read it again.
+  if (!cancel.cancelled()) {
+    auto requested = store_.IsCancelRequested(job.id);
+    if (requested && *requested) {
+      std::lock_guard<std::mutex> lock(mu_);
+      running_[job.id].user_cancel = true;
       cancel.Cancel();
     }
   }
@@ -120,9 +153,33 @@ void JobRunner::RunJob(const db::JobRecord& job) {
       last_progress = running_[job.id].progress_json;
     }
     if (!last_progress.empty()) (void)store_.UpdateJobProgress(job.id, last_progress);
-    auto done = store_.FinishJob(job.id, state, summary, result, error, graph);
-    if (!done)
-      spdlog::error("job {}: storing the result failed: {}", job.id, done.error().ToString());
+    // A failed write (disk full, database locked) is tried again; then the job is failed with
+    // a small error document instead, so that it never stays running with nobody running it.
+    auto store_end = [&](db::JobState s, const std::string& sum, const std::string& res,
+                         const std::string& err, const std::optional<db::GraphRecord>& g) {
+      Result<bool> done = store_.FinishJob(job.id, s, sum, res, err, g);
+      for (int attempt = 1; !done && attempt < options_.finish_attempts; ++attempt) {
+        spdlog::warn("job {}: storing its end failed (attempt {}): {}", job.id, attempt,
+                     done.error().ToString());
+        std::this_thread::sleep_for(std::chrono::duration<double>(options_.finish_retry_s));
+        done = store_.FinishJob(job.id, s, sum, res, err, g);
+      }
+      return done;
+    };
+    auto done = store_end(state, summary, result, error, graph);
+    if (!done) {
+      spdlog::error("job {}: storing its result failed: {}", job.id, done.error().ToString());
+      const std::string why =
+          api::ProblemJson(Error{ErrorCode::kUnavailable,
+                                 "the job ended " + std::string(db::JobStateName(state)) +
+                                     " but its result could not be stored: " + done.error().message,
+                                 {}});
+      state = db::JobState::kFailed;
+      if (!store_end(state, "", "", why, std::nullopt)) {
+        std::lock_guard<std::mutex> lock(mu_);
+        unstored_.push_back({job.id, why});
+      }
+    }
     metrics_.JobFinished(db::JobStateName(state));
     spdlog::info("job {} {}", job.id, db::JobStateName(state));
   };
@@ -152,13 +209,43 @@ void JobRunner::RunJob(const db::JobRecord& job) {
     auto scene = load_scene();
     if (!scene) return fail(scene.error());
     ThreadRunner runner(std::max(1, request->threads));
-    auto result = RunMotionJob(*scene, *request, runner, cancel);
+    // The whole job is bounded, not only each removal's RRT.
+    const CancelToken budget = cancel.WithDeadline(
+        Clock::now() + std::chrono::duration_cast<Clock::duration>(
+                           std::chrono::duration<double>(request->total_time_limit_s)));
+    auto result = RunMotionJob(*scene, *request, runner, budget);
     if (!result && result.error().code == ErrorCode::kCancelled) {
-      if (stopped_by().second) return requeue();
+      const auto [user_cancel, shutdown] = stopped_by();
+      if (shutdown) return requeue();
+      if (!user_cancel && budget.expired()) {
+        return fail(Error{ErrorCode::kDeadlineExceeded,
+                          "the motion job's total_time_limit_s ran out before every removal "
+                          "was planned",
+                          {}});
+      }
       return finish(db::JobState::kCancelled, "", "", "", std::nullopt);
     }
     if (!result) return fail(result.error());
     finish(db::JobState::kSucceeded, "", MotionResultToJson(*result, *request), "", std::nullopt);
+  };
+
+  // A plan stopped while its scene was prepared (geometry, contact graph), before any check:
+  // put back on a shutdown, cancelled on a cancel, failed when its time limit ran out.
+  auto stopped_preparing = [&](const std::string& while_what) {
+    const auto [user_cancel, shutdown] = stopped_by();
+    if (shutdown) return requeue();
+    if (user_cancel) return finish(db::JobState::kCancelled, "", "", "", std::nullopt);
+    fail(Error{ErrorCode::kDeadlineExceeded,
+               "the plan's time limit (time_limit_s) ran out while " + while_what,
+               {}});
+  };
+  // A plan or goal that returned an error: its searches turn a cancel into a truncated result,
+  // so a cancel or deadline error comes from its contact graph.
+  auto failed_plan = [&](const Error& error) {
+    if (error.code == ErrorCode::kCancelled || error.code == ErrorCode::kDeadlineExceeded) {
+      return stopped_preparing("the contact graph of its scene was built");
+    }
+    fail(error);
   };
 
   // The goals other than the graph: their answer is the job's result, with no graph.
@@ -168,17 +255,17 @@ void JobRunner::RunJob(const db::JobRecord& job) {
     PlanCounters counters;
     if (request.goal == PlanGoal::kRemovable) {
       auto r = RunRemovable(scene, geometry, request, runner, progress, cancel);
-      if (!r) return fail(r.error());
+      if (!r) return failed_plan(r.error());
       result_json = RemovableResultToJson(*r, scene);
       counters = r->counters;
     } else if (request.goal == PlanGoal::kSequence) {
       auto r = RunSequence(scene, geometry, request, runner, progress, cancel);
-      if (!r) return fail(r.error());
+      if (!r) return failed_plan(r.error());
       result_json = SequenceResultToJson(*r, scene);
       counters = r->counters;
     } else {
       auto r = RunFree(scene, geometry, request, runner, progress, cancel);
-      if (!r) return fail(r.error());
+      if (!r) return failed_plan(r.error());
       result_json = FreeResultToJson(*r, scene);
       counters = r->counters;
     }
@@ -236,19 +323,13 @@ void JobRunner::RunJob(const db::JobRecord& job) {
                         ? geometry_->Get(job.scene_id, *scene, geometry_options, geometry_cancel)
                         : BuildSceneGeometry(*scene, geometry_options, geometry_cancel);
     if (!geometry && geometry.error().code == ErrorCode::kCancelled) {
-      const auto [user_cancel, shutdown] = stopped_by();
-      if (shutdown) return requeue();
-      if (user_cancel) return finish(db::JobState::kCancelled, "", "", "", std::nullopt);
-      return fail(Error{ErrorCode::kDeadlineExceeded,
-                        "the plan's time limit (time_limit_s) ran out while its scene's contact "
-                        "geometry was prepared",
-                        {}});
+      return stopped_preparing("its scene's contact geometry was prepared");
     }
     if (!geometry) return fail(geometry.error());
     if (request->goal != PlanGoal::kGraph)
       return goal(*scene, *geometry, *request, runner, progress);
     auto result = RunPlan(*scene, *geometry, *indices, *request, runner, progress, cancel);
-    if (!result) return fail(result.error());
+    if (!result) return failed_plan(result.error());
     metrics_.AddSimulations(result->counters.attempts);
     const auto [user_cancel, shutdown] = stopped_by();
     // Stopped by a graceful shutdown: the job runs again from the start next time.

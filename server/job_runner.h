@@ -25,6 +25,8 @@ struct JobRunnerOptions {
   int workers = 1;                         ///< jobs run at once
   double progress_store_interval_s = 1.0;  ///< how often progress is written to the store
   double poll_interval_s = 1.0;            ///< look for queued jobs this often even without Wake()
+  int finish_attempts = 3;                 ///< tries to store a job's end before failing it
+  double finish_retry_s = 0.5;             ///< pause between those tries
 };
 
 class JobRunner final : public api::JobControl {
@@ -45,6 +47,12 @@ class JobRunner final : public api::JobControl {
   std::optional<std::string> LiveProgress(const std::string& job_id) override;
 
  private:
+  // A job whose end could not be stored: failed with `error_json` as soon as the store allows.
+  struct Unstored {
+    std::string job_id;
+    std::string error_json;
+  };
+  std::vector<Unstored> unstored_;  // guarded by mu_
   struct Running {
     CancelToken cancel;
     std::string progress_json;
@@ -52,6 +60,8 @@ class JobRunner final : public api::JobControl {
   };
   void WorkerLoop();
   void RunJob(const db::JobRecord& job);
+  // Fails the jobs whose end could not be stored (kept in unstored_), once the store takes it.
+  void RetryUnstored();
 
   db::Store& store_;
   api::Metrics& metrics_;

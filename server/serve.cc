@@ -18,6 +18,7 @@
 
 #include "db/store.h"
 #include "server/job_runner.h"
+#include "server/log_text.h"
 
 namespace dismantle {
 
@@ -36,11 +37,21 @@ bool UploadMeshFiles(nlohmann::json& shape, const std::filesystem::path& base,
     return true;
   }
   if (!shape.is_object() || !shape.contains("file") || !shape["file"].is_string()) return true;
-  std::filesystem::path path = shape["file"].get<std::string>();
-  if (path.is_relative()) path = base / path;
+  // A scene file names meshes beside it or below, never elsewhere (an absolute path, "../",
+  // or a symbolic link that leads out).
+  const std::filesystem::path named = shape["file"].get<std::string>();
+  std::error_code ec;
+  const std::filesystem::path folder = std::filesystem::weakly_canonical(base, ec);
+  const std::filesystem::path path = std::filesystem::weakly_canonical(base / named, ec);
+  const auto [end, rest] = std::mismatch(folder.begin(), folder.end(), path.begin(), path.end());
+  if (named.is_absolute() || ec || end != folder.end()) {
+    spdlog::warn("scene {}: mesh file {} is outside the scene's folder {}", Printable(scene_file),
+                 Printable(named.string()), Printable(folder.string()));
+    return false;
+  }
   std::ifstream in(path, std::ios::binary);
   if (!in) {
-    spdlog::warn("scene {}: cannot read mesh {}", scene_file, path.string());
+    spdlog::warn("scene {}: cannot read mesh {}", Printable(scene_file), Printable(path.string()));
     return false;
   }
   std::ostringstream bytes;
@@ -57,7 +68,8 @@ bool UploadMeshFiles(nlohmann::json& shape, const std::filesystem::path& base,
   const api::Route* route = router.Match(req.method, req.path, &params, &known);
   const api::HttpResponse res = route->handler(req);
   if (res.status != 201 && res.status != 200) {
-    spdlog::warn("scene {}: mesh {} refused: {}", scene_file, path.string(), res.body);
+    spdlog::warn("scene {}: mesh {} refused: {}", Printable(scene_file), Printable(path.string()),
+                 Printable(res.body));
     return false;
   }
   shape.erase("file");
@@ -82,14 +94,18 @@ void LoadScenes(const std::vector<std::string>& files, db::Store& store,
   for (const std::string& file : files) {
     std::ifstream in(file, std::ios::binary);
     if (!in) {
-      spdlog::warn("cannot read scene {}", file);
+      spdlog::warn("cannot read scene {}", Printable(file));
       continue;
     }
     std::ostringstream text;
     text << in.rdbuf();
     nlohmann::json doc = nlohmann::json::parse(text.str(), nullptr, false);
     if (!doc.is_object()) {
-      spdlog::warn("scene {} is not a JSON object", file);
+      spdlog::warn("scene {} is not a JSON object", Printable(file));
+      continue;
+    }
+    if (doc.contains("name") && !doc["name"].is_string()) {
+      spdlog::warn("scene {} not loaded: /name must be a string", Printable(file));
       continue;
     }
     if (names.count(doc.value("name", ""))) continue;  // loaded at an earlier start
@@ -113,12 +129,49 @@ void LoadScenes(const std::vector<std::string>& files, db::Store& store,
     if (route == nullptr) return;
     api::HttpResponse res = route->handler(req);
     if (res.status != 201) {
-      spdlog::warn("scene {} not loaded: {}", file, res.body);
+      spdlog::warn("scene {} not loaded: {}", Printable(file), Printable(res.body));
       continue;
     }
     names.insert(doc.value("name", ""));
-    spdlog::info("loaded scene {}", file);
+    spdlog::info("loaded scene {}", Printable(file));
   }
+}
+
+// The admission of requests (api/admission.h): the served host names, and the tokens, which a
+// server that binds anything but loopback must have.
+Result<std::unique_ptr<api::Admission>> MakeAdmission(const ServeConfig& config) {
+  api::AdmissionOptions options;
+  options.allowed_hosts = api::ServedHosts(config.http.host, config.allowed_hosts);
+  if (config.auth_token_file.empty()) {
+    if (!api::IsLoopbackHost(config.http.host)) {
+      return Fail(ErrorCode::kInvalidArgument,
+                  "binding " + config.http.host +
+                      " (not loopback) needs API tokens: --auth-token-file FILE (created with "
+                      "a write token if missing; more with `dismantle token create`)");
+    }
+  } else {
+    auto tokens = api::TokenSet::Load(config.auth_token_file);
+    if (!tokens && tokens.error().code == ErrorCode::kNotFound) {
+      auto token = api::AddToken(config.auth_token_file, api::TokenScope::kWrite, "admin");
+      if (!token) return tl::unexpected(token.error());
+      std::fprintf(stderr,
+                   "dismantle serve: created %s with the write token \"admin\":\n  %s\n"
+                   "Keep it: only its hash is stored. Send it as Authorization: Bearer <token>; "
+                   "add tokens with `dismantle token create --file %s`.\n",
+                   config.auth_token_file.c_str(), token->c_str(), config.auth_token_file.c_str());
+      tokens = api::TokenSet::Load(config.auth_token_file);
+    }
+    if (!tokens) return tl::unexpected(tokens.error());
+    if (tokens->empty()) {
+      return Fail(ErrorCode::kInvalidArgument,
+                  config.auth_token_file + " has no token; add one with `dismantle token create`");
+    }
+    options.tokens = std::move(*tokens);
+  }
+  if (options.allowed_hosts.empty()) {
+    spdlog::warn("bound to {} without --allowed-host: any Host header is served", config.http.host);
+  }
+  return std::make_unique<api::Admission>(std::move(options));
 }
 
 }  // namespace
@@ -136,7 +189,9 @@ int RunServe(const ServeConfig& config) {
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
   signal(SIGPIPE, SIG_IGN);
 
-  auto store = db::Store::Open(config.db_path);
+  db::StoreOptions store_options;
+  store_options.max_bytes = config.max_db_bytes;
+  auto store = db::Store::Open(config.db_path, store_options);
   if (!store) {
     std::fprintf(stderr, "dismantle serve: %s\n", store.error().ToString().c_str());
     return 1;
@@ -152,6 +207,12 @@ int RunServe(const ServeConfig& config) {
   if (recovered->requeued + recovered->failed > 0) {
     spdlog::warn("recovered jobs: {} requeued, {} failed after too many attempts",
                  recovered->requeued, recovered->failed);
+  }
+
+  auto admission = MakeAdmission(config);
+  if (!admission) {
+    std::fprintf(stderr, "dismantle serve: %s\n", admission.error().message.c_str());
+    return 2;
   }
 
   api::Metrics metrics;
@@ -170,7 +231,7 @@ int RunServe(const ServeConfig& config) {
   HttpServerOptions http = config.http;
   http.max_body_bytes = config.limits.max_body_bytes;
   http.max_mesh_bytes = config.limits.max_mesh_bytes;
-  HttpServer server(router, metrics, http);
+  HttpServer server(router, metrics, http, admission->get());
   auto port = server.Bind();
   if (!port) {
     std::fprintf(stderr, "dismantle serve: %s\n", port.error().ToString().c_str());

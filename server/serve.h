@@ -14,6 +14,8 @@ namespace dismantle {
 struct ServeConfig {
   HttpServerOptions http;
   std::string db_path = "data/dismantle.db";
+  /// The database may grow to this many bytes (0: the disk's size).
+  int64_t max_db_bytes = 0;
   int workers = 1;  ///< plan jobs run at once
   api::ServiceLimits limits;
   /// Bounds of the in-memory cache of prepared scene geometry.
@@ -24,6 +26,11 @@ struct ServeConfig {
   /// The viewer's files (web/) and the npm packages it imports (node_modules/).
   std::string web_root;
   std::string vendor_root;
+  /// API tokens (api/tokens.h); required when the server binds anything but loopback. A file
+  /// that does not exist is created with one write token, printed once.
+  std::string auth_token_file;
+  /// Host names served besides localhost, 127.0.0.1, ::1 and the bound address.
+  std::vector<std::string> allowed_hosts;
 };
 
 /// Runs the server until SIGTERM/SIGINT. Returns the process exit code: 0 after a graceful

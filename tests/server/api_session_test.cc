@@ -63,7 +63,8 @@ TEST_F(ApiSessionTest, MeshUploadIsContentAddressed) {
   ASSERT_EQ(created.status, 201) << created.body;
   EXPECT_NEAR(Body(created)["bodies"][0]["mass_properties"]["mass"].get<double>(), 1.0, 1e-9);
 
-  HttpReply broken = http.Post("/v1/meshes?format=obj", "v 0 0 0\nf 1 2 3\n");
+  HttpReply broken =
+      http.Post("/v1/meshes?format=obj", "v 0 0 0\nf 1 2 3\n", {"Content-Type: model/obj"});
   EXPECT_EQ(broken.status, 422) << broken.body;
   EXPECT_EQ(broken.Header("Content-Type"), "application/problem+json");
 }

@@ -385,13 +385,14 @@ TEST(CrashRestartTest, SigtermRequeuesTheRunningPlanWhichCompletesAfterRestart) 
   EXPECT_LT(stop_s, 10.0);
   EXPECT_EQ(IntegrityCheck(server.db_path()), "ok");
   EXPECT_EQ(Sql(server.db_path(), "SELECT state, attempts FROM jobs WHERE id = '" + id + "'"),
-            std::vector<std::string>{"queued|1"});
+            std::vector<std::string>{"queued|0"})
+      << "a graceful requeue gives the attempt back";
 
   StartHealthy(server, kOneWorker);
   HttpClient again(server.port());
   const json job = WaitFinal(again, id, 90);
   EXPECT_THAT(job.value("state", ""), ::testing::AnyOf("succeeded", "truncated")) << job.dump();
-  EXPECT_EQ(job.value("attempts", 0), 2) << job.dump();
+  EXPECT_EQ(job.value("attempts", 0), 1) << job.dump();
   EXPECT_TRUE(job["graph"].is_string()) << job.dump();
   EXPECT_TRUE(job["error"].is_null()) << job.dump();
   EXPECT_EQ(server.Stop(SIGTERM), 0);

@@ -220,7 +220,8 @@ TEST_F(HostileHttpTest, UnknownRoutesAre404AndWrongMethodsAre405) {
   ExpectProblem(http.Request("PATCH", "/v1/jobs", "{}", {"Content-Type: application/json"}), 405,
                 "method-not-allowed");
   ExpectProblem(http.Post("/healthz", "{}"), 405, "method-not-allowed");
-  ExpectProblem(http.Request("DELETE", "/v1/meshes/abc"), 405, "method-not-allowed");
+  ExpectProblem(http.Request("PUT", "/v1/meshes/abc", "{}", {"Content-Type: application/json"}),
+                405, "method-not-allowed");
   // A method httplib does not know is refused by httplib itself, still as a problem.
   const HttpReply odd = http.Raw(Head("BREW", "/healthz", {}));
   EXPECT_EQ(odd.status, 400) << odd.body;
@@ -312,7 +313,7 @@ TEST_F(HostileHttpTest, ManyConcurrentBadRequestsLeaveTheServerServing) {
       Head("POST", "/v1/scenes", {"Transfer-Encoding: chunked"}) + "0\r\n\r\n",
       Head("POST", "/v1/scenes", {"Content-Encoding: gzip", "Content-Length: 3"}) + "abc",
       Head("POST", "/v1/scenes", {}),
-      Head("POST", "/v1/scenes", {"Content-Length: 99999999999"}),
+      Head("POST", "/v1/scenes", {"Content-Type: application/json", "Content-Length: 99999999999"}),
       Head("GET", "/../../etc/passwd", {}),
       Head("POST", "/v1/scenes",
            {"Content-Type: application/json", "Content-Length: " + std::to_string(deep.size())}) +

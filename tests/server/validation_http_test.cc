@@ -68,6 +68,14 @@ TEST(ValidationHttpTest, EveryBadSceneIsRefusedByPointerAndNothingStoredIsLost) 
     ASSERT_EQ(http.Request("DELETE", "/v1/scenes/" + Body(ok)["id"].get<std::string>()).status,
               204);
   }
+  // Deleting a scene deleted the meshes no other scene names: upload them again.
+  for (const auto& [name, obj] : {std::pair<std::string, const char*>{"cube", kCubeObj},
+                                  std::pair<std::string, const char*>{"open", kOpenCubeObj}}) {
+    EXPECT_EQ(http.Get("/v1/meshes/" + ids[name]).status, 404) << name;
+    const HttpReply up = http.Post("/v1/meshes?format=obj", obj, {"Content-Type: model/obj"});
+    ASSERT_EQ(up.status, 201) << up.body;
+    EXPECT_EQ(Body(up)["id"], ids[name]);
+  }
 
   // One valid scene stored before the table.
   const std::string kept_text = resolve(

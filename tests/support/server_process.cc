@@ -80,10 +80,14 @@ bool ServerProcess::Start(const std::vector<std::string>& args, double timeout_s
   pid_ = Spawn(argv, out, dir_ + "/stderr");
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
   while (std::chrono::steady_clock::now() < deadline) {
+    // "dismantle serving on http://HOST:PORT/ ..."
     const std::string text = ReadAll(out);
-    const size_t at = text.find("127.0.0.1:");
-    if (at != std::string::npos && text.find('\n', at) != std::string::npos) {
-      port_ = std::atoi(text.c_str() + at + 10);
+    const size_t at = text.find("serving on http://");
+    const size_t end = at == std::string::npos ? at : text.find('\n', at);
+    if (end != std::string::npos) {
+      const size_t slash = text.find('/', at + 18);
+      const size_t colon = text.rfind(':', slash);
+      port_ = std::atoi(text.c_str() + colon + 1);
       return port_ > 0;
     }
     int status = 0;

@@ -1,0 +1,124 @@
+// End-to-end: a job always ends, and only crashes spend its attempts. Before, a job whose
+// result could not be stored (disk full) stayed "running" forever: cancel did nothing, its
+// scene could not be deleted (409) and its event stream never ended. Graceful restarts spent
+// the crash budget: three SIGTERMs during a plan, then one kill -9, and the plan was failed as
+// lost.
+
+#include <csignal>
+#include <random>
+#include <string>
+#include <thread>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "tests/support/http_client.h"
+#include "tests/support/http_testing.h"
+#include "tests/support/server_process.h"
+
+namespace dismantle {
+namespace {
+
+using nlohmann::json;
+using testing::Body;
+using testing::Example;
+using testing::HttpClient;
+using testing::HttpReply;
+using testing::ServerProcess;
+using testing::WaitForJob;
+
+// A valid OBJ (one tetrahedron) of about `bytes` bytes, different each time (meshes are
+// stored by content).
+std::string PaddedObj(size_t bytes, std::mt19937_64& rng) {
+  std::string obj =
+      "v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nv 0 0 0.1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n";
+  static constexpr char kChars[] = "abcdefghijklmnopqrstuvwxyz0123456789";
+  while (obj.size() < bytes) {
+    obj += "# ";
+    for (int i = 0; i < 70; ++i)
+      obj += kChars[rng() % 36];
+    obj += "\n";
+  }
+  return obj;
+}
+
+TEST(JobDurabilityTest, AResultThatCannotBeStoredFailsTheJobAndNothingHangs) {
+  ServerProcess server;
+  ASSERT_TRUE(server.Start({"--max-db-size", "3000000", "--storage-reserve", "0"})) << server.log();
+  HttpClient http(server.port(), 30.0);
+  // Nine bodies, 511 stable subassemblies: a graph of 4.6 KB, more than the room the uploads
+  // leave (less than a page).
+  const HttpReply created = http.Post("/v1/scenes", Example("experiment3.json"));
+  ASSERT_EQ(created.status, 201) << created.body;
+  const std::string scene = Body(created)["id"];
+  // Fill the database to its size limit with uploads, in ever smaller pieces.
+  std::mt19937_64 rng(7);
+  int refused = 0;
+  for (size_t size = 256 << 10; size >= 128; size /= 4) {
+    for (int i = 0; i < 200; ++i) {
+      const HttpReply r =
+          http.Request("POST", "/v1/meshes", PaddedObj(size, rng), {"Content-Type: model/obj"});
+      if (r.status == 507) {
+        ++refused;
+        EXPECT_EQ(Body(r)["type"], "urn:dismantle:problem:insufficient-storage") << r.body;
+        break;
+      }
+      ASSERT_EQ(r.status, 201) << r.body.substr(0, 300);
+    }
+  }
+  EXPECT_GE(refused, 4);
+  // The plan runs; its graph has no room.
+  const HttpReply plan = http.Post("/v1/scenes/" + scene + "/plans", R"({"threads": 1})");
+  ASSERT_EQ(plan.status, 202) << plan.body;
+  const std::string id = Body(plan)["id"];
+  const json job = WaitForJob(http, id, 120.0);
+  EXPECT_EQ(job["state"], "failed") << job.dump();
+  EXPECT_NE(job.dump().find("could not be stored"), std::string::npos) << job.dump();
+  // Nothing hangs on it: its events end, cancel answers, the scene can be deleted.
+  const auto events = http.Events("/v1/jobs/" + id + "/events", "end", 10.0);
+  ASSERT_FALSE(events.empty());
+  EXPECT_EQ(http.Post("/v1/jobs/" + id + ":cancel", "").status, 200);
+  EXPECT_EQ(http.Request("DELETE", "/v1/scenes/" + scene).status, 204);
+  EXPECT_EQ(http.Get("/healthz").status, 200);
+}
+
+TEST(JobDurabilityTest, GracefulRestartsDoNotSpendTheCrashBudget) {
+  ServerProcess server;
+  ASSERT_TRUE(server.Start()) << server.log();
+  std::string id;
+  {
+    HttpClient http(server.port(), 30.0);
+    const HttpReply created = http.Post("/v1/scenes", Example("experiment3.json"));
+    ASSERT_EQ(created.status, 201) << created.body;
+    // Slow enough to be running at every stop (about 4 s): no optimizations, one thread.
+    const HttpReply plan =
+        http.Post("/v1/scenes/" + Body(created)["id"].get<std::string>() + "/plans",
+                  R"({"optimizations": [], "threads": 1})");
+    ASSERT_EQ(plan.status, 202) << plan.body;
+    id = Body(plan)["id"];
+  }
+  auto wait_running = [&] {
+    HttpClient http(server.port(), 10.0);
+    for (int i = 0; i < 500; ++i) {
+      const json job = Body(http.Get("/v1/jobs/" + id));
+      if (job.value("state", "") == "running") return job;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    return json();
+  };
+  for (int stop = 0; stop < 3; ++stop) {
+    ASSERT_EQ(wait_running().value("state", ""), "running") << "stop " << stop;
+    ASSERT_EQ(server.Stop(SIGTERM), 0);
+    ASSERT_TRUE(server.Start()) << server.log();
+  }
+  ASSERT_EQ(wait_running().value("state", ""), "running");
+  server.Stop(SIGKILL);  // one crash: one attempt lost
+  ASSERT_TRUE(server.Start()) << server.log();
+  HttpClient http(server.port(), 30.0);
+  const json job = WaitForJob(http, id, 300.0);
+  EXPECT_EQ(job["state"], "succeeded") << job.dump();
+  EXPECT_LE(job.value("attempts", 0), 2) << job.dump();
+}
+
+}  // namespace
+}  // namespace dismantle
