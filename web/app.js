@@ -4,6 +4,7 @@
 // window.dismantle for the browser tests.
 
 import {api, ApiError, idFromLocation} from '/assets/api.js';
+import {authState, wireTokenButton} from '/assets/auth.js';
 import {SceneView} from '/assets/scene3d.js';
 import {GraphView} from '/assets/graphview.js';
 import * as masks from '/assets/masks.js';
@@ -45,7 +46,7 @@ const state = {
 const view3d = new SceneView($('view3d'), {onPick: (id) => selectBody(id)});
 const graphView = new GraphView($('graph'), {onSelect: (node) => selectNode(node.id)});
 const player = new Player(renderMotionFrame);
-window.dismantle = {state, view3d, graphView, player};
+window.dismantle = {state, view3d, graphView, player, auth: authState};
 
 // --- helpers ---------------------------------------------------------------------------------
 
@@ -392,8 +393,9 @@ function showPlanProgress(p) {
 }
 
 /**
- * Follows a job until it ends: server-sent events, or polling when the server has no stream to
- * spare. `onProgress` gets each progress document. Resolves with the final job.
+ * Follows a job until it ends: its server-sent events (read with fetch, so that they carry the
+ * API token), or polling when the stream breaks or the server has no stream to spare.
+ * `onProgress` gets each progress document. Resolves with the final job.
  */
 function watchJob(jobId, onProgress) {
   return new Promise((resolve, reject) => {
@@ -415,17 +417,29 @@ function watchJob(jobId, onProgress) {
         await new Promise((r) => setTimeout(r, 400));
       }
     };
-    const events = new EventSource(`/v1/jobs/${jobId}/events`);
-    events.addEventListener('progress', (e) => onProgress(JSON.parse(e.data)));
-    events.addEventListener('state', (e) => onProgress(JSON.parse(e.data).progress));
-    events.addEventListener('done', () => {
-      events.close();
-      finish();
+    const events = api.events(`/v1/jobs/${jobId}/events`, (e) => {
+      if (done) return;
+      if (e.type === 'progress') onProgress(JSON.parse(e.data));
+      else if (e.type === 'state') onProgress(JSON.parse(e.data).progress);
+      else if (e.type === 'done') {
+        events.close();
+        finish();
+      }
     });
-    events.onerror = () => {
-      events.close();
+    events.ended.then(() => {
+      // Ended without "done": follow the job by polling.
       if (!done) poll().catch(reject);
-    };
+    }, (e) => {
+      if (done) return;
+      events.close();
+      // No token given: polling would only ask again.
+      if (e instanceof ApiError && e.status === 401) {
+        done = true;
+        reject(e);
+      } else {
+        poll().catch(reject);
+      }
+    });
   });
 }
 
@@ -812,6 +826,10 @@ function wire() {
     if (e.dataTransfer.files.length) await uploadFiles(e.dataTransfer.files);
   });
   $('errors-close').addEventListener('click', clearError);
+  // A token entered from the header: load what could not be loaded without it.
+  wireTokenButton({onEntered: () => {
+    if (!state.scene) refreshScenes().catch((e) => showError(e, 'Scenes'));
+  }});
   $('scene-delete').addEventListener('click', deleteScene);
   $('save-demo').addEventListener('click', saveDemonstration);
   $('plan-start').addEventListener('click', startPlan);

@@ -5,6 +5,7 @@ import * as THREE from 'three';
 import {OrbitControls} from '/vendor/OrbitControls.js';
 import {OBJLoader} from '/vendor/OBJLoader.js';
 import {STLLoader} from '/vendor/STLLoader.js';
+import {apiFetch} from '/assets/api.js';
 
 THREE.Object3D.DEFAULT_UP.set(0, 0, 1);
 
@@ -177,7 +178,7 @@ export class SceneView {
       geometry.setAttribute('position', new THREE.Float32BufferAttribute(shape.vertices.flat(), 3));
       geometry.setIndex(shape.triangles.flat());
     } else if (shape.mesh) {
-      const response = await fetch(`/v1/meshes/${shape.mesh}/data`);
+      const response = await apiFetch(`/v1/meshes/${shape.mesh}/data`);
       if (!response.ok) throw new Error(`mesh ${shape.mesh}: HTTP ${response.status}`);
       if ((response.headers.get('Content-Type') || '').includes('stl')) {
         geometry = new STLLoader().parse(await response.arrayBuffer());

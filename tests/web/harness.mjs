@@ -80,9 +80,9 @@ export async function screenshot(page, name) {
   return path;
 }
 
-/** JSON over the API from the test itself (node's fetch). */
-export async function apiJson(base, method, path, body) {
-  const init = {method, headers: {}};
+/** JSON over the API from the test itself (node's fetch); `token` is sent as a bearer token. */
+export async function apiJson(base, method, path, body, {token} = {}) {
+  const init = {method, headers: token ? {Authorization: `Bearer ${token}`} : {}};
   if (body !== undefined) {
     init.body = typeof body === 'string' ? body : JSON.stringify(body);
     init.headers['Content-Type'] = 'application/json';
@@ -97,8 +97,8 @@ export function example(name) {
 }
 
 /** Stores an example scene; returns its id. */
-export async function storeExample(base, name) {
-  const r = await apiJson(base, 'POST', '/v1/scenes', example(name));
+export async function storeExample(base, name, {token} = {}) {
+  const r = await apiJson(base, 'POST', '/v1/scenes', example(name), {token});
   if (r.status !== 201) throw new Error(`storing ${name}: ${r.status} ${JSON.stringify(r.data)}`);
   return r.data.id;
 }
