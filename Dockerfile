@@ -1,11 +1,18 @@
 # Dismantle server image: Debian 12 packages, Release build, `dismantle` as the entry point.
 #   docker build -t dismantle .
-#   docker run --rm -p 127.0.0.1:8080:8080 -v dismantle-data:/data dismantle   # the server, examples loaded
+#   docker run -d --name dismantle -p 127.0.0.1:8080:8080 -v dismantle-data:/data dismantle   # the server, examples loaded
 #   docker run --rm -v "$PWD:/work" dismantle check /work/scene.json --json
-# Exposure: the API has no authentication yet. Inside the container the server listens on
-# 0.0.0.0 (it must, for a published port to reach it); publish it on the host's loopback only
-# (127.0.0.1:8080:8080, as above). `-p 8080:8080` or `-P` would open it to every network the
-# host is on: anyone who reaches it can store scenes, run plans and delete everything.
+# Tokens: inside the container the server listens on 0.0.0.0 (it must, for a published port to
+# reach it), and a server bound beyond loopback refuses to start without API tokens. So CMD
+# passes --auth-token-file /data/tokens: the first start creates it in the volume (mode 0600,
+# hashes only) with a write token "admin" and prints that token once on stderr:
+#   docker logs dismantle 2>&1 | grep -A1 'created /data/tokens'
+#   docker exec dismantle /src/build/dismantle token create --file /data/tokens --name NAME --scope read
+#   docker restart dismantle   # tokens are read at start
+# (podman takes the same commands.) A command given after the image replaces CMD: a `serve` there
+# must pass --auth-token-file itself. The server speaks plain HTTP, so tokens cross the network in
+# clear: publish it on the host's loopback (127.0.0.1:8080:8080, as above) unless a TLS proxy is
+# in front.
 FROM debian:12
 
 WORKDIR /src
@@ -27,6 +34,7 @@ VOLUME /data
 EXPOSE 8080
 ENTRYPOINT ["/src/build/dismantle"]
 CMD ["serve", "--host", "0.0.0.0", "--port", "8080", "--db", "/data/dismantle.db", \
+     "--auth-token-file", "/data/tokens", \
      "--load", "/src/examples/experiment1.json", "/src/examples/experiment2.json", \
      "/src/examples/experiment3.json", "/src/examples/experiment4.json", \
      "/src/examples/overhang.json", "/src/examples/six_stacks.json", "/src/examples/tower.json"]
