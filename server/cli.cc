@@ -509,6 +509,7 @@ int RunCli(int argc, char** argv) {
       ->add_option("--log-level", serve_config.log_level,
                    "trace, debug, info, warn, error, critical or off")
       ->envname("DISMANTLE_LOG_LEVEL")
+      ->multi_option_policy(CLI::MultiOptionPolicy::TakeLast)  // the last one given wins
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "critical", "off"}))
       ->capture_default_str();
   serve->add_flag("!--no-access-log", serve_config.http.access_log, "do not log each request");

@@ -111,7 +111,8 @@ void LoadScenes(const std::vector<std::string>& files, db::Store& store,
     if (names.count(doc.value("name", ""))) continue;  // loaded at an earlier start
     bool meshes_ok = true;
     if (doc.contains("bodies") && doc["bodies"].is_array()) {
-      const std::filesystem::path base = std::filesystem::path(file).parent_path();
+      // Absolute, so that a file named without a folder still has one to stay in.
+      const std::filesystem::path base = std::filesystem::absolute(file).parent_path();
       for (nlohmann::json& body : doc["bodies"]) {
         if (body.is_object() && body.contains("shape")) {
           meshes_ok = meshes_ok && UploadMeshFiles(body["shape"], base, router, file);

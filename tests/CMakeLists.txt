@@ -14,7 +14,8 @@ function(dismantle_test name)
     DISMANTLE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     DISMANTLE_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
     DISMANTLE_BINARY="$<TARGET_FILE:dismantle>")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  # Labelled by binary: `ctest -L server_tests` runs one suite (scripts/sanitize.sh does).
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600 LABELS ${name})
 endfunction()
 
 dismantle_test(core_tests

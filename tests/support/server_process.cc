@@ -92,11 +92,13 @@ bool ServerProcess::Start(const std::vector<std::string>& args, double timeout_s
     }
     int status = 0;
     if (::waitpid(pid_, &status, WNOHANG) == pid_) {
+      failed_start_status_ = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
       pid_ = -1;
       return false;
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
+  failed_start_status_ = -1;
   return false;
 }
 

@@ -27,6 +27,9 @@ class ServerProcess {
   /// Runs the binary with `args` (same database) to completion and returns its exit code.
   int RunOnce(const std::vector<std::string>& args, double timeout_s, std::string* err);
 
+  /// How the last failed Start ended: the exit status (128 + signal if killed), or -1 when the
+  /// server was still running without having printed its port.
+  int failed_start_status() const { return failed_start_status_; }
   int port() const { return port_; }
   pid_t pid() const { return pid_; }
   const std::string& dir() const { return dir_; }
@@ -39,6 +42,7 @@ class ServerProcess {
   pid_t pid_ = -1;
   int port_ = 0;
   int starts_ = 0;
+  int failed_start_status_ = 0;
 };
 
 }  // namespace dismantle::testing
