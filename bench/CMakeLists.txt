@@ -21,6 +21,15 @@ if(TARGET load_bench)
     DISMANTLE_BINARY="$<TARGET_FILE:dismantle>")
   add_dependencies(load_bench dismantle)
 endif()
+# Soak: kill -9 the real `dismantle serve` at random moments under a load of plans and reads,
+# then count lost jobs, jobs never ending and corrupt rows (SQLite opened read-only).
+if(TARGET soak_bench)
+  target_link_libraries(soak_bench PRIVATE dismantle_test_support nlohmann_json::nlohmann_json
+    Threads::Threads)
+  target_compile_definitions(soak_bench PRIVATE DISMANTLE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    DISMANTLE_BINARY="$<TARGET_FILE:dismantle>")
+  add_dependencies(soak_bench dismantle)
+endif()
 # Removal motions: straight lines and the targetless RRT on the cage, peg and beam cases.
 if(TARGET motion_bench)
   target_link_libraries(motion_bench PRIVATE dismantle_motion)

@@ -1,6 +1,6 @@
 # libFuzzer targets (tests/fuzz), with clang only: -DDISMANTLE_FUZZ=ON instruments every target
 # of the project with coverage, ASan and UBSan, and adds the fuzzers once the library targets
-# exist. scripts/fuzz.sh configures build-fuzz/ this way and runs them; docs/fuzzing.md says more.
+# exist. scripts/fuzz.sh configures build-fuzz/ this way and runs them; the README says more.
 option(DISMANTLE_FUZZ "Build the libFuzzer targets (clang; instruments the whole project)" OFF)
 if(NOT DISMANTLE_FUZZ)
   return()

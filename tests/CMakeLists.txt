@@ -53,10 +53,10 @@ endforeach()
 
 # Scene families with analytic truth, shared by the physics tests and the benchmarks.
 add_library(dismantle_test_support STATIC support/scene_families.cc support/scene_files.cc
-  support/bad_scenes.cc support/http_client.cc support/server_process.cc)
+  support/bad_scenes.cc support/http_client.cc support/server_process.cc support/sql_rows.cc)
 target_link_libraries(dismantle_test_support
   PUBLIC dismantle_core dismantle_api
-  PRIVATE nlohmann_json::nlohmann_json dismantle_warnings)
+  PRIVATE nlohmann_json::nlohmann_json SQLite::SQLite3 dismantle_warnings)
 target_compile_definitions(dismantle_test_support PRIVATE
   DISMANTLE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   DISMANTLE_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"

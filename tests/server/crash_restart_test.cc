@@ -19,11 +19,11 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
-#include <sqlite3.h>
 
 #include "tests/support/http_client.h"
 #include "tests/support/http_testing.h"
 #include "tests/support/server_process.h"
+#include "tests/support/sql_rows.h"
 
 namespace dismantle {
 namespace {
@@ -35,6 +35,7 @@ using ::testing::HasSubstr;
 using testing::HttpClient;
 using testing::HttpReply;
 using testing::ServerProcess;
+using testing::Sql;
 
 using Clock = std::chrono::steady_clock;
 
@@ -59,38 +60,6 @@ const std::set<std::string> kStates = {"queued", "running",   "succeeded",
                                        "failed", "cancelled", "truncated"};
 bool IsFinal(const std::string& s) {
   return s != "queued" && s != "running";
-}
-
-// Rows of `sql` on the database opened read-only (columns joined by '|'); "error: ..." if the
-// database cannot be opened or the statement fails.
-std::vector<std::string> Sql(const std::string& path, const std::string& sql) {
-  std::vector<std::string> rows;
-  sqlite3* db = nullptr;
-  if (sqlite3_open_v2(path.c_str(), &db, SQLITE_OPEN_READONLY, nullptr) != SQLITE_OK) {
-    rows.push_back(std::string("error: ") + (db ? sqlite3_errmsg(db) : "open"));
-    sqlite3_close(db);
-    return rows;
-  }
-  sqlite3_busy_timeout(db, 5000);
-  sqlite3_stmt* stmt = nullptr;
-  if (sqlite3_prepare_v2(db, sql.c_str(), -1, &stmt, nullptr) != SQLITE_OK) {
-    rows.push_back(std::string("error: ") + sqlite3_errmsg(db));
-  } else {
-    int rc;
-    while ((rc = sqlite3_step(stmt)) == SQLITE_ROW) {
-      std::string row;
-      for (int c = 0; c < sqlite3_column_count(stmt); ++c) {
-        if (c > 0) row += '|';
-        const unsigned char* text = sqlite3_column_text(stmt, c);
-        row += text ? reinterpret_cast<const char*>(text) : "NULL";
-      }
-      rows.push_back(row);
-    }
-    if (rc != SQLITE_DONE) rows.push_back(std::string("error: ") + sqlite3_errmsg(db));
-  }
-  sqlite3_finalize(stmt);
-  sqlite3_close(db);
-  return rows;
 }
 
 std::string IntegrityCheck(const std::string& path) {

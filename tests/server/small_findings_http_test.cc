@@ -10,11 +10,11 @@
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
-#include <sqlite3.h>
 
 #include "tests/support/http_client.h"
 #include "tests/support/http_testing.h"
 #include "tests/support/server_process.h"
+#include "tests/support/sql_rows.h"
 
 namespace dismantle {
 namespace {
@@ -26,27 +26,12 @@ using testing::Example;
 using testing::HttpClient;
 using testing::HttpReply;
 using testing::ServerProcess;
+using testing::Sql;
 using testing::WaitForJob;
 
 void Write(const fs::path& path, const std::string& text) {
   fs::create_directories(path.parent_path());
   std::ofstream(path, std::ios::binary) << text;
-}
-
-// The meshes stored, read from the database as an operator would.
-int MeshRows(const std::string& db_path) {
-  sqlite3* db = nullptr;
-  int n = -1;
-  if (sqlite3_open_v2(db_path.c_str(), &db, SQLITE_OPEN_READONLY, nullptr) == SQLITE_OK) {
-    sqlite3_stmt* stmt = nullptr;
-    if (sqlite3_prepare_v2(db, "SELECT count(*) FROM meshes", -1, &stmt, nullptr) == SQLITE_OK &&
-        sqlite3_step(stmt) == SQLITE_ROW) {
-      n = sqlite3_column_int(stmt, 0);
-    }
-    sqlite3_finalize(stmt);
-  }
-  sqlite3_close(db);
-  return n;
 }
 
 std::string MeshScene(const std::string& name, const std::string& file) {
@@ -89,7 +74,7 @@ TEST(SmallFindingsTest, LoadReadsMeshesOnlyFromTheSceneFilesFolder) {
   EXPECT_EQ(outside, 3u) << log;
   EXPECT_NE(log.find("/name must be a string"), std::string::npos) << log;
   // Only the mesh inside the folder was uploaded.
-  EXPECT_EQ(MeshRows(server.db_path()), 1);
+  EXPECT_EQ(Sql(server.db_path(), "SELECT count(*) FROM meshes"), std::vector<std::string>{"1"});
 }
 
 TEST(SmallFindingsTest, ControlCharactersOfAPathAreEscapedInTheLogAndCounted) {
