@@ -15,6 +15,7 @@ cd "$(dirname "$0")/.."
 
 KIND="${1:-}"
 shift || true
+EXCLUDE='^$'
 case "$KIND" in
   asan)
     FLAGS="-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer"
@@ -24,7 +25,10 @@ case "$KIND" in
     ;;
   tsan)
     FLAGS="-fsanitize=thread -fno-omit-frame-pointer"
-    export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:history_size=4"
+    export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:history_size=4:suppressions=$PWD/tests/tsan.supp"
+    # Two tests time a burst of connections against the header deadline; TSan's slowdown
+    # (5-15x) makes their timing meaningless. They run in the other builds.
+    EXCLUDE="HostileHttpTest.BurstOf200ConnectsIsAnswered|SlowClientsTest.ThirtyTwoSlowClientsDoNotBlockAnotherClient"
     ;;
   *)
     echo "usage: scripts/sanitize.sh asan|tsan [suite...]" >&2
@@ -52,4 +56,4 @@ cmake --build "$BUILD_DIR" -j"$JOBS" --target dismantle "${SUITES[@]}"
 # Only the chosen suites' tests (each test is labelled with its binary).
 labels=$(IFS='|'; echo "${SUITES[*]}")
 ctest --test-dir "$BUILD_DIR" --output-on-failure -j"$JOBS" --timeout "$CTEST_TIMEOUT" \
-  -L "^(${labels})\$"
+  -L "^(${labels})\$" -E "$EXCLUDE"

@@ -110,6 +110,9 @@ thread_local std::string tls_principal;
 // wire are no next request, so the connection ends after this answer.
 thread_local bool tls_body_unread = false;
 
+// The longest path (after percent-decoding) routed at all.
+constexpr size_t kMaxPathBytes = 2048;
+
 // httplib's view of a Connection.
 class ConnectionStream final : public httplib::Stream {
  public:
@@ -288,6 +291,14 @@ struct HttpServer::Impl {
       }
       return httplib::Server::HandlerResponse::Handled;
     };
+    // httplib matches every path against its routes' std::regex, whose matcher recurses once
+    // per character: a path of 8,000 bytes overflowed a connection thread's stack under ASan.
+    // No route of ours needs more than a few hundred.
+    if (req.path.size() > kMaxPathBytes) {
+      return reject(414, "uri-too-long", "URI too long",
+                    "the path has " + std::to_string(req.path.size()) + " bytes; at most " +
+                        std::to_string(kMaxPathBytes));
+    }
     if (req.has_header("Transfer-Encoding")) {
       return reject(411, "length-required", "Length required",
                     "chunked or other transfer encodings are not accepted; send Content-Length");
@@ -424,8 +435,12 @@ HttpServer::HttpServer(const api::Router& router, api::Metrics& metrics, HttpSer
                              : status == 413 ? "the body is too large"
                              : status == 400 ? "malformed request"
                                              : "request refused";
-        std::string slug = status == 413 ? "payload-too-large" : "bad-request";
-        std::string title = status == 413 ? "Payload too large" : "Bad request";
+        std::string slug = status == 413   ? "payload-too-large"
+                           : status == 414 ? "uri-too-long"
+                                           : "bad-request";
+        std::string title = status == 413   ? "Payload too large"
+                            : status == 414 ? "URI too long"
+                                            : "Bad request";
         if (tls_connection != nullptr && tls_connection->deadline_hit()) {
           status = 408;
           slug = "request-timeout";

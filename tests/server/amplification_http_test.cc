@@ -14,6 +14,7 @@
 
 #include "tests/support/http_client.h"
 #include "tests/support/http_testing.h"
+#include "tests/support/sanitizers.h"
 #include "tests/support/server_process.h"
 
 namespace dismantle {
@@ -87,10 +88,10 @@ TEST(AmplificationHttpTest, OneMeshNamedBySixtyFourPartsCostsItsSizeOnce) {
 
   std::printf("scene POST %.3f s, contacts %.3f s, peak resident memory %.0f -> %.0f MiB\n", post_s,
               contacts_s, before, after);
-  EXPECT_LT(post_s, 2.0);
-  EXPECT_LT(contacts_s, 2.0);
+  EXPECT_LT(post_s, 2.0 * testing::kSanitizerFactor);
+  EXPECT_LT(contacts_s, 2.0 * testing::kSanitizerFactor);
   ASSERT_GT(before, 0.0);
-  EXPECT_LT(after - before, 100.0)
+  EXPECT_LT(after - before, 100.0 * testing::kSanitizerFactor)
       << "peak resident memory " << before << " -> " << after << " MiB";
 }
 
@@ -115,9 +116,9 @@ TEST(AmplificationHttpTest, AHugeFaceIsRefusedBeforeItIsBuilt) {
               seconds, before, after);
   EXPECT_EQ(r.status, 422) << r.body.substr(0, 300);
   EXPECT_NE(r.body.find("200000 triangles"), std::string::npos) << r.body.substr(0, 300);
-  EXPECT_LT(seconds, 2.0);
+  EXPECT_LT(seconds, 2.0 * testing::kSanitizerFactor);
   // The body itself is held (30 MB, a copy or two); the face's 15M triangles (180 MB) are not.
-  EXPECT_LT(after - before, 120.0);
+  EXPECT_LT(after - before, 120.0 * testing::kSanitizerFactor);
 }
 
 // A scene of 300,000 unknown keys (4 MB) is refused with a problem document of bounded size: the
@@ -141,7 +142,7 @@ TEST(AmplificationHttpTest, AThousandfoldBadRequestGetsABoundedProblem) {
   EXPECT_EQ(problem["errors"].size(), 100u);
   EXPECT_EQ(problem["errors_omitted"], 299900);
   EXPECT_LT(r.body.size(), 20000u);
-  EXPECT_LT(seconds, 3.0);
+  EXPECT_LT(seconds, 3.0 * testing::kSanitizerFactor);
   // Nothing was stored.
   EXPECT_TRUE(Body(http.Get("/v1/scenes"))["items"].empty());
 }

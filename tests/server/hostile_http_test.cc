@@ -277,8 +277,12 @@ TEST_F(HostileHttpTest, OversizedRequestLineIsRefused) {
   EXPECT_TRUE(huge.status == 414 || huge.status == 400) << huge.status;
   EXPECT_EQ(huge.Header("Content-Type"), "application/problem+json");
   ExpectNoExceptionText(huge);
-  const HttpReply long_id = http.Get("/v1/meshes/" + std::string(8000, 'a'));
+  const HttpReply long_id = http.Get("/v1/meshes/" + std::string(2000, 'a'));
   ExpectProblem(long_id, 404, "not-found");
+  // Longer paths are refused before routing (whose regex matcher recurses per character).
+  const HttpReply longer_id = http.Get("/v1/meshes/" + std::string(8000, 'a'));
+  ExpectProblem(longer_id, 414, "uri-too-long");
+  EXPECT_NE(Body(longer_id)["detail"].get<std::string>().find("at most 2048"), std::string::npos);
   // A 9000-byte header line is a 400.
   const HttpReply header = http.Raw(Head("GET", "/healthz", {"X-Long: " + std::string(9000, 'b')}));
   ExpectProblem(header, 400, "bad-request");
