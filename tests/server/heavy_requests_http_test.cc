@@ -29,12 +29,9 @@ using nlohmann::json;
 using testing::Body;
 using testing::HttpClient;
 using testing::HttpReply;
+using testing::SecondsSince;
 using testing::ServerProcess;
 using Clock = std::chrono::steady_clock;
-
-double SecondsSince(Clock::time_point start) {
-  return std::chrono::duration<double>(Clock::now() - start).count();
-}
 
 // CPU seconds (user + system) the process has used so far, from /proc.
 double CpuSeconds(pid_t pid) {

@@ -30,13 +30,10 @@ using ::testing::HasSubstr;
 using testing::HttpClient;
 using testing::HttpReply;
 using ::testing::Not;
+using testing::SecondsSince;
 using testing::ServerProcess;
 
 using Clock = std::chrono::steady_clock;
-
-double SecondsSince(Clock::time_point start) {
-  return std::chrono::duration<double>(Clock::now() - start).count();
-}
 
 // No header carries exception text (httplib without an exception handler sends EXCEPTION_WHAT).
 void ExpectNoExceptionText(const HttpReply& r) {

@@ -21,6 +21,7 @@
 #include <sys/socket.h>
 
 #include "tests/support/http_client.h"
+#include "tests/support/http_testing.h"
 #include "tests/support/server_process.h"
 
 namespace dismantle {
@@ -28,12 +29,9 @@ namespace {
 
 using testing::HttpClient;
 using testing::HttpReply;
+using testing::SecondsSince;
 using testing::ServerProcess;
 using Clock = std::chrono::steady_clock;
-
-double SecondsSince(Clock::time_point start) {
-  return std::chrono::duration<double>(Clock::now() - start).count();
-}
 
 // A TCP connection to the server from `source` (any 127.x.y.z address is this machine's
 // loopback), so that one test can be several clients.

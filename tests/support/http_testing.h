@@ -15,6 +15,11 @@
 namespace dismantle::testing {
 
 /// The bytes of a file ("" if it cannot be read).
+/// Seconds of the steady clock since `start`.
+inline double SecondsSince(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
 inline std::string ReadText(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   std::ostringstream buffer;
