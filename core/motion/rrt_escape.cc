@@ -324,8 +324,11 @@ Result<RrtOutcome> PlanEscapeRrt(const CollisionWorld& world, const RemovalOptio
 
       og::SimpleSetup ss(space);
       const ob::SpaceInformationPtr si = ss.getSpaceInformation();
-      ss.setStateValidityChecker([&world, si, clearance](const ob::State* s) {
-        return si->satisfiesBounds(s) && world.HasClearance(ToPose(s), clearance);
+      // A raw pointer: the checker is kept by `si` itself, so a shared_ptr here would be a
+      // cycle that leaked the whole space information with every attempt (LeakSanitizer).
+      const ob::SpaceInformation* info = si.get();
+      ss.setStateValidityChecker([&world, info, clearance](const ob::State* s) {
+        return info->satisfiesBounds(s) && world.HasClearance(ToPose(s), clearance);
       });
       ob::ScopedState<ob::SE3StateSpace> start(space);
       FromPose(X_start, start.get());
