@@ -61,7 +61,24 @@ Connection::~Connection() {
   // Closing with unread bytes sends a reset, which can destroy the answer just written (a 503
   // or 408) before the client reads it: drop what has arrived, then close.
   char sink[4096];
-  for (int i = 0; i < 16 && recv(fd_, sink, sizeof(sink), MSG_DONTWAIT) > 0; ++i) {
+  if (linger_) {
+    // Our FIN goes after the answer; the client reads both, and stops sending or closes.
+    shutdown(fd_, SHUT_WR);
+    const Clock::time_point until = Clock::now() + std::chrono::seconds(1);
+    size_t dropped = 0;
+    while (dropped < (size_t{16} << 20)) {
+      const auto left =
+          std::chrono::duration_cast<std::chrono::milliseconds>(until - Clock::now()).count();
+      if (left <= 0) break;
+      pollfd p{fd_, POLLIN, 0};
+      if (poll(&p, 1, static_cast<int>(left)) <= 0) break;
+      const ssize_t n = recv(fd_, sink, sizeof(sink), 0);
+      if (n <= 0) break;
+      dropped += static_cast<size_t>(n);
+    }
+  } else {
+    for (int i = 0; i < 16 && recv(fd_, sink, sizeof(sink), MSG_DONTWAIT) > 0; ++i) {
+    }
   }
   shutdown(fd_, SHUT_RDWR);
   close(fd_);

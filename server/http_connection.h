@@ -67,6 +67,11 @@ class Connection {
   int local_port() const { return local_port_; }
   /// Whether the peer's address is a loopback one (127.0.0.0/8, ::1, ::ffff:127.x.x.x).
   bool peer_is_loopback() const { return peer_loopback_; }
+  /// The answer was written while the client may still be sending (a body left unread, a
+  /// refused connection): on close, end our side first and read and drop what still comes,
+  /// for at most a second and 16 MiB, so that closing does not reset the connection before
+  /// the client has read the answer.
+  void LingerOnClose() { linger_ = true; }
   size_t bytes_written() const { return bytes_written_; }
 
  private:
@@ -79,6 +84,7 @@ class Connection {
   bool has_deadline_ = false;
   Clock::time_point deadline_{};
   bool deadline_hit_ = false;
+  bool linger_ = false;
   std::array<char, 4096> buffer_{};
   size_t begin_ = 0;
   size_t end_ = 0;

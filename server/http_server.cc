@@ -188,6 +188,7 @@ class GuardedServer final : public httplib::Server {
         }
         break;
       }
+      if (tls_body_unread) connection.LingerOnClose();
       if (!ok || closed || tls_body_unread) break;
     }
     tls_connection = nullptr;
