@@ -691,12 +691,9 @@ HttpResponse Service::Accept(db::JobRecord job, const HttpRequest& req) {
   auto stored = store_.EnqueueJob(job, limits_.max_live_jobs, limits_.max_live_jobs_per_client);
   if (!stored) {
     if (stored.error().code == ErrorCode::kResourceExhausted) {
+      // The store says which limit was reached, the queue's or the client's.
       HttpResponse r =
-          Problem(429, "too-many-requests", "Too many requests",
-                  stored.error().message.rfind("you have", 0) == 0
-                      ? stored.error().message + " (--max-jobs-per-client)"
-                      : "the job queue is full (" + std::to_string(limits_.max_live_jobs) +
-                            " jobs queued or running); retry later");
+          Problem(429, "too-many-requests", "Too many requests", stored.error().message);
       r.headers.emplace_back("Retry-After", "10");
       return r;
     }
