@@ -15,4 +15,7 @@ cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release
 cmake --build build -j2 --target dismantle
 
 mkdir -p data
-exec build/dismantle serve --db data/dismantle.db --load examples/*.json "$@"
+# The CAD examples name their OBJ files in ../shared/data, outside examples/.
+roots=()
+[[ -d ../shared/data ]] && roots=(--load-mesh-root ../shared/data)
+exec build/dismantle serve --db data/dismantle.db --load examples/*.json "${roots[@]}" "$@"

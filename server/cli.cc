@@ -515,6 +515,9 @@ int RunCli(int argc, char** argv) {
   serve->add_flag("!--no-access-log", serve_config.http.access_log, "do not log each request");
   serve->add_option("--load", serve_config.load_scenes,
                     "scene files stored at start unless a scene of that name exists");
+  serve->add_option("--load-mesh-root", serve_config.load_mesh_roots,
+                    "a folder whose mesh files --load scenes may name besides their own folder "
+                    "(repeatable)");
   serve_config.web_root = DISMANTLE_SOURCE_DIR "/web";
   serve->add_option("--web-root", serve_config.web_root, "folder of the viewer served at /")
       ->envname("DISMANTLE_WEB_ROOT")

@@ -4,6 +4,7 @@
 #include <signal.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cstdio>
 #include <filesystem>
@@ -27,10 +28,12 @@ namespace {
 // Replaces every {"type": "mesh", "file": ...} of `shape` (or of a compound's parts) by the id
 // of the uploaded file, posted through the API so that it is validated like a client's upload.
 bool UploadMeshFiles(nlohmann::json& shape, const std::filesystem::path& base,
-                     const api::Router& router, const std::string& scene_file) {
+                     const std::vector<std::string>& roots, const api::Router& router,
+                     const std::string& scene_file) {
   if (shape.is_object() && shape.value("type", "") == "compound" && shape.contains("parts")) {
     for (nlohmann::json& part : shape["parts"]) {
-      if (part.contains("shape") && !UploadMeshFiles(part["shape"], base, router, scene_file)) {
+      if (part.contains("shape") &&
+          !UploadMeshFiles(part["shape"], base, roots, router, scene_file)) {
         return false;
       }
     }
@@ -43,8 +46,15 @@ bool UploadMeshFiles(nlohmann::json& shape, const std::filesystem::path& base,
   std::error_code ec;
   const std::filesystem::path folder = std::filesystem::weakly_canonical(base, ec);
   const std::filesystem::path path = std::filesystem::weakly_canonical(base / named, ec);
-  const auto [end, rest] = std::mismatch(folder.begin(), folder.end(), path.begin(), path.end());
-  if (named.is_absolute() || ec || end != folder.end()) {
+  auto inside = [&](const std::filesystem::path& dir) {
+    std::error_code dir_ec;
+    const std::filesystem::path d = std::filesystem::weakly_canonical(dir, dir_ec);
+    return !dir_ec && !d.empty() &&
+           std::mismatch(d.begin(), d.end(), path.begin(), path.end()).first == d.end();
+  };
+  // Or in a folder the operator named with --load-mesh-root.
+  const bool allowed = inside(folder) || std::any_of(roots.begin(), roots.end(), inside);
+  if (named.is_absolute() || ec || !allowed) {
     spdlog::warn("scene {}: mesh file {} is outside the scene's folder {}", Printable(scene_file),
                  Printable(named.string()), Printable(folder.string()));
     return false;
@@ -80,8 +90,8 @@ bool UploadMeshFiles(nlohmann::json& shape, const std::filesystem::path& base,
 // Stores the scene files not yet in the store (matched by name), through the API's own handler
 // so that they are validated and normalised exactly as a client's upload. Mesh files they name
 // are uploaded first.
-void LoadScenes(const std::vector<std::string>& files, db::Store& store,
-                const api::Router& router) {
+void LoadScenes(const std::vector<std::string>& files, const std::vector<std::string>& mesh_roots,
+                db::Store& store, const api::Router& router) {
   std::set<std::string> names;
   std::string token;
   do {
@@ -115,7 +125,7 @@ void LoadScenes(const std::vector<std::string>& files, db::Store& store,
       const std::filesystem::path base = std::filesystem::absolute(file).parent_path();
       for (nlohmann::json& body : doc["bodies"]) {
         if (body.is_object() && body.contains("shape")) {
-          meshes_ok = meshes_ok && UploadMeshFiles(body["shape"], base, router, file);
+          meshes_ok = meshes_ok && UploadMeshFiles(body["shape"], base, mesh_roots, router, file);
         }
       }
     }
@@ -238,7 +248,7 @@ int RunServe(const ServeConfig& config) {
     std::fprintf(stderr, "dismantle serve: %s\n", port.error().ToString().c_str());
     return 1;
   }
-  LoadScenes(config.load_scenes, **store, router);
+  LoadScenes(config.load_scenes, config.load_mesh_roots, **store, router);
 
   std::atomic<bool> signalled{false};
   std::thread stopper([&] {

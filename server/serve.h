@@ -23,6 +23,8 @@ struct ServeConfig {
   std::string log_level = "info";
   /// Scene files stored at start-up unless a scene of the same name exists (the examples).
   std::vector<std::string> load_scenes;
+  /// Folders besides a scene file's own whose mesh files --load may read.
+  std::vector<std::string> load_mesh_roots;
   /// The viewer's files (web/) and the npm packages it imports (node_modules/).
   std::string web_root;
   std::string vendor_root;

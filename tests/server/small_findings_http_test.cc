@@ -77,6 +77,26 @@ TEST(SmallFindingsTest, LoadReadsMeshesOnlyFromTheSceneFilesFolder) {
   EXPECT_EQ(Sql(server.db_path(), "SELECT count(*) FROM meshes"), std::vector<std::string>{"1"});
 }
 
+// A folder the operator names with --load-mesh-root may hold meshes too (the CAD examples
+// name theirs in ../shared/data); nothing beside it.
+TEST(SmallFindingsTest, LoadReadsMeshesFromANamedMeshRoot) {
+  ServerProcess server;
+  const fs::path root = fs::path(server.dir()) / "load";
+  Write(root / "data" / "part.obj", testing::kCubeObj);
+  Write(root / "other.obj", std::string(testing::kCubeObj) + "# other\n");
+  Write(root / "scenes" / "cad.json", MeshScene("cad", "../data/part.obj"));
+  Write(root / "scenes" / "other.json", MeshScene("other", "../other.obj"));
+  ASSERT_TRUE(server.Start({"--load", (root / "scenes" / "cad.json").string(), "--load",
+                            (root / "scenes" / "other.json").string(), "--load-mesh-root",
+                            (root / "data").string()}))
+      << server.log();
+  HttpClient http(server.port());
+  const json listed = Body(http.Get("/v1/scenes"));
+  ASSERT_EQ(listed["items"].size(), 1u) << listed.dump();
+  EXPECT_EQ(listed["items"][0]["name"], "cad");
+  EXPECT_NE(server.log().find("other.obj is outside"), std::string::npos) << server.log();
+}
+
 TEST(SmallFindingsTest, ControlCharactersOfAPathAreEscapedInTheLogAndCounted) {
   ServerProcess server;
   ASSERT_TRUE(server.Start({"--log-level", "info"})) << server.log();
