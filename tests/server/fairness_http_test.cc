@@ -17,6 +17,7 @@
 
 #include "tests/support/http_client.h"
 #include "tests/support/http_testing.h"
+#include "tests/support/sanitizers.h"
 #include "tests/support/server_process.h"
 
 namespace dismantle {
@@ -57,7 +58,8 @@ class AsClient {
   json Get(const std::string& target) { return Body(http_.Request("GET", target, "", {auth_})); }
   // The job once it is final (or as it is after `timeout_s`).
   json Wait(const std::string& id, double timeout_s = 120.0) {
-    const auto end = Clock::now() + std::chrono::duration<double>(timeout_s);
+    const auto end =
+        Clock::now() + std::chrono::duration<double>(timeout_s * testing::kSanitizerFactor);
     json job;
     do {
       job = Get("/v1/jobs/" + id);
