@@ -77,13 +77,13 @@ target_link_libraries(dismantle_api
   PUBLIC dismantle_core dismantle_physics dismantle_motion dismantle_planning dismantle_db
   PRIVATE nlohmann_json::nlohmann_json OpenSSL::Crypto dismantle_warnings)
 
-# --- db: the SQLite store (schema, jobs, graphs), no JSON, no HTTP ---------------------------
+# --- db: the store on SQLite or PostgreSQL (schema, jobs, graphs), no JSON, no HTTP ----------
 file(GLOB DISMANTLE_DB_SOURCES CONFIGURE_DEPENDS db/*.cc)
 add_library(dismantle_db STATIC ${DISMANTLE_DB_SOURCES})
 add_library(dismantle::db ALIAS dismantle_db)
 target_link_libraries(dismantle_db
   PUBLIC dismantle_core
-  PRIVATE SQLite::SQLite3 Threads::Threads dismantle_warnings)
+  PRIVATE SQLite::SQLite3 PkgConfig::PQ Threads::Threads dismantle_warnings)
 
 # --- server: CLI and process (CLI11); main() lives alone in server/exe ----------------------
 file(GLOB DISMANTLE_SERVER_SOURCES CONFIGURE_DEPENDS server/*.cc)

@@ -11,6 +11,8 @@ find_package(spdlog REQUIRED)
 # (OpenSSL, zlib, brotli support) must match the library's, and come with the flags.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+# libpq (Debian libpq-dev): the PostgreSQL store (db/pg_*.cc only).
+pkg_check_modules(PQ REQUIRED IMPORTED_TARGET libpq)
 find_package(SQLite3 3.37 REQUIRED)  # STRICT tables
 # OpenSSL's libcrypto (libssl-dev): API tokens are random bytes from it, kept as SHA-256 hashes.
 find_package(OpenSSL REQUIRED COMPONENTS Crypto)

@@ -122,4 +122,22 @@ Result<PageKey> DecodePageToken(char listing, std::string_view token) {
   return key;
 }
 
+int EncodeVerdict(Verdict verdict) {
+  switch (verdict) {
+    case Verdict::kStable: return 0;
+    case Verdict::kUnstable: return 1;
+    case Verdict::kUndecided: return 2;
+  }
+  return 2;
+}
+
+Result<Verdict> DecodeVerdict(int64_t stored) {
+  switch (stored) {
+    case 0: return Verdict::kStable;
+    case 1: return Verdict::kUnstable;
+    case 2: return Verdict::kUndecided;
+    default: return Fail(ErrorCode::kInternal, "unknown stored verdict " + std::to_string(stored));
+  }
+}
+
 }  // namespace dismantle::db

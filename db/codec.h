@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "core/common/error.h"
+#include "core/common/verdict.h"
 #include "core/graph/disassembly_graph.h"
 
 namespace dismantle::db {
@@ -24,6 +25,16 @@ Result<std::vector<GraphNode>> DecodeGraphNodes(std::string_view bytes);
 std::string EncodeOrder(const std::vector<int>& order);
 /// Unpacks EncodeOrder. Errors: kInternal if the size is not a multiple of 4.
 Result<std::vector<int>> DecodeOrder(std::string_view bytes);
+
+/// A verdict as stored: 0 stable, 1 unstable, 2 undecided.
+int EncodeVerdict(Verdict verdict);
+/// Parses EncodeVerdict. Errors: kInternal for another number (a corrupt row).
+Result<Verdict> DecodeVerdict(int64_t stored);
+
+/// A listing's page size: <= 0 is 50, at most 1000.
+inline int ClampPageSize(int page_size) {
+  return page_size <= 0 ? 50 : (page_size > 1000 ? 1000 : page_size);
+}
 
 /// A keyset position: the last item of a page, in (created_at_ms, id) order.
 struct PageKey {

@@ -113,7 +113,23 @@ ALTER TABLE jobs ADD COLUMN owner TEXT NOT NULL DEFAULT '';
 CREATE INDEX jobs_by_owner ON jobs (owner, state);
 )sql";
 
-constexpr std::array<const char*, 3> kMigrations = {kMigration1, kMigration2, kMigration3};
+// Remembered stability checks (api/verdict_memory): the verdict of each configuration, by the
+// key of what decides a check (scene geometry, geometry and stability options). Not tied to a
+// scene row: the same scene uploaded again, or planned with other optimizations or goals,
+// finds its verdicts.
+constexpr const char* kMigration4 = R"sql(
+CREATE TABLE verdicts (
+  check_key TEXT NOT NULL,
+  mask INTEGER NOT NULL,
+  verdict INTEGER NOT NULL CHECK (verdict IN (0, 1)),
+  statics INTEGER NOT NULL CHECK (statics IN (0, 1)),
+  created_at_ms INTEGER NOT NULL,
+  PRIMARY KEY (check_key, mask)
+) STRICT, WITHOUT ROWID;
+)sql";
+
+constexpr std::array<const char*, 4> kMigrations = {kMigration1, kMigration2, kMigration3,
+                                                    kMigration4};
 
 Result<int> UserVersion(sqlite3* db) {
   Result<Statement> stmt = Statement::Prepare(db, "PRAGMA user_version");

@@ -12,6 +12,7 @@
 #include <mutex>
 #include <random>
 #include <system_error>
+#include <thread>
 #include <type_traits>
 #include <utility>
 
@@ -26,14 +27,8 @@
 namespace dismantle::db {
 namespace {
 
-constexpr int kDefaultPageSize = 50;
-constexpr int kMaxPageSize = 1000;
 constexpr int kMaxReaderConnections = 64;
 constexpr int64_t kJournalSizeLimitBytes = int64_t{64} << 20;
-
-int ClampPageSize(int page_size) {
-  return page_size <= 0 ? kDefaultPageSize : std::min(page_size, kMaxPageSize);
-}
 
 std::string ErrnoMessage(int err) {
   return std::error_code(err, std::generic_category()).message();
@@ -285,6 +280,63 @@ class SqliteStore final : public Store {
   void AddReader(ConnectionPtr reader) { readers_.Add(std::move(reader)); }
 
   int schema_version() const override { return schema_version_; }
+  const char* engine() const override { return "sqlite"; }
+  bool shared() const override { return false; }
+
+  Result<void> Ping() override {
+    return Read([](sqlite3* db) -> Result<void> {
+      Result<int64_t> one = ScalarInt(db, "SELECT 1");
+      if (!one) return tl::unexpected(one.error());
+      return {};
+    });
+  }
+
+  Result<std::vector<std::string>> RenewLeases(const std::vector<std::string>&) override {
+    // One process per database (the lock file): nobody else can take its jobs.
+    return std::vector<std::string>();
+  }
+
+  bool WaitForJobChange(uint64_t* seen, int timeout_ms) override {
+    (void)seen;
+    std::this_thread::sleep_for(std::chrono::milliseconds(std::max(0, timeout_ms)));
+    return false;
+  }
+
+  Result<std::vector<StoredVerdict>> GetVerdicts(const std::string& check_key) override {
+    return Read([&](sqlite3* db) -> Result<std::vector<StoredVerdict>> {
+      Result<Statement> stmt =
+          Query(db, "SELECT mask, verdict, statics FROM verdicts WHERE check_key = ?", check_key);
+      if (!stmt) return tl::unexpected(stmt.error());
+      std::vector<StoredVerdict> out;
+      for (;;) {
+        Result<bool> row = stmt->Step();
+        if (!row) return tl::unexpected(row.error());
+        if (!*row) break;
+        Result<Verdict> verdict = DecodeVerdict(stmt->Int(1));
+        if (!verdict) return tl::unexpected(verdict.error());
+        out.push_back(
+            StoredVerdict{static_cast<uint64_t>(stmt->Int64(0)), *verdict, stmt->Int64(2) != 0});
+      }
+      return out;
+    });
+  }
+
+  Result<void> PutVerdicts(const std::string& check_key,
+                           const std::vector<StoredVerdict>& verdicts) override {
+    const int64_t now = Now();
+    return Write(Sync::kNormal, [&](sqlite3* db) -> Result<void> {
+      for (const StoredVerdict& v : verdicts) {
+        if (v.verdict == Verdict::kUndecided) continue;
+        DISMANTLE_DB_TRY(Change(db,
+                                "INSERT INTO verdicts (check_key, mask, verdict, statics, "
+                                "created_at_ms) VALUES (?, ?, ?, ?, ?) "
+                                "ON CONFLICT (check_key, mask) DO NOTHING",
+                                check_key, static_cast<int64_t>(v.mask), EncodeVerdict(v.verdict),
+                                v.decided_by_statics ? 1 : 0, now));
+      }
+      return Result<void>();
+    });
+  }
 
   Result<std::string> IntegrityCheck() override {
     return Read([](sqlite3* db) -> Result<std::string> {
@@ -941,7 +993,16 @@ std::optional<JobState> ParseJobState(const std::string& name) {
   return std::nullopt;
 }
 
-Result<std::unique_ptr<Store>> Store::Open(const std::string& path, const StoreOptions& options) {
+Result<std::unique_ptr<Store>> Store::Open(const std::string& location,
+                                           const StoreOptions& options) {
+  if (location.rfind("postgresql://", 0) == 0 || location.rfind("postgres://", 0) == 0) {
+    return OpenPostgres(location, options);
+  }
+  return OpenSqlite(location, options);
+}
+
+Result<std::unique_ptr<Store>> Store::OpenSqlite(const std::string& path,
+                                                 const StoreOptions& options) {
   if (path.empty() || path == ":memory:" || path.front() == ':') {
     return Fail(ErrorCode::kInvalidArgument, "the store needs a file path, not '" + path + "'");
   }

@@ -1,13 +1,19 @@
 #pragma once
-// The SQLite store of the server: meshes, scenes, demonstrations, jobs and graphs in one file.
-// Documents (scenes, job requests, summaries) are stored as the JSON text the api/ layer made;
-// graphs are stored compactly as packed masks. No JSON parsing and no HTTP here.
+// The store of the server: meshes, scenes, demonstrations, jobs, graphs and remembered
+// stability verdicts. Documents (scenes, job requests, summaries) are stored as the JSON text
+// the api/ layer made; graphs are stored compactly as packed masks. No JSON parsing and no HTTP
+// here. Two implementations with the same semantics (one test suite runs against both):
 //
-// Durability: WAL, every write in BEGIN IMMEDIATE, synchronous=FULL on the commits that accept
-// a job. One process per database: Open() takes an exclusive lock on "<path>.lock" and fails
-// with kFailedPrecondition if another process holds it. Thread-safe: any method may be called
-// from any thread (writes are serialised; reads use their own connections and do not wait for
-// writes).
+// - SQLite (a file path): the embedded default for one machine. WAL, every write in BEGIN
+//   IMMEDIATE, synchronous=FULL on the commits that accept a job. One process per database:
+//   Open() takes an exclusive lock on "<path>.lock" and fails with kFailedPrecondition if another
+//   process holds it.
+// - PostgreSQL (a postgresql:// URL): shared by several servers and workers on any machine.
+//   A running job belongs to the lease of the process that claimed it (StoreOptions::worker_id),
+//   renewed with RenewLeases; a job whose lease ran out is claimed again by RecoverJobs. Writes
+//   that change a job notify the other processes (LISTEN/NOTIFY, WaitForJobChange).
+//
+// Thread-safe: any method may be called from any thread.
 //
 // Conventions of every method: a record's `created_at_ms` of 0 means "now"; an empty `id` of a
 // job or graph means "make one" (NewId); listings take `page_size` <= 0 as 50 and cap it at
@@ -21,6 +27,7 @@
 #include <vector>
 
 #include "core/common/error.h"
+#include "core/common/verdict.h"
 #include "core/graph/disassembly_graph.h"
 
 namespace dismantle::db {
@@ -129,29 +136,67 @@ struct StoreOptions {
   int64_t max_bytes = 0;
   /// The clock for timestamps the store sets itself (claims, finishes); NowMs when empty.
   std::function<int64_t()> now_ms;
+  /// PostgreSQL: who holds the leases of the jobs this store claims ("" = a new random id), and
+  /// for how long a lease lasts without renewal.
+  std::string worker_id;
+  int64_t lease_ms = 30000;
+};
+
+/// A remembered stability check: the verdict of configuration `mask` (a stable or unstable
+/// one; undecided checks are not remembered).
+struct StoredVerdict {
+  uint64_t mask = 0;
+  Verdict verdict = Verdict::kUndecided;
+  bool decided_by_statics = false;
 };
 
 class Store {
  public:
   virtual ~Store() = default;
 
-  /// Opens (creating if needed) the database at `path`, creates its folder, locks
+  /// Opens `location`: a postgresql:// (or postgres://) URL opens the PostgreSQL store
+  /// (OpenPostgres), anything else is a file path for SQLite (OpenSqlite).
+  static Result<std::unique_ptr<Store>> Open(const std::string& location,
+                                             const StoreOptions& options = {});
+  /// Opens (creating if needed) the SQLite database at `path`, creates its folder, locks
   /// "<path>.lock", applies migrations (PRAGMA user_version) and the pragmas.
   /// Errors: kFailedPrecondition if another process (or another Store of this process) holds
   /// the lock (the message says so and names the lock file) or if the schema is newer than this
   /// binary; kInvalidArgument for bad options; kInternal/kUnavailable for SQLite or file-system
   /// failures.
-  static Result<std::unique_ptr<Store>> Open(const std::string& path,
-                                             const StoreOptions& options = {});
+  static Result<std::unique_ptr<Store>> OpenSqlite(const std::string& path,
+                                                   const StoreOptions& options = {});
+  /// Connects to the PostgreSQL database at `url` (reader_connections connections), applies
+  /// migrations (under an advisory lock, so servers starting together do not race) and starts
+  /// listening for job changes. Errors: kUnavailable if the database cannot be reached;
+  /// kFailedPrecondition if its schema is newer than this binary; kInvalidArgument for bad
+  /// options.
+  static Result<std::unique_ptr<Store>> OpenPostgres(const std::string& url,
+                                                     const StoreOptions& options = {});
 
   /// Schema version after migrations.
   virtual int schema_version() const = 0;
-  /// "ok", or the messages of PRAGMA integrity_check.
+  /// "sqlite" or "postgresql".
+  virtual const char* engine() const = 0;
+  /// True if other processes may use the database at once (PostgreSQL).
+  virtual bool shared() const = 0;
+  /// "ok", or what is wrong (SQLite: the messages of PRAGMA integrity_check).
   virtual Result<std::string> IntegrityCheck() = 0;
-  /// At start-up: running jobs go back to queued (attempts kept), or to failed with the error
-  /// document `lost_error_json` once attempts >= max_attempts; a running job whose cancel was
-  /// requested becomes cancelled. One transaction.
+  /// Whether the database answers now (readiness). Errors: kUnavailable.
+  virtual Result<void> Ping() = 0;
+  /// Running jobs that nobody runs any more go back to queued (attempts kept), or to failed
+  /// with the error document `lost_error_json` once attempts >= max_attempts; one whose cancel
+  /// was requested becomes cancelled. One transaction. SQLite (one process): every running job,
+  /// called at start-up. PostgreSQL: the jobs whose lease ran out, called at start-up and then
+  /// periodically by every process that runs jobs.
   virtual Result<RecoveryReport> RecoverJobs(const std::string& lost_error_json) = 0;
+  /// Renews the leases of running jobs this store claimed. Returns the ids whose lease was lost
+  /// (it ran out and the job was claimed again or ended): their runs must stop. SQLite: none.
+  virtual Result<std::vector<std::string>> RenewLeases(const std::vector<std::string>& ids) = 0;
+  /// Waits until a job may have been changed by another process or `timeout_ms` passes;
+  /// `*seen` is the caller's last change count and is updated. Returns true if a change came.
+  /// SQLite (no other process): waits the timeout.
+  virtual bool WaitForJobChange(uint64_t* seen, int timeout_ms) = 0;
 
   // Meshes. PutMesh is idempotent: the same id again keeps the first record; returns true if
   // it was new.
@@ -243,6 +288,15 @@ class Store {
   /// is only rebuilt). Returns false, storing nothing, if the scene no longer exists.
   virtual Result<bool> PutSceneGeometry(const std::string& scene_id, const std::string& options_key,
                                         const StoredGeometry& geometry) = 0;
+
+  // Remembered stability checks, by `check_key` (what decides a check: the scene's geometry,
+  // the geometry and stability options; api/ makes the key).
+  /// Every verdict remembered under `check_key`.
+  virtual Result<std::vector<StoredVerdict>> GetVerdicts(const std::string& check_key) = 0;
+  /// Remembers `verdicts` under `check_key` (a mask already there keeps its first verdict;
+  /// synchronous=NORMAL: a lost row is only checked again).
+  virtual Result<void> PutVerdicts(const std::string& check_key,
+                                   const std::vector<StoredVerdict>& verdicts) = 0;
 
   // Maintenance.
   /// Bytes a write may still add: the free space of the database's file system, and at most

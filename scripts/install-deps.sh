@@ -11,6 +11,7 @@ PACKAGES="
   libsimbody-dev libeigen3-dev libfcl-dev libccd-dev libompl-dev
   libboost-serialization-dev libboost-filesystem-dev libboost-system-dev
   libcpp-httplib-dev nlohmann-json3-dev libsqlite3-dev sqlite3 libssl-dev
+  libpq-dev postgresql-15
   libexpected-dev libspdlog-dev libfmt-dev libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libqhull-dev libbullet-extras-dev libbullet-dev

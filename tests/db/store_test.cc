@@ -1,8 +1,12 @@
 #include "db/store.h"
 
+#include <algorithm>
 #include <atomic>
+#include <chrono>
+#include <mutex>
 #include <set>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -10,6 +14,7 @@
 
 #include "tests/db/store_test_util.h"
 #include "tests/db/temp_dir.h"
+#include "tests/support/test_postgres.h"
 
 namespace dismantle::db {
 namespace {
@@ -35,9 +40,37 @@ std::string RawQuery(const std::string& path, const std::string& sql) {
   return out;
 }
 
-class StoreTest : public ::testing::Test {
+// The store under test on one engine: "sqlite" (a file in a temporary folder) or "postgresql"
+// (a new database on the tests' server).
+class StoreFixture : public ::testing::Test {
  protected:
-  void SetUp() override { Reopen(); }
+  void SetUpOn(const std::string& engine) {
+    engine_ = engine;
+    if (engine_ == "postgresql") {
+      Result<std::string> url = dismantle::testing::CreateTestDatabase();
+      ASSERT_TRUE(url) << url.error().ToString();
+      location_ = *url;
+    } else {
+      location_ = path();
+    }
+    Open();
+  }
+  void SetUp() override { SetUpOn("sqlite"); }
+  bool postgres() const { return engine_ == "postgresql"; }
+
+  void Open() {
+    Result<std::unique_ptr<Store>> store = Store::Open(location_, Options());
+    ASSERT_TRUE(store) << store.error().ToString();
+    dut_ = std::move(*store);
+  }
+
+  // One value of `sql` read past the store (what an operator would see).
+  std::string Raw(const std::string& sql) {
+    if (!postgres()) return RawQuery(path(), sql);
+    Result<std::string> out = dismantle::testing::PostgresQuery(location_, sql);
+    EXPECT_TRUE(out) << out.error().ToString();
+    return out ? *out : std::string();
+  }
 
   StoreOptions Options() {
     StoreOptions options;
@@ -48,12 +81,12 @@ class StoreTest : public ::testing::Test {
     return options;
   }
 
-  // Closes the store (as a crash or restart would) and opens it again.
+  // Closes the store (as a crash or restart would) and opens it again. On PostgreSQL the
+  // process that died held leases: they run out before anyone recovers its jobs.
   void Reopen() {
     dut_.reset();
-    Result<std::unique_ptr<Store>> store = Store::Open(path(), Options());
-    ASSERT_TRUE(store) << store.error().ToString();
-    dut_ = std::move(*store);
+    if (postgres()) clock_ += Options().lease_ms + 1;
+    Open();
   }
 
   std::string path() const { return dir_.File("data/dismantle.db"); }
@@ -77,17 +110,32 @@ class StoreTest : public ::testing::Test {
 
   TempDir dir_;
   std::atomic<int64_t> clock_{1'700'000'000'000};
+  std::string engine_;
+  std::string location_;
   std::unique_ptr<Store> dut_;
 };
 
+// The shared store suite: every test of StoreTest runs on SQLite and on PostgreSQL.
+class StoreTest : public StoreFixture, public ::testing::WithParamInterface<std::string> {
+ protected:
+  void SetUp() override { SetUpOn(GetParam()); }
+};
+INSTANTIATE_TEST_SUITE_P(Engines, StoreTest, ::testing::Values("sqlite", "postgresql"),
+                         [](const ::testing::TestParamInfo<std::string>& engine) {
+                           return engine.param;
+                         });
+
+// What only the SQLite store has: its file, pragmas, lock file and older schemas.
+using SqliteStoreTest = StoreFixture;
+
 // Open creates the folder, enables WAL and applies migrations 1 to 3 (scene_geometry,
 // scene_meshes and job owners); reopening keeps the version.
-TEST_F(StoreTest, OpenAppliesSchemaAndWal) {
-  EXPECT_EQ(dut_->schema_version(), 3);
+TEST_F(SqliteStoreTest, OpenAppliesSchemaAndWal) {
+  EXPECT_EQ(dut_->schema_version(), 4);
   EXPECT_EQ(RawQuery(path(), "PRAGMA journal_mode"), "wal");
-  EXPECT_EQ(RawQuery(path(), "PRAGMA user_version"), "3");
+  EXPECT_EQ(RawQuery(path(), "PRAGMA user_version"), "4");
   Reopen();
-  EXPECT_EQ(dut_->schema_version(), 3);
+  EXPECT_EQ(dut_->schema_version(), 4);
   DB_ASSERT_OK_AND_ASSIGN(check, dut_->IntegrityCheck());
   EXPECT_EQ(check, "ok");
   DB_ASSERT_OK_AND_ASSIGN(checkpointed, dut_->CheckpointWal());
@@ -101,7 +149,8 @@ void Downgrade(const std::string& path, int version) {
   sqlite3* db = nullptr;
   ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
   std::string sql =
-      "DROP TABLE scene_meshes; DROP INDEX jobs_by_owner; ALTER TABLE jobs DROP COLUMN owner;";
+      "DROP TABLE verdicts; DROP TABLE scene_meshes; DROP INDEX jobs_by_owner; "
+      "ALTER TABLE jobs DROP COLUMN owner;";
   if (version == 1) sql += "DROP TABLE scene_geometry;";
   sql += "PRAGMA user_version = " + std::to_string(version);
   char* error = nullptr;
@@ -111,12 +160,12 @@ void Downgrade(const std::string& path, int version) {
   sqlite3_close(db);
 }
 
-TEST_F(StoreTest, SchemaOneMigratesToTheLatest) {
+TEST_F(SqliteStoreTest, SchemaOneMigratesToTheLatest) {
   DB_ASSERT_OK(dut_->PutScene(MakeScene("s1")));
   dut_.reset();
   Downgrade(path(), 1);
   Reopen();
-  EXPECT_EQ(dut_->schema_version(), 3);
+  EXPECT_EQ(dut_->schema_version(), 4);
   DB_ASSERT_OK(dut_->GetScene("s1"));
   DB_ASSERT_OK_AND_ASSIGN(put, dut_->PutSceneGeometry("s1", "k", StoredGeometry{1, "bytes"}));
   EXPECT_TRUE(put);
@@ -124,7 +173,7 @@ TEST_F(StoreTest, SchemaOneMigratesToTheLatest) {
 
 // Migration 3 finds which stored scenes name which meshes from their documents, so a mesh an
 // older scene names cannot be deleted, and it goes with that scene.
-TEST_F(StoreTest, SchemaTwoLearnsWhichScenesNameWhichMeshes) {
+TEST_F(SqliteStoreTest, SchemaTwoLearnsWhichScenesNameWhichMeshes) {
   const std::string mesh_id(64, 'a');
   DB_ASSERT_OK(dut_->PutMesh(MeshRecord{mesh_id, "obj", "v 0 0 0\n", 0, 0.0, false, 0}));
   SceneRecord scene = MakeScene("s1");
@@ -133,7 +182,7 @@ TEST_F(StoreTest, SchemaTwoLearnsWhichScenesNameWhichMeshes) {
   dut_.reset();
   Downgrade(path(), 2);
   Reopen();
-  EXPECT_EQ(dut_->schema_version(), 3);
+  EXPECT_EQ(dut_->schema_version(), 4);
   EXPECT_EQ(RawQuery(path(), "SELECT count(*) FROM scene_meshes WHERE scene_id = 's1'"), "1");
   EXPECT_EQ(dut_->DeleteMesh(mesh_id).error().code, ErrorCode::kFailedPrecondition);
   DB_ASSERT_OK(dut_->DeleteScene("s1"));
@@ -142,7 +191,7 @@ TEST_F(StoreTest, SchemaTwoLearnsWhichScenesNameWhichMeshes) {
 
 // Scene geometry rows: absent until put, replaced by a second put, refused for a missing
 // scene, and deleted with their scene.
-TEST_F(StoreTest, SceneGeometryRows) {
+TEST_P(StoreTest, SceneGeometryRows) {
   DB_ASSERT_OK(dut_->PutScene(MakeScene("s1")));
   DB_ASSERT_OK_AND_ASSIGN(none, dut_->GetSceneGeometry("s1", "k"));
   EXPECT_FALSE(none.has_value());
@@ -161,7 +210,7 @@ TEST_F(StoreTest, SceneGeometryRows) {
 }
 
 // A database from a newer binary is refused rather than misread.
-TEST_F(StoreTest, NewerSchemaIsRefused) {
+TEST_F(SqliteStoreTest, NewerSchemaIsRefused) {
   dut_.reset();
   sqlite3* db = nullptr;
   ASSERT_EQ(sqlite3_open(path().c_str(), &db), SQLITE_OK);
@@ -174,7 +223,7 @@ TEST_F(StoreTest, NewerSchemaIsRefused) {
 }
 
 // Bad options and paths are kInvalidArgument.
-TEST_F(StoreTest, BadOptions) {
+TEST_F(SqliteStoreTest, BadOptions) {
   StoreOptions options;
   options.reader_connections = 0;
   EXPECT_EQ(Store::Open(dir_.File("x.db"), options).error().code, ErrorCode::kInvalidArgument);
@@ -183,7 +232,7 @@ TEST_F(StoreTest, BadOptions) {
 }
 
 // A second Store on the same file in this process fails while the first lives, then works.
-TEST_F(StoreTest, SecondOpenInProcessFails) {
+TEST_F(SqliteStoreTest, SecondOpenInProcessFails) {
   Result<std::unique_ptr<Store>> second = Store::Open(path(), Options());
   ASSERT_FALSE(second);
   EXPECT_EQ(second.error().code, ErrorCode::kFailedPrecondition);
@@ -195,7 +244,7 @@ TEST_F(StoreTest, SecondOpenInProcessFails) {
 }
 
 // Meshes are content-addressed: the same id again keeps the first record.
-TEST_F(StoreTest, MeshRoundTrip) {
+TEST_P(StoreTest, MeshRoundTrip) {
   MeshRecord mesh;
   mesh.data = std::string("solid \0\x01\xff binary", 17);
   mesh.id = Sha256Hex(mesh.data);
@@ -227,7 +276,7 @@ TEST_F(StoreTest, MeshRoundTrip) {
 }
 
 // Scenes come back as stored; an id cannot be reused; a missing one is kNotFound.
-TEST_F(StoreTest, SceneRoundTrip) {
+TEST_P(StoreTest, SceneRoundTrip) {
   const SceneRecord scene = MakeScene("s1", 1234);
   DB_ASSERT_OK(dut_->PutScene(scene));
   DB_ASSERT_OK_AND_ASSIGN(got, dut_->GetScene("s1"));
@@ -244,7 +293,7 @@ TEST_F(StoreTest, SceneRoundTrip) {
 }
 
 // Demonstrations keep their order and come back oldest first.
-TEST_F(StoreTest, DemonstrationRoundTrip) {
+TEST_P(StoreTest, DemonstrationRoundTrip) {
   AddScene("s1");
   DB_ASSERT_OK(dut_->PutDemonstration({"d2", "s1", {2, 1, 0}, 20}));
   DB_ASSERT_OK(dut_->PutDemonstration({"d1", "s1", {0, 1, 2}, 10}));
@@ -264,7 +313,7 @@ TEST_F(StoreTest, DemonstrationRoundTrip) {
 }
 
 // Every field of a job survives the store; the store sets state and counters itself.
-TEST_F(StoreTest, JobRoundTrip) {
+TEST_P(StoreTest, JobRoundTrip) {
   AddScene("s1");
   JobRecord job = MakeJob("s1", 555, "j1");
   job.kind = "plan";
@@ -302,7 +351,7 @@ TEST_F(StoreTest, JobRoundTrip) {
 
 // Scenes page newest first in three pages; an insert between pages neither repeats nor skips
 // an item; items carry no document.
-TEST_F(StoreTest, ListScenesPaging) {
+TEST_P(StoreTest, ListScenesPaging) {
   std::vector<std::string> expected;
   for (int i = 0; i < 8; ++i) {
     // Two scenes share each timestamp, so the id breaks ties.
@@ -343,7 +392,7 @@ TEST_F(StoreTest, ListScenesPaging) {
 }
 
 // Jobs page newest first, over all scenes or one; tokens are per listing.
-TEST_F(StoreTest, ListJobsPaging) {
+TEST_P(StoreTest, ListJobsPaging) {
   AddScene("a");
   AddScene("b");
   for (int i = 0; i < 7; ++i) {
@@ -374,7 +423,7 @@ TEST_F(StoreTest, ListJobsPaging) {
 }
 
 // The same idempotency key returns the first job and inserts nothing.
-TEST_F(StoreTest, IdempotencyKey) {
+TEST_P(StoreTest, IdempotencyKey) {
   AddScene("s1");
   JobRecord job = MakeJob("s1");
   job.idempotency_key = "client-key";
@@ -394,7 +443,7 @@ TEST_F(StoreTest, IdempotencyKey) {
 }
 
 // Past max_live queued or running jobs, EnqueueJob is kResourceExhausted; a final job frees room.
-TEST_F(StoreTest, LiveLimit) {
+TEST_P(StoreTest, LiveLimit) {
   AddScene("s1");
   DB_ASSERT_OK(dut_->EnqueueJob(MakeJob("s1"), 2));
   DB_ASSERT_OK(dut_->EnqueueJob(MakeJob("s1"), 2));
@@ -412,7 +461,7 @@ TEST_F(StoreTest, LiveLimit) {
 }
 
 // Claims take the oldest queued job first, count the attempt and stamp the start.
-TEST_F(StoreTest, ClaimOrder) {
+TEST_P(StoreTest, ClaimOrder) {
   AddScene("s1");
   DB_ASSERT_OK(dut_->EnqueueJob(MakeJob("s1", 300, "late")));
   DB_ASSERT_OK(dut_->EnqueueJob(MakeJob("s1", 100, "early")));
@@ -433,7 +482,7 @@ TEST_F(StoreTest, ClaimOrder) {
 
 // Cancelling a queued job ends it at once; a running one only gets the flag; a final one is
 // unchanged.
-TEST_F(StoreTest, CancelQueuedAndRunning) {
+TEST_P(StoreTest, CancelQueuedAndRunning) {
   AddScene("s1");
   const JobRecord running = StartJob("s1");
   DB_ASSERT_OK_AND_ASSIGN(queued, dut_->EnqueueJob(MakeJob("s1")));
@@ -466,7 +515,7 @@ TEST_F(StoreTest, CancelQueuedAndRunning) {
 
 // A finished plan stores its graph in the same transaction: 100k nodes round-trip at 9 bytes
 // per node, and the summary reads without the nodes.
-TEST_F(StoreTest, FinishWithLargeGraph) {
+TEST_P(StoreTest, FinishWithLargeGraph) {
   AddScene("s1");
   const JobRecord job = StartJob("s1");
   GraphRecord graph;
@@ -498,7 +547,7 @@ TEST_F(StoreTest, FinishWithLargeGraph) {
     ASSERT_EQ(got.nodes[i].mask, graph.nodes[i].mask) << i;
     ASSERT_EQ(got.nodes[i].decided_by, graph.nodes[i].decided_by) << i;
   }
-  EXPECT_EQ(RawQuery(path(), "SELECT length(nodes) FROM graphs WHERE id = 'g1'"), "900000");
+  EXPECT_EQ(Raw("SELECT length(nodes) FROM graphs WHERE id = 'g1'"), "900000");
 
   DB_ASSERT_OK_AND_ASSIGN(summary, dut_->GetGraphSummary("g1"));
   EXPECT_TRUE(summary.nodes.empty());
@@ -510,7 +559,7 @@ TEST_F(StoreTest, FinishWithLargeGraph) {
 
 // FinishJob checks its contract, and a failed graph insert leaves the job running (one
 // transaction).
-TEST_F(StoreTest, FinishJobContract) {
+TEST_P(StoreTest, FinishJobContract) {
   AddScene("s1");
   DB_ASSERT_OK_AND_ASSIGN(queued, dut_->EnqueueJob(MakeJob("s1", 1)));
   EXPECT_EQ(dut_->FinishJob(queued.id, JobState::kSucceeded, "", "", "", std::nullopt).error().code,
@@ -544,7 +593,7 @@ TEST_F(StoreTest, FinishJobContract) {
 }
 
 // A motion job names its input graph; an unknown graph is kNotFound; finishing keeps it.
-TEST_F(StoreTest, MotionJobKeepsItsGraph) {
+TEST_P(StoreTest, MotionJobKeepsItsGraph) {
   AddScene("s1");
   const JobRecord plan = StartJob("s1");
   GraphRecord graph;
@@ -566,7 +615,7 @@ TEST_F(StoreTest, MotionJobKeepsItsGraph) {
 }
 
 // Progress is stored only for running jobs.
-TEST_F(StoreTest, Progress) {
+TEST_P(StoreTest, Progress) {
   AddScene("s1");
   DB_ASSERT_OK_AND_ASSIGN(queued, dut_->EnqueueJob(MakeJob("s1", 5)));
   DB_ASSERT_OK_AND_ASSIGN(stored_queued, dut_->UpdateJobProgress(queued.id, "{}"));
@@ -582,7 +631,7 @@ TEST_F(StoreTest, Progress) {
 
 // A graceful shutdown puts running jobs back and gives their attempt back (a requeue is no
 // crash: it must not spend the crash budget), or ends cancelled ones.
-TEST_F(StoreTest, Requeue) {
+TEST_P(StoreTest, Requeue) {
   AddScene("s1");
   const JobRecord job = StartJob("s1");
   EXPECT_EQ(job.attempts, 1);
@@ -610,7 +659,7 @@ TEST_F(StoreTest, Requeue) {
 
 // After a crash, running jobs are requeued until they used max_attempts (2 here), then failed
 // with the given problem document; queued and final jobs are untouched.
-TEST_F(StoreTest, Recovery) {
+TEST_P(StoreTest, Recovery) {
   AddScene("s1");
   const JobRecord job = StartJob("s1");
   DB_ASSERT_OK_AND_ASSIGN(waiting, dut_->EnqueueJob(MakeJob("s1")));
@@ -653,7 +702,7 @@ TEST_F(StoreTest, Recovery) {
 
 // Deleting a scene removes its demonstrations, jobs and graphs, and is refused while one of its
 // jobs is live.
-TEST_F(StoreTest, DeleteSceneCascade) {
+TEST_P(StoreTest, DeleteSceneCascade) {
   AddScene("s1");
   AddScene("s2");
   DB_ASSERT_OK(dut_->PutDemonstration({"d1", "s1", {0, 1}, 0}));
@@ -677,11 +726,185 @@ TEST_F(StoreTest, DeleteSceneCascade) {
   EXPECT_EQ(dut_->GetJob(live.id).error().code, ErrorCode::kNotFound);
   EXPECT_EQ(dut_->GetGraph("g1").error().code, ErrorCode::kNotFound);
   EXPECT_EQ(dut_->ListDemonstrations("s1").error().code, ErrorCode::kNotFound);
-  EXPECT_EQ(RawQuery(path(), "SELECT count(*) FROM demonstrations"), "0");
+  EXPECT_EQ(Raw("SELECT count(*) FROM demonstrations"), "0");
   EXPECT_TRUE(dut_->GetJob(other.id));
   EXPECT_EQ(dut_->DeleteScene("s1").error().code, ErrorCode::kNotFound);
   EXPECT_EQ(dut_->IntegrityCheck().value(), "ok");
-  EXPECT_EQ(RawQuery(path(), "SELECT count(*) FROM pragma_foreign_key_check"), "0");
+  if (!postgres()) {
+    EXPECT_EQ(Raw("SELECT count(*) FROM pragma_foreign_key_check"), "0");
+  }
+}
+
+// Verdicts are remembered by check key: the first verdict of a mask stays, undecided checks
+// are not kept, and other keys see nothing. They do not belong to a scene row.
+TEST_P(StoreTest, VerdictsByCheckKey) {
+  DB_ASSERT_OK_AND_ASSIGN(none, dut_->GetVerdicts("k1"));
+  EXPECT_TRUE(none.empty());
+  const uint64_t high = uint64_t{1} << 63 | 5;  // every bit of a mask survives
+  DB_ASSERT_OK(dut_->PutVerdicts("k1", {{3, Verdict::kStable, false},
+                                        {high, Verdict::kUnstable, true},
+                                        {7, Verdict::kUndecided, false}}));
+  DB_ASSERT_OK(dut_->PutVerdicts("k1", {{3, Verdict::kUnstable, true}}));
+  DB_ASSERT_OK(dut_->PutVerdicts("k2", {{3, Verdict::kUnstable, false}}));
+  DB_ASSERT_OK(dut_->PutVerdicts("k1", {}));
+  DB_ASSERT_OK_AND_ASSIGN(got, dut_->GetVerdicts("k1"));
+  ASSERT_EQ(got.size(), 2u);
+  std::sort(got.begin(), got.end(), [](const StoredVerdict& a, const StoredVerdict& b) {
+    return a.mask < b.mask;
+  });
+  EXPECT_EQ(got[0].mask, 3u);
+  EXPECT_EQ(got[0].verdict, Verdict::kStable);
+  EXPECT_FALSE(got[0].decided_by_statics);
+  EXPECT_EQ(got[1].mask, high);
+  EXPECT_EQ(got[1].verdict, Verdict::kUnstable);
+  EXPECT_TRUE(got[1].decided_by_statics);
+  Reopen();
+  EXPECT_EQ(dut_->GetVerdicts("k1")->size(), 2u);
+  EXPECT_EQ(dut_->GetVerdicts("k2")->size(), 1u);
+}
+
+// Readiness and the engine's name.
+TEST_P(StoreTest, PingAndEngine) {
+  DB_ASSERT_OK(dut_->Ping());
+  EXPECT_EQ(std::string(dut_->engine()), GetParam());
+  EXPECT_EQ(dut_->shared(), postgres());
+}
+
+// What only the PostgreSQL store has: several processes on one database, leases, notifications.
+class PostgresStoreTest : public StoreFixture {
+ protected:
+  void SetUp() override { SetUpOn("postgresql"); }
+
+  // A second process on the same database (its own worker id and leases).
+  std::unique_ptr<Store> Other() {
+    Result<std::unique_ptr<Store>> store = Store::Open(location_, Options());
+    EXPECT_TRUE(store) << store.error().ToString();
+    return store ? std::move(*store) : nullptr;
+  }
+};
+
+// Several stores open one database at once (servers and workers); the schema is migrated once
+// and a newer one is refused.
+TEST_F(PostgresStoreTest, SeveralProcessesShareOneDatabase) {
+  std::vector<std::unique_ptr<Store>> others;
+  for (int i = 0; i < 3; ++i)
+    others.push_back(Other());
+  ASSERT_TRUE(others.back());
+  EXPECT_EQ(dut_->schema_version(), 1);
+  EXPECT_EQ(Raw("SELECT count(*) FROM schema_version"), "1");
+  DB_ASSERT_OK(dut_->PutScene(MakeScene("s1")));
+  DB_ASSERT_OK(others[1]->GetScene("s1"));
+  others.clear();
+  dut_.reset();
+  Raw("UPDATE schema_version SET version = 99");
+  Result<std::unique_ptr<Store>> refused = Store::Open(location_, Options());
+  ASSERT_FALSE(refused);
+  EXPECT_EQ(refused.error().code, ErrorCode::kFailedPrecondition);
+  EXPECT_NE(refused.error().message.find("99"), std::string::npos);
+}
+
+// An unreachable database is kUnavailable, and the message hides the password.
+TEST_F(PostgresStoreTest, UnreachableIsUnavailable) {
+  Result<std::unique_ptr<Store>> store =
+      Store::Open("postgresql://someone:secret@127.0.0.1:1/none?connect_timeout=2", Options());
+  ASSERT_FALSE(store);
+  EXPECT_EQ(store.error().code, ErrorCode::kUnavailable);
+  EXPECT_EQ(store.error().message.find("secret"), std::string::npos) << store.error().message;
+}
+
+// Two workers claim different jobs (SKIP LOCKED); a lease is renewed by its holder only; one
+// that ran out is recovered by another process, and the first can then neither renew, report
+// progress nor finish the job.
+TEST_F(PostgresStoreTest, LeasesAndReclaim) {
+  std::unique_ptr<Store> other = Other();
+  ASSERT_TRUE(other);
+  AddScene("s1");
+  DB_ASSERT_OK_AND_ASSIGN(a, dut_->EnqueueJob(MakeJob("s1")));
+  DB_ASSERT_OK_AND_ASSIGN(b, other->EnqueueJob(MakeJob("s1")));
+  DB_ASSERT_OK_AND_ASSIGN(mine, dut_->ClaimNextJob());
+  DB_ASSERT_OK_AND_ASSIGN(theirs, other->ClaimNextJob());
+  ASSERT_TRUE(mine && theirs);
+  EXPECT_NE(mine->id, theirs->id);
+  EXPECT_EQ(std::set<std::string>({mine->id, theirs->id}), std::set<std::string>({a.id, b.id}));
+
+  DB_ASSERT_OK_AND_ASSIGN(kept, dut_->RenewLeases({mine->id}));
+  EXPECT_TRUE(kept.empty());
+  DB_ASSERT_OK_AND_ASSIGN(not_mine, dut_->RenewLeases({theirs->id}));
+  EXPECT_EQ(not_mine, std::vector<std::string>{theirs->id});
+
+  // Nothing expired yet: recovery leaves both alone.
+  DB_ASSERT_OK_AND_ASSIGN(early, other->RecoverJobs("{}"));
+  EXPECT_EQ(early.requeued, 0);
+  // `other` renews; `dut_` stops renewing (it hangs or died) and its lease runs out.
+  clock_ += Options().lease_ms - 1000;
+  DB_ASSERT_OK(other->RenewLeases({theirs->id}));
+  clock_ += 2000;
+  DB_ASSERT_OK_AND_ASSIGN(late, other->RecoverJobs("{}"));
+  EXPECT_EQ(late.requeued, 1);
+  DB_ASSERT_OK_AND_ASSIGN(again, other->ClaimNextJob());
+  ASSERT_TRUE(again);
+  EXPECT_EQ(again->id, mine->id);
+  EXPECT_EQ(again->attempts, 2);
+
+  DB_ASSERT_OK_AND_ASSIGN(lost, dut_->RenewLeases({mine->id}));
+  EXPECT_EQ(lost, std::vector<std::string>{mine->id});
+  DB_ASSERT_OK_AND_ASSIGN(progress, dut_->UpdateJobProgress(mine->id, "{}"));
+  EXPECT_FALSE(progress);
+  Result<bool> finish = dut_->FinishJob(mine->id, JobState::kSucceeded, "{}", "", "", std::nullopt);
+  ASSERT_FALSE(finish);
+  EXPECT_EQ(finish.error().code, ErrorCode::kFailedPrecondition);
+  EXPECT_EQ(dut_->RequeueJob(mine->id).error().code, ErrorCode::kFailedPrecondition);
+  DB_ASSERT_OK(other->FinishJob(mine->id, JobState::kSucceeded, "{}", "", "", std::nullopt));
+  EXPECT_EQ(dut_->GetJob(mine->id)->state, JobState::kSucceeded);
+}
+
+// 4 processes claim 40 jobs at once: every job is claimed exactly once.
+TEST_F(PostgresStoreTest, ConcurrentClaimsTakeEachJobOnce) {
+  AddScene("s1");
+  for (int i = 0; i < 40; ++i)
+    DB_ASSERT_OK(dut_->EnqueueJob(MakeJob("s1")));
+  std::vector<std::unique_ptr<Store>> workers;
+  for (int i = 0; i < 4; ++i)
+    workers.push_back(Other());
+  std::mutex mu;
+  std::vector<std::string> claimed;
+  std::vector<std::thread> threads;
+  for (auto& w : workers) {
+    threads.emplace_back([&, store = w.get()] {
+      for (;;) {
+        Result<std::optional<JobRecord>> job = store->ClaimNextJob();
+        if (!job || !*job) return;
+        std::lock_guard lock(mu);
+        claimed.push_back((*job)->id);
+      }
+    });
+  }
+  for (auto& t : threads)
+    t.join();
+  EXPECT_EQ(claimed.size(), 40u);
+  EXPECT_EQ(std::set<std::string>(claimed.begin(), claimed.end()).size(), 40u);
+  EXPECT_EQ(Raw("SELECT count(*) FROM jobs WHERE attempts = 1 AND state = 'running'"), "40");
+}
+
+// A write by one process wakes another's WaitForJobChange (LISTEN/NOTIFY) well before its
+// timeout.
+TEST_F(PostgresStoreTest, JobChangesAreNotified) {
+  std::unique_ptr<Store> other = Other();
+  ASSERT_TRUE(other);
+  AddScene("s1");
+  uint64_t seen = 0;
+  other->WaitForJobChange(&seen, 200);  // settle: the listener is connected
+  std::thread writer([&] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    (void)dut_->EnqueueJob(MakeJob("s1"));
+  });
+  const auto start = std::chrono::steady_clock::now();
+  bool woke = false;
+  while (!woke && std::chrono::steady_clock::now() - start < std::chrono::seconds(10))
+    woke = other->WaitForJobChange(&seen, 10000);
+  writer.join();
+  EXPECT_TRUE(woke);
+  EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(5));
 }
 
 // Ids are 32 lower-case hex characters and do not repeat.

@@ -1,0 +1,954 @@
+// The Store on PostgreSQL (db/store.h): the same semantics as the SQLite store, for several
+// servers and workers on one database. Every write is one transaction on a pooled connection;
+// counts that guard a limit (live jobs, quotas) are taken under an advisory lock, and the queue
+// is claimed with FOR UPDATE SKIP LOCKED under a lease.
+
+#include <poll.h>
+
+#include <algorithm>
+#include <atomic>
+#include <condition_variable>
+#include <limits>
+#include <mutex>
+#include <set>
+#include <thread>
+#include <type_traits>
+#include <utility>
+
+#include "db/codec.h"
+#include "db/pg_handle.h"
+#include "db/pg_schema.h"
+#include "db/store.h"
+
+namespace dismantle::db {
+namespace {
+
+using pg::Bytes;
+using pg::Connection;
+using pg::Rows;
+using pg::TextArray;
+using pg::TextOrNull;
+
+#define DISMANTLE_PG_TRY(expr)                                     \
+  do {                                                             \
+    if (auto dismantle_pg_try_ = (expr); !dismantle_pg_try_) {     \
+      return tl::unexpected(std::move(dismantle_pg_try_).error()); \
+    }                                                              \
+  } while (false)
+
+// The channel of job changes, and the advisory lock that serialises enqueues (the live-job
+// limits count, then insert).
+constexpr const char* kJobChannel = "dismantle_jobs";
+constexpr int64_t kEnqueueLock = 7420190002;
+
+constexpr const char* kJobColumns =
+    "jobs.id, jobs.kind, jobs.scene_id, jobs.graph_id, jobs.state, jobs.request_json, "
+    "jobs.progress_json, jobs.summary_json, jobs.result_json, jobs.error_json, "
+    "jobs.idempotency_key, jobs.request_hash, jobs.attempts, jobs.created_at_ms, "
+    "jobs.started_at_ms, jobs.finished_at_ms, jobs.cancel_requested, jobs.owner, "
+    "jobs.lease_owner";
+
+Result<JobRecord> ReadJob(const Rows& rows, int r) {
+  JobRecord job;
+  job.id = rows.Text(r, 0);
+  job.kind = rows.Text(r, 1);
+  job.scene_id = rows.Text(r, 2);
+  job.graph_id = rows.Text(r, 3);
+  const std::string state = rows.Text(r, 4);
+  const std::optional<JobState> parsed = ParseJobState(state);
+  if (!parsed) return Fail(ErrorCode::kInternal, "job " + job.id + " has unknown state " + state);
+  job.state = *parsed;
+  job.request_json = rows.Text(r, 5);
+  job.progress_json = rows.Text(r, 6);
+  job.summary_json = rows.Text(r, 7);
+  job.result_json = rows.Text(r, 8);
+  job.error_json = rows.Text(r, 9);
+  job.idempotency_key = rows.Text(r, 10);
+  job.request_hash = rows.Text(r, 11);
+  job.attempts = rows.Int(r, 12);
+  job.created_at_ms = rows.Int64(r, 13);
+  job.started_at_ms = rows.Int64(r, 14);
+  job.finished_at_ms = rows.Int64(r, 15);
+  job.cancel_requested = rows.Bool(r, 16);
+  job.owner = rows.Text(r, 17);
+  return job;
+}
+
+// The job `id` (locked FOR UPDATE when `lock`), nullopt if there is none; its lease owner in
+// `*lease_owner` when given.
+Result<std::optional<JobRecord>> LoadJob(Connection& c, const std::string& id, bool lock,
+                                         std::string* lease_owner = nullptr) {
+  auto rows = c.Run(std::string("SELECT ") + kJobColumns + " FROM jobs WHERE id = $1" +
+                        (lock ? " FOR UPDATE" : ""),
+                    id);
+  if (!rows) return tl::unexpected(rows.error());
+  if (rows->empty()) return std::optional<JobRecord>();
+  if (lease_owner != nullptr) *lease_owner = rows->Text(0, 18);
+  auto job = ReadJob(*rows, 0);
+  if (!job) return tl::unexpected(job.error());
+  return std::optional<JobRecord>(std::move(*job));
+}
+
+Result<JobRecord> LoadExistingJob(Connection& c, const std::string& id, bool lock,
+                                  std::string* lease_owner = nullptr) {
+  auto job = LoadJob(c, id, lock, lease_owner);
+  if (!job) return tl::unexpected(job.error());
+  if (!*job) return Fail(ErrorCode::kNotFound, "job " + id + " not found");
+  return std::move(**job);
+}
+
+Result<void> Notify(Connection& c, const std::string& job_id) {
+  auto r = c.Run("SELECT pg_notify($1, $2)", kJobChannel, job_id);
+  if (!r) return tl::unexpected(r.error());
+  return {};
+}
+
+// A page of a keyset listing from rows that hold at most page_size + 1 items.
+template <class T, class ReadRow>
+Result<Page<T>> CollectPage(const Rows& rows, int page_size, char listing, ReadRow read_row) {
+  Page<T> page;
+  for (int r = 0; r < rows.size(); ++r) {
+    if (static_cast<int>(page.items.size()) == page_size) {
+      const T& last = page.items.back();
+      page.next_page_token = EncodePageToken(listing, PageKey{last.created_at_ms, last.id});
+      break;
+    }
+    Result<T> item = read_row(rows, r);
+    if (!item) return tl::unexpected(item.error());
+    page.items.push_back(std::move(*item));
+  }
+  return page;
+}
+
+Result<PageKey> StartKey(char listing, const std::string& page_token) {
+  if (page_token.empty()) return PageKey{std::numeric_limits<int64_t>::max(), ""};
+  return DecodePageToken(listing, page_token);
+}
+
+// Connections lent to one thread at a time; a broken one is reconnected when lent.
+class Pool {
+ public:
+  class Lease {
+   public:
+    Lease(Pool* pool, Connection* conn) : pool_(pool), conn_(conn) {}
+    Lease(Lease&& other) noexcept
+        : pool_(std::exchange(other.pool_, nullptr)), conn_(other.conn_) {}
+    Lease(const Lease&) = delete;
+    Lease& operator=(const Lease&) = delete;
+    ~Lease() {
+      if (pool_ != nullptr) pool_->Return(conn_);
+    }
+    Connection& operator*() const { return *conn_; }
+
+   private:
+    Pool* pool_;
+    Connection* conn_;
+  };
+
+  void Add(Connection conn) {
+    all_.push_back(std::make_unique<Connection>(std::move(conn)));
+    free_.push_back(all_.back().get());
+  }
+
+  Result<Lease> Acquire() {
+    Connection* conn = nullptr;
+    {
+      std::unique_lock lock(mutex_);
+      available_.wait(lock, [this] {
+        return !free_.empty();
+      });
+      conn = free_.back();
+      free_.pop_back();
+    }
+    Lease lease(this, conn);
+    if (!conn->ok()) DISMANTLE_PG_TRY(conn->Reset());
+    return lease;
+  }
+
+ private:
+  void Return(Connection* conn) {
+    {
+      std::lock_guard lock(mutex_);
+      free_.push_back(conn);
+    }
+    available_.notify_one();
+  }
+
+  std::mutex mutex_;
+  std::condition_variable available_;
+  std::vector<Connection*> free_;
+  std::vector<std::unique_ptr<Connection>> all_;
+};
+
+// LISTENs for job changes on a connection of its own, reconnecting with backoff, and counts
+// them for WaitForJobChange.
+class Listener {
+ public:
+  explicit Listener(std::string url) : url_(std::move(url)) {
+    thread_ = std::thread([this] {
+      Loop();
+    });
+  }
+  ~Listener() {
+    stopping_ = true;
+    thread_.join();
+  }
+
+  bool Wait(uint64_t* seen, int timeout_ms) {
+    std::unique_lock lock(mutex_);
+    const bool changed =
+        changed_.wait_for(lock, std::chrono::milliseconds(std::max(0, timeout_ms)), [&] {
+          return count_ != *seen;
+        });
+    *seen = count_;
+    return changed;
+  }
+
+ private:
+  void Bump() {
+    {
+      std::lock_guard lock(mutex_);
+      ++count_;
+    }
+    changed_.notify_all();
+  }
+
+  void Loop() {
+    int backoff_ms = 100;
+    while (!stopping_) {
+      auto conn = Connection::Connect(url_);
+      if (conn) {
+        auto listening = conn->ExecScript("LISTEN dismantle_jobs");
+        if (listening) {
+          backoff_ms = 100;
+          // Reconnected: whatever changed meanwhile was not told; waiters look again.
+          Bump();
+          Listen(*conn);
+        }
+      }
+      for (int waited = 0; waited < backoff_ms && !stopping_; waited += 50)
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      backoff_ms = std::min(backoff_ms * 2, 2000);
+    }
+  }
+
+  // Until the connection fails or the listener stops.
+  void Listen(Connection& conn) {
+    while (!stopping_) {
+      pollfd p{PQsocket(conn.get()), POLLIN, 0};
+      const int n = ::poll(&p, 1, 200);
+      if (n < 0) continue;
+      if (n > 0) {
+        if (PQconsumeInput(conn.get()) == 0) return;
+        bool any = false;
+        while (PGnotify* note = PQnotifies(conn.get())) {
+          any = true;
+          PQfreemem(note);
+        }
+        if (any) Bump();
+      }
+      if (PQstatus(conn.get()) != CONNECTION_OK) return;
+    }
+  }
+
+  const std::string url_;
+  std::atomic<bool> stopping_{false};
+  std::mutex mutex_;
+  std::condition_variable changed_;
+  uint64_t count_ = 0;
+  std::thread thread_;
+};
+
+class PostgresStore final : public Store {
+ public:
+  PostgresStore(StoreOptions options, std::string url, int version)
+      : options_(std::move(options)), url_(std::move(url)), schema_version_(version) {
+    if (options_.worker_id.empty()) options_.worker_id = NewId();
+  }
+
+  void AddConnection(Connection conn) { pool_.Add(std::move(conn)); }
+  void StartListening() { listener_ = std::make_unique<Listener>(url_); }
+
+  int schema_version() const override { return schema_version_; }
+  const char* engine() const override { return "postgresql"; }
+  bool shared() const override { return true; }
+
+  Result<std::string> IntegrityCheck() override {
+    // The invariants SQLite's integrity_check cannot know: graphs and jobs point at each other.
+    return Use([](Connection& c) -> Result<std::string> {
+      auto rows = c.Run(
+          "SELECT count(*) FROM jobs j LEFT JOIN graphs g ON g.id = j.graph_id "
+          "WHERE j.graph_id IS NOT NULL AND g.id IS NULL");
+      if (!rows) return tl::unexpected(rows.error());
+      if (rows->Int64(0, 0) != 0) {
+        return std::to_string(rows->Int64(0, 0)) + " job(s) name a missing graph";
+      }
+      return std::string("ok");
+    });
+  }
+
+  Result<void> Ping() override {
+    return Use([](Connection& c) -> Result<void> {
+      DISMANTLE_PG_TRY(c.Run("SELECT 1"));
+      return {};
+    });
+  }
+
+  Result<RecoveryReport> RecoverJobs(const std::string& lost_error_json) override {
+    const int64_t now = Now();
+    return Tx([&](Connection& c) -> Result<RecoveryReport> {
+      RecoveryReport report;
+      // Locked first, skipping rows another process holds (it is finishing or renewing them).
+      auto expired = c.Run(
+          "SELECT id FROM jobs WHERE state = 'running' AND lease_until_ms < $1 "
+          "FOR UPDATE SKIP LOCKED",
+          now);
+      if (!expired) return tl::unexpected(expired.error());
+      if (expired->empty()) return report;
+      std::vector<std::string> ids;
+      for (int r = 0; r < expired->size(); ++r)
+        ids.push_back(expired->Text(r, 0));
+      const TextArray list{&ids};
+      auto cancelled = c.Run(
+          "UPDATE jobs SET state = 'cancelled', finished_at_ms = $1, lease_owner = '' "
+          "WHERE id = ANY($2) AND cancel_requested",
+          now, list);
+      if (!cancelled) return tl::unexpected(cancelled.error());
+      auto failed = c.Run(
+          "UPDATE jobs SET state = 'failed', error_json = $1, finished_at_ms = $2, "
+          "lease_owner = '' WHERE id = ANY($3) AND state = 'running' AND attempts >= $4",
+          lost_error_json, now, list, options_.max_attempts);
+      if (!failed) return tl::unexpected(failed.error());
+      auto requeued = c.Run(
+          "UPDATE jobs SET state = 'queued', lease_owner = '' "
+          "WHERE id = ANY($1) AND state = 'running'",
+          list);
+      if (!requeued) return tl::unexpected(requeued.error());
+      for (const std::string& id : ids)
+        DISMANTLE_PG_TRY(Notify(c, id));
+      report.cancelled = static_cast<int>(cancelled->affected());
+      report.failed = static_cast<int>(failed->affected());
+      report.requeued = static_cast<int>(requeued->affected());
+      return report;
+    });
+  }
+
+  Result<std::vector<std::string>> RenewLeases(const std::vector<std::string>& ids) override {
+    if (ids.empty()) return std::vector<std::string>();
+    const int64_t now = Now();
+    return Use([&](Connection& c) -> Result<std::vector<std::string>> {
+      auto kept = c.Run(
+          "UPDATE jobs SET lease_until_ms = $1 WHERE id = ANY($2) AND state = 'running' "
+          "AND lease_owner = $3 RETURNING id",
+          now + options_.lease_ms, TextArray{&ids}, options_.worker_id);
+      if (!kept) return tl::unexpected(kept.error());
+      std::set<std::string> held;
+      for (int r = 0; r < kept->size(); ++r)
+        held.insert(kept->Text(r, 0));
+      std::vector<std::string> lost;
+      for (const std::string& id : ids)
+        if (!held.count(id)) lost.push_back(id);
+      return lost;
+    });
+  }
+
+  bool WaitForJobChange(uint64_t* seen, int timeout_ms) override {
+    return listener_->Wait(seen, timeout_ms);
+  }
+
+  Result<bool> PutMesh(const MeshRecord& mesh) override {
+    const int64_t created = mesh.created_at_ms != 0 ? mesh.created_at_ms : Now();
+    return Use([&](Connection& c) -> Result<bool> {
+      auto r = c.Run(
+          "INSERT INTO meshes (id, format, triangles, volume, watertight, created_at_ms, data) "
+          "VALUES ($1, $2, $3, $4, $5, $6, $7) ON CONFLICT (id) DO NOTHING",
+          mesh.id, mesh.format, mesh.triangles, mesh.volume, mesh.watertight, created,
+          Bytes{mesh.data});
+      if (!r) return tl::unexpected(r.error());
+      return r->affected() == 1;
+    });
+  }
+
+  Result<MeshRecord> GetMesh(const std::string& id) override {
+    return Use([&](Connection& c) -> Result<MeshRecord> {
+      auto r = c.Run(
+          "SELECT id, format, triangles, volume, watertight, created_at_ms, data FROM meshes "
+          "WHERE id = $1",
+          id);
+      if (!r) return tl::unexpected(r.error());
+      if (r->empty()) return Fail(ErrorCode::kNotFound, "mesh " + id + " not found");
+      MeshRecord mesh;
+      mesh.id = r->Text(0, 0);
+      mesh.format = r->Text(0, 1);
+      mesh.triangles = r->Int64(0, 2);
+      mesh.volume = r->Double(0, 3);
+      mesh.watertight = r->Bool(0, 4);
+      mesh.created_at_ms = r->Int64(0, 5);
+      mesh.data = r->Bytea(0, 6);
+      return mesh;
+    });
+  }
+
+  Result<bool> DeleteMesh(const std::string& id) override {
+    return Tx([&](Connection& c) -> Result<bool> {
+      auto exists = c.Run("SELECT 1 FROM meshes WHERE id = $1 FOR UPDATE", id);
+      if (!exists) return tl::unexpected(exists.error());
+      if (exists->empty()) return Fail(ErrorCode::kNotFound, "mesh " + id + " not found");
+      auto named = c.Run("SELECT count(*) FROM scene_meshes WHERE mesh_id = $1", id);
+      if (!named) return tl::unexpected(named.error());
+      if (named->Int64(0, 0) > 0) {
+        return Fail(ErrorCode::kFailedPrecondition, "mesh " + id + " is named by " +
+                                                        std::to_string(named->Int64(0, 0)) +
+                                                        " scene(s); delete them first");
+      }
+      DISMANTLE_PG_TRY(c.Run("DELETE FROM meshes WHERE id = $1", id));
+      return true;
+    });
+  }
+
+  Result<bool> PutScene(const SceneRecord& scene) override {
+    const int64_t created = scene.created_at_ms != 0 ? scene.created_at_ms : Now();
+    return Tx([&](Connection& c) -> Result<bool> {
+      DISMANTLE_PG_TRY(c.Run(
+          "INSERT INTO scenes (id, name, bodies, created_at_ms, json) VALUES ($1, $2, $3, $4, $5)",
+          scene.id, scene.name, scene.bodies, created, scene.json));
+      for (const std::string& mesh : scene.mesh_ids) {
+        DISMANTLE_PG_TRY(c.Run(
+            "INSERT INTO scene_meshes (scene_id, mesh_id) VALUES ($1, $2) ON CONFLICT DO NOTHING",
+            scene.id, mesh));
+      }
+      return true;
+    });
+  }
+
+  Result<SceneRecord> GetScene(const std::string& id) override {
+    return Use([&](Connection& c) -> Result<SceneRecord> {
+      auto r = c.Run("SELECT id, name, bodies, created_at_ms, json FROM scenes WHERE id = $1", id);
+      if (!r) return tl::unexpected(r.error());
+      if (r->empty()) return Fail(ErrorCode::kNotFound, "scene " + id + " not found");
+      return SceneRecord{r->Text(0, 0), r->Text(0, 1),  r->Int(0, 2),
+                         r->Text(0, 4), r->Int64(0, 3), {}};
+    });
+  }
+
+  Result<Page<SceneRecord>> ListScenes(int page_size, const std::string& page_token) override {
+    Result<PageKey> start = StartKey('s', page_token);
+    if (!start) return tl::unexpected(start.error());
+    const int size = ClampPageSize(page_size);
+    return Use([&](Connection& c) -> Result<Page<SceneRecord>> {
+      auto r = c.Run(
+          "SELECT id, name, bodies, created_at_ms FROM scenes WHERE (created_at_ms, id) < ($1, $2) "
+          "ORDER BY created_at_ms DESC, id DESC LIMIT $3",
+          start->created_at_ms, start->id, size + 1);
+      if (!r) return tl::unexpected(r.error());
+      return CollectPage<SceneRecord>(*r, size, 's', [](const Rows& rows, int i) {
+        return Result<SceneRecord>(SceneRecord{
+            rows.Text(i, 0), rows.Text(i, 1), rows.Int(i, 2), "", rows.Int64(i, 3), {}});
+      });
+    });
+  }
+
+  Result<bool> DeleteScene(const std::string& id) override {
+    return Tx([&](Connection& c) -> Result<bool> {
+      auto exists = c.Run("SELECT 1 FROM scenes WHERE id = $1 FOR UPDATE", id);
+      if (!exists) return tl::unexpected(exists.error());
+      if (exists->empty()) return Fail(ErrorCode::kNotFound, "scene " + id + " not found");
+      auto live = c.Run(
+          "SELECT count(*) FROM jobs WHERE scene_id = $1 AND state IN ('queued', 'running')", id);
+      if (!live) return tl::unexpected(live.error());
+      if (live->Int64(0, 0) > 0) {
+        return Fail(ErrorCode::kFailedPrecondition,
+                    "scene " + id + " has " + std::to_string(live->Int64(0, 0)) +
+                        " queued or running job(s); cancel them first");
+      }
+      auto named = c.Run("SELECT mesh_id FROM scene_meshes WHERE scene_id = $1", id);
+      if (!named) return tl::unexpected(named.error());
+      std::vector<std::string> meshes;
+      for (int r = 0; r < named->size(); ++r)
+        meshes.push_back(named->Text(r, 0));
+      DISMANTLE_PG_TRY(c.Run("DELETE FROM scenes WHERE id = $1", id));
+      for (const std::string& mesh : meshes) {
+        DISMANTLE_PG_TRY(
+            c.Run("DELETE FROM meshes WHERE id = $1 AND NOT EXISTS "
+                  "(SELECT 1 FROM scene_meshes WHERE mesh_id = $1)",
+                  mesh));
+      }
+      return true;
+    });
+  }
+
+  Result<bool> PutDemonstration(const DemonstrationRecord& demo) override {
+    const int64_t created = demo.created_at_ms != 0 ? demo.created_at_ms : Now();
+    const std::string order = EncodeOrder(demo.order);
+    return Tx([&](Connection& c) -> Result<bool> {
+      auto scene = c.Run("SELECT 1 FROM scenes WHERE id = $1 FOR SHARE", demo.scene_id);
+      if (!scene) return tl::unexpected(scene.error());
+      if (scene->empty())
+        return Fail(ErrorCode::kNotFound, "scene " + demo.scene_id + " not found");
+      DISMANTLE_PG_TRY(
+          c.Run("INSERT INTO demonstrations (id, scene_id, created_at_ms, body_order) "
+                "VALUES ($1, $2, $3, $4)",
+                demo.id, demo.scene_id, created, Bytes{order}));
+      return true;
+    });
+  }
+
+  Result<std::vector<DemonstrationRecord>> ListDemonstrations(
+      const std::string& scene_id) override {
+    return Tx([&](Connection& c) -> Result<std::vector<DemonstrationRecord>> {
+      auto scene = c.Run("SELECT 1 FROM scenes WHERE id = $1", scene_id);
+      if (!scene) return tl::unexpected(scene.error());
+      if (scene->empty()) return Fail(ErrorCode::kNotFound, "scene " + scene_id + " not found");
+      auto r = c.Run(
+          "SELECT id, scene_id, created_at_ms, body_order FROM demonstrations "
+          "WHERE scene_id = $1 ORDER BY created_at_ms, seq",
+          scene_id);
+      if (!r) return tl::unexpected(r.error());
+      std::vector<DemonstrationRecord> demos;
+      for (int i = 0; i < r->size(); ++i) {
+        auto order = DecodeOrder(r->Bytea(i, 3));
+        if (!order) return tl::unexpected(order.error());
+        demos.push_back(
+            DemonstrationRecord{r->Text(i, 0), r->Text(i, 1), std::move(*order), r->Int64(i, 2)});
+      }
+      return demos;
+    });
+  }
+
+  Result<JobRecord> EnqueueJob(const JobRecord& job, int max_live,
+                               int max_live_per_owner) override {
+    JobRecord rec;
+    rec.id = job.id.empty() ? NewId() : job.id;
+    rec.kind = job.kind.empty() ? "plan" : job.kind;
+    rec.scene_id = job.scene_id;
+    rec.graph_id = job.graph_id;
+    rec.request_json = job.request_json;
+    rec.idempotency_key = job.idempotency_key;
+    rec.request_hash = job.request_hash;
+    rec.owner = job.owner;
+    rec.created_at_ms = job.created_at_ms != 0 ? job.created_at_ms : Now();
+    return Tx([&](Connection& c) -> Result<JobRecord> {
+      // One enqueue at a time across every process: the limits below count, then insert.
+      DISMANTLE_PG_TRY(c.Run("SELECT pg_advisory_xact_lock($1)", kEnqueueLock));
+      if (!rec.idempotency_key.empty()) {
+        auto r =
+            c.Run(std::string("SELECT ") + kJobColumns + " FROM jobs WHERE idempotency_key = $1",
+                  rec.idempotency_key);
+        if (!r) return tl::unexpected(r.error());
+        if (!r->empty()) return ReadJob(*r, 0);
+      }
+      auto scene = c.Run("SELECT 1 FROM scenes WHERE id = $1 FOR SHARE", rec.scene_id);
+      if (!scene) return tl::unexpected(scene.error());
+      if (scene->empty()) return Fail(ErrorCode::kNotFound, "scene " + rec.scene_id + " not found");
+      if (!rec.graph_id.empty()) {
+        auto graph = c.Run("SELECT 1 FROM graphs WHERE id = $1 FOR SHARE", rec.graph_id);
+        if (!graph) return tl::unexpected(graph.error());
+        if (graph->empty())
+          return Fail(ErrorCode::kNotFound, "graph " + rec.graph_id + " not found");
+      }
+      if (max_live > 0) {
+        auto live = c.Run("SELECT count(*) FROM jobs WHERE state IN ('queued', 'running')");
+        if (!live) return tl::unexpected(live.error());
+        if (live->Int64(0, 0) >= max_live) {
+          return Fail(ErrorCode::kResourceExhausted,
+                      std::to_string(live->Int64(0, 0)) + " jobs are queued or running (limit " +
+                          std::to_string(max_live) + "); retry later");
+        }
+      }
+      if (max_live_per_owner > 0) {
+        auto mine =
+            c.Run("SELECT count(*) FROM jobs WHERE owner = $1 AND state IN ('queued', 'running')",
+                  rec.owner);
+        if (!mine) return tl::unexpected(mine.error());
+        if (mine->Int64(0, 0) >= max_live_per_owner) {
+          return Fail(ErrorCode::kResourceExhausted,
+                      "you have " + std::to_string(mine->Int64(0, 0)) +
+                          " jobs queued or running (limit " + std::to_string(max_live_per_owner) +
+                          " per client); retry when one has ended");
+        }
+      }
+      DISMANTLE_PG_TRY(c.Run(
+          "INSERT INTO jobs (id, kind, scene_id, graph_id, state, request_json, idempotency_key, "
+          "request_hash, created_at_ms, owner) VALUES ($1, $2, $3, $4, 'queued', $5, $6, $7, $8, "
+          "$9)",
+          rec.id, rec.kind, rec.scene_id, TextOrNull{rec.graph_id}, rec.request_json,
+          TextOrNull{rec.idempotency_key}, rec.request_hash, rec.created_at_ms, rec.owner));
+      DISMANTLE_PG_TRY(Notify(c, rec.id));
+      return rec;
+    });
+  }
+
+  Result<JobRecord> GetJob(const std::string& id) override {
+    return Use([&](Connection& c) {
+      return LoadExistingJob(c, id, false);
+    });
+  }
+
+  Result<Page<JobRecord>> ListJobs(const std::string& scene_id, int page_size,
+                                   const std::string& page_token) override {
+    Result<PageKey> start = StartKey('j', page_token);
+    if (!start) return tl::unexpected(start.error());
+    const int size = ClampPageSize(page_size);
+    return Use([&](Connection& c) -> Result<Page<JobRecord>> {
+      const std::string select = std::string("SELECT ") + kJobColumns + " FROM jobs WHERE ";
+      const char* order = " ORDER BY created_at_ms DESC, id DESC LIMIT ";
+      auto r =
+          scene_id.empty()
+              ? c.Run(select + "(created_at_ms, id) < ($1, $2)" + order + "$3",
+                      start->created_at_ms, start->id, size + 1)
+              : c.Run(select + "scene_id = $1 AND (created_at_ms, id) < ($2, $3)" + order + "$4",
+                      scene_id, start->created_at_ms, start->id, size + 1);
+      if (!r) return tl::unexpected(r.error());
+      return CollectPage<JobRecord>(*r, size, 'j', ReadJob);
+    });
+  }
+
+  Result<std::optional<JobRecord>> ClaimNextJob() override {
+    const int64_t now = Now();
+    return Tx([&](Connection& c) -> Result<std::optional<JobRecord>> {
+      // Fair among owners (the owner with the fewest running jobs first, then the oldest job);
+      // rows another process is claiming are skipped, not waited for.
+      auto r =
+          c.Run(std::string("WITH next AS (SELECT q.id FROM jobs q WHERE q.state = 'queued' "
+                            "ORDER BY (SELECT count(*) FROM jobs r WHERE r.state = 'running' AND "
+                            "r.owner = q.owner), q.created_at_ms, q.seq LIMIT 1 "
+                            "FOR UPDATE SKIP LOCKED) "
+                            "UPDATE jobs SET state = 'running', attempts = attempts + 1, "
+                            "started_at_ms = $1, lease_owner = $2, lease_until_ms = $3 "
+                            "FROM next WHERE jobs.id = next.id RETURNING ") +
+                    kJobColumns,
+                now, options_.worker_id, now + options_.lease_ms);
+      if (!r) return tl::unexpected(r.error());
+      if (r->empty()) return std::optional<JobRecord>();
+      auto job = ReadJob(*r, 0);
+      if (!job) return tl::unexpected(job.error());
+      DISMANTLE_PG_TRY(Notify(c, job->id));
+      return std::optional<JobRecord>(std::move(*job));
+    });
+  }
+
+  Result<bool> UpdateJobProgress(const std::string& id, const std::string& progress_json) override {
+    return Tx([&](Connection& c) -> Result<bool> {
+      auto r = c.Run(
+          "UPDATE jobs SET progress_json = $1 WHERE id = $2 AND state = 'running' "
+          "AND lease_owner = $3",
+          progress_json, id, options_.worker_id);
+      if (!r) return tl::unexpected(r.error());
+      if (r->affected() == 1) {
+        DISMANTLE_PG_TRY(Notify(c, id));
+        return true;
+      }
+      auto exists = c.Run("SELECT 1 FROM jobs WHERE id = $1", id);
+      if (!exists) return tl::unexpected(exists.error());
+      if (exists->empty()) return Fail(ErrorCode::kNotFound, "job " + id + " not found");
+      return false;
+    });
+  }
+
+  Result<bool> IsCancelRequested(const std::string& id) override {
+    return Use([&](Connection& c) -> Result<bool> {
+      auto r = c.Run("SELECT cancel_requested FROM jobs WHERE id = $1", id);
+      if (!r) return tl::unexpected(r.error());
+      if (r->empty()) return Fail(ErrorCode::kNotFound, "job " + id + " not found");
+      return r->Bool(0, 0);
+    });
+  }
+
+  Result<JobRecord> RequestCancel(const std::string& id) override {
+    const int64_t now = Now();
+    return Tx([&](Connection& c) -> Result<JobRecord> {
+      auto job = LoadExistingJob(c, id, true);
+      if (!job) return job;
+      if (job->state == JobState::kQueued) {
+        DISMANTLE_PG_TRY(c.Run(
+            "UPDATE jobs SET state = 'cancelled', cancel_requested = true, finished_at_ms = $1 "
+            "WHERE id = $2",
+            now, id));
+      } else if (job->state == JobState::kRunning) {
+        DISMANTLE_PG_TRY(c.Run("UPDATE jobs SET cancel_requested = true WHERE id = $1", id));
+      } else {
+        return job;
+      }
+      DISMANTLE_PG_TRY(Notify(c, id));
+      return LoadExistingJob(c, id, false);
+    });
+  }
+
+  Result<bool> FinishJob(const std::string& id, JobState state, const std::string& summary_json,
+                         const std::string& result_json, const std::string& error_json,
+                         const std::optional<GraphRecord>& graph) override {
+    if (!IsFinal(state)) {
+      return Fail(ErrorCode::kInvalidArgument,
+                  std::string("FinishJob needs a final state, not ") + JobStateName(state));
+    }
+    const int64_t now = Now();
+    return Tx([&](Connection& c) -> Result<bool> {
+      std::string lease_owner;
+      auto job = LoadExistingJob(c, id, true, &lease_owner);
+      if (!job) return tl::unexpected(job.error());
+      if (job->state != JobState::kRunning) {
+        return Fail(ErrorCode::kFailedPrecondition,
+                    "job " + id + " is " + JobStateName(job->state) + ", not running");
+      }
+      if (lease_owner != options_.worker_id) {
+        return Fail(ErrorCode::kFailedPrecondition,
+                    "job " + id + " is run by another worker (this worker's lease ran out)");
+      }
+      std::string graph_id = job->graph_id;
+      if (graph) {
+        GraphRecord stored = *graph;
+        if (stored.id.empty()) stored.id = NewId();
+        if (stored.scene_id.empty()) stored.scene_id = job->scene_id;
+        if (stored.job_id.empty()) stored.job_id = id;
+        if (stored.created_at_ms == 0) stored.created_at_ms = now;
+        const std::string nodes = EncodeGraphNodes(stored.nodes);
+        DISMANTLE_PG_TRY(
+            c.Run("INSERT INTO graphs (id, scene_id, job_id, root, node_count, created_at_ms, "
+                  "summary_json, nodes) VALUES ($1, $2, $3, $4, $5, $6, $7, $8)",
+                  stored.id, stored.scene_id, TextOrNull{stored.job_id}, stored.root,
+                  static_cast<int64_t>(stored.nodes.size()), stored.created_at_ms,
+                  stored.summary_json, Bytes{nodes}));
+        graph_id = stored.id;
+      }
+      DISMANTLE_PG_TRY(
+          c.Run("UPDATE jobs SET state = $1, summary_json = $2, result_json = $3, error_json = $4, "
+                "graph_id = $5, finished_at_ms = $6, lease_owner = '' WHERE id = $7",
+                JobStateName(state), summary_json, result_json, error_json, TextOrNull{graph_id},
+                now, id));
+      DISMANTLE_PG_TRY(Notify(c, id));
+      return true;
+    });
+  }
+
+  Result<bool> RequeueJob(const std::string& id) override {
+    const int64_t now = Now();
+    return Tx([&](Connection& c) -> Result<bool> {
+      std::string lease_owner;
+      auto job = LoadExistingJob(c, id, true, &lease_owner);
+      if (!job) return tl::unexpected(job.error());
+      if (job->state != JobState::kRunning || lease_owner != options_.worker_id) {
+        return Fail(
+            ErrorCode::kFailedPrecondition,
+            "job " + id + " is " + JobStateName(job->state) +
+                (job->state == JobState::kRunning ? " by another worker" : ", not running"));
+      }
+      DISMANTLE_PG_TRY(Notify(c, id));
+      if (job->cancel_requested) {
+        DISMANTLE_PG_TRY(
+            c.Run("UPDATE jobs SET state = 'cancelled', finished_at_ms = $1, lease_owner = '' "
+                  "WHERE id = $2",
+                  now, id));
+        return false;
+      }
+      DISMANTLE_PG_TRY(
+          c.Run("UPDATE jobs SET state = 'queued', attempts = greatest(attempts - 1, 0), "
+                "lease_owner = '' WHERE id = $1",
+                id));
+      return true;
+    });
+  }
+
+  Result<std::pair<int64_t, int64_t>> CountLiveJobs() override {
+    return Use([](Connection& c) -> Result<std::pair<int64_t, int64_t>> {
+      auto r = c.Run(
+          "SELECT count(*) FILTER (WHERE state = 'queued'), "
+          "count(*) FILTER (WHERE state = 'running') FROM jobs "
+          "WHERE state IN ('queued', 'running')");
+      if (!r) return tl::unexpected(r.error());
+      return std::pair<int64_t, int64_t>(r->Int64(0, 0), r->Int64(0, 1));
+    });
+  }
+
+  Result<GraphRecord> GetGraph(const std::string& id) override { return LoadGraph(id, true); }
+  Result<GraphRecord> GetGraphSummary(const std::string& id) override {
+    return LoadGraph(id, false);
+  }
+
+  Result<std::optional<StoredGeometry>> GetSceneGeometry(const std::string& scene_id,
+                                                         const std::string& options_key) override {
+    return Use([&](Connection& c) -> Result<std::optional<StoredGeometry>> {
+      auto r =
+          c.Run("SELECT format, data FROM scene_geometry WHERE scene_id = $1 AND options_key = $2",
+                scene_id, options_key);
+      if (!r) return tl::unexpected(r.error());
+      if (r->empty()) return std::optional<StoredGeometry>();
+      return std::optional<StoredGeometry>(StoredGeometry{r->Int64(0, 0), r->Bytea(0, 1)});
+    });
+  }
+
+  Result<bool> PutSceneGeometry(const std::string& scene_id, const std::string& options_key,
+                                const StoredGeometry& geometry) override {
+    const int64_t created = Now();
+    return Use([&](Connection& c) -> Result<bool> {
+      // INSERT ... SELECT: nothing is stored when the scene is gone (no foreign-key error).
+      auto r = c.Run(
+          "INSERT INTO scene_geometry (scene_id, options_key, format, created_at_ms, data) "
+          "SELECT $1, $2, $3, $4, $5 WHERE EXISTS (SELECT 1 FROM scenes WHERE id = $1) "
+          "ON CONFLICT (scene_id, options_key) DO UPDATE SET format = excluded.format, "
+          "created_at_ms = excluded.created_at_ms, data = excluded.data",
+          scene_id, options_key, geometry.format, created, Bytes{geometry.data});
+      if (!r) {
+        // The scene was deleted between the check and the insert.
+        if (r.error().code == ErrorCode::kFailedPrecondition) return false;
+        return tl::unexpected(r.error());
+      }
+      return r->affected() == 1;
+    });
+  }
+
+  Result<std::vector<StoredVerdict>> GetVerdicts(const std::string& check_key) override {
+    return Use([&](Connection& c) -> Result<std::vector<StoredVerdict>> {
+      auto r = c.Run("SELECT mask, verdict, statics FROM verdicts WHERE check_key = $1", check_key);
+      if (!r) return tl::unexpected(r.error());
+      std::vector<StoredVerdict> out;
+      out.reserve(static_cast<size_t>(r->size()));
+      for (int i = 0; i < r->size(); ++i) {
+        auto verdict = DecodeVerdict(r->Int64(i, 1));
+        if (!verdict) return tl::unexpected(verdict.error());
+        out.push_back(
+            StoredVerdict{static_cast<uint64_t>(r->Int64(i, 0)), *verdict, r->Bool(i, 2)});
+      }
+      return out;
+    });
+  }
+
+  Result<void> PutVerdicts(const std::string& check_key,
+                           const std::vector<StoredVerdict>& verdicts) override {
+    // One statement for the batch: unnest of three arrays.
+    std::string masks = "{", kinds = "{", statics = "{";
+    bool any = false;
+    for (const StoredVerdict& v : verdicts) {
+      if (v.verdict == Verdict::kUndecided) continue;
+      if (any) {
+        masks += ',';
+        kinds += ',';
+        statics += ',';
+      }
+      any = true;
+      masks += std::to_string(static_cast<int64_t>(v.mask));
+      kinds += std::to_string(EncodeVerdict(v.verdict));
+      statics += v.decided_by_statics ? "t" : "f";
+    }
+    if (!any) return {};
+    masks += '}';
+    kinds += '}';
+    statics += '}';
+    const int64_t now = Now();
+    return Use([&](Connection& c) -> Result<void> {
+      DISMANTLE_PG_TRY(
+          c.Run("INSERT INTO verdicts (check_key, mask, verdict, statics, created_at_ms) "
+                "SELECT $1, m, v, s, $5 FROM unnest($2::bigint[], $3::smallint[], $4::boolean[]) "
+                "AS t (m, v, s) ON CONFLICT (check_key, mask) DO NOTHING",
+                check_key, masks, kinds, statics, now));
+      return {};
+    });
+  }
+
+  Result<int64_t> AvailableBytes() override {
+    // The server's disk is not visible from here: only the configured size limit counts.
+    if (options_.max_bytes <= 0) return std::numeric_limits<int64_t>::max() / 4;
+    return Use([&](Connection& c) -> Result<int64_t> {
+      auto r = c.Run("SELECT pg_database_size(current_database())");
+      if (!r) return tl::unexpected(r.error());
+      return std::max<int64_t>(0, options_.max_bytes - r->Int64(0, 0));
+    });
+  }
+
+  Result<bool> CheckpointWal() override { return true; }
+
+ private:
+  int64_t Now() const { return options_.now_ms ? options_.now_ms() : NowMs(); }
+
+  // Runs `body` on a pooled connection, outside any explicit transaction.
+  template <class Body>
+  std::invoke_result_t<Body&, Connection&> Use(Body&& body) {
+    auto lease = pool_.Acquire();
+    if (!lease) return tl::unexpected(lease.error());
+    return body(**lease);
+  }
+
+  // Runs `body` in BEGIN ... COMMIT on a pooled connection; rolls back if the body or the
+  // commit fails.
+  template <class Body>
+  std::invoke_result_t<Body&, Connection&> Tx(Body&& body) {
+    using R = std::invoke_result_t<Body&, Connection&>;
+    auto lease = pool_.Acquire();
+    if (!lease) return tl::unexpected(lease.error());
+    Connection& c = **lease;
+    DISMANTLE_PG_TRY(c.ExecScript("BEGIN"));
+    R result = body(c);
+    if (result) {
+      if (auto committed = c.ExecScript("COMMIT"); !committed) {
+        result = tl::unexpected(committed.error());
+      }
+    }
+    if (!result && c.ok() && c.in_transaction()) (void)c.ExecScript("ROLLBACK");
+    return result;
+  }
+
+  Result<GraphRecord> LoadGraph(const std::string& id, bool with_nodes) {
+    return Use([&](Connection& c) -> Result<GraphRecord> {
+      auto r = c.Run(with_nodes ? "SELECT id, scene_id, job_id, root, node_count, created_at_ms, "
+                                  "summary_json, nodes FROM graphs WHERE id = $1"
+                                : "SELECT id, scene_id, job_id, root, node_count, created_at_ms, "
+                                  "summary_json FROM graphs WHERE id = $1",
+                     id);
+      if (!r) return tl::unexpected(r.error());
+      if (r->empty()) return Fail(ErrorCode::kNotFound, "graph " + id + " not found");
+      GraphRecord graph;
+      graph.id = r->Text(0, 0);
+      graph.scene_id = r->Text(0, 1);
+      graph.job_id = r->Text(0, 2);
+      graph.root = static_cast<uint64_t>(r->Int64(0, 3));
+      graph.node_count = r->Int64(0, 4);
+      graph.created_at_ms = r->Int64(0, 5);
+      graph.summary_json = r->Text(0, 6);
+      if (with_nodes) {
+        auto nodes = DecodeGraphNodes(r->Bytea(0, 7));
+        if (!nodes) return tl::unexpected(nodes.error());
+        if (static_cast<int64_t>(nodes->size()) != graph.node_count) {
+          return Fail(ErrorCode::kInternal, "corrupt graph " + id + ": node count mismatch");
+        }
+        graph.nodes = std::move(*nodes);
+      }
+      return graph;
+    });
+  }
+
+  StoreOptions options_;
+  const std::string url_;
+  const int schema_version_;
+  Pool pool_;
+  std::unique_ptr<Listener> listener_;
+};
+
+}  // namespace
+
+Result<std::unique_ptr<Store>> Store::OpenPostgres(const std::string& url,
+                                                   const StoreOptions& options) {
+  if (options.reader_connections < 1 || options.reader_connections > 64) {
+    return Fail(ErrorCode::kInvalidArgument, "reader_connections must be in 1..64");
+  }
+  if (options.max_attempts < 1) {
+    return Fail(ErrorCode::kInvalidArgument, "max_attempts must be at least 1");
+  }
+  if (options.lease_ms < 1000) {
+    return Fail(ErrorCode::kInvalidArgument, "lease_ms must be at least 1000");
+  }
+  auto first = Connection::Connect(url);
+  if (!first) return tl::unexpected(first.error());
+  auto version = pg::Migrate(*first);
+  if (!version) return tl::unexpected(version.error());
+  auto store = std::make_unique<PostgresStore>(options, url, *version);
+  store->AddConnection(std::move(*first));
+  // One connection more than SQLite's readers: PostgreSQL has no separate writer.
+  for (int i = 0; i < options.reader_connections; ++i) {
+    auto conn = Connection::Connect(url);
+    if (!conn) return tl::unexpected(conn.error());
+    store->AddConnection(std::move(*conn));
+  }
+  store->StartListening();
+  return std::unique_ptr<Store>(std::move(store));
+}
+
+}  // namespace dismantle::db
