@@ -20,6 +20,7 @@ std::string PlanSummaryObjectJson(const PlanResult& result, const Scene& scene,
   summary["decided_by_B"] = c.decided_by_b;
   summary["decided_by_C"] = c.decided_by_c;
   summary["decided_by_statics"] = c.decided_by_statics;
+  summary["remembered"] = c.remembered;
   summary["evaluated"] = c.evaluated;
   summary["undecided"] = c.undecided;
   nlohmann::json undecided = nlohmann::json::array();
@@ -69,6 +70,7 @@ nlohmann::json GoalCounters(const PlanCounters& c) {
   j["evaluated"] = c.evaluated;
   j["stable_configurations"] = c.stable_configurations;
   j["decided_by_statics"] = c.decided_by_statics;
+  j["remembered"] = c.remembered;
   j["undecided"] = c.undecided;
   nlohmann::json undecided = nlohmann::json::array();
   for (uint64_t mask : c.undecided_configurations)

@@ -783,6 +783,7 @@ HttpResponse Service::JobEvents(const HttpRequest& req) {
   r.stream = [this, id, slot](const StreamWriter& write) {
     using Clock = std::chrono::steady_clock;
     std::string last_state, last_progress;
+    uint64_t seen = 0;
     auto last_write = Clock::now();
     auto event = [&](const char* name, const std::string& data) {
       last_write = Clock::now();
@@ -815,7 +816,10 @@ HttpResponse Service::JobEvents(const HttpRequest& req) {
         last_write = Clock::now();
         if (!write(": keep-alive\n\n")) return;
       }
-      std::this_thread::sleep_for(std::chrono::duration<double>(limits_.event_poll_interval_s));
+      // A shared store tells of changes made by any process (LISTEN/NOTIFY): look again when
+      // one comes, and at least every second for this process's own live progress.
+      const int poll_ms = static_cast<int>(limits_.event_poll_interval_s * 1000);
+      store_.WaitForJobChange(&seen, store_.shared() ? std::max(poll_ms, 1000) : poll_ms);
     }
   };
   return r;

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <atomic>
 #include <condition_variable>
+#include <filesystem>
 #include <limits>
 #include <mutex>
 #include <set>
@@ -923,6 +924,13 @@ class PostgresStore final : public Store {
 };
 
 }  // namespace
+
+std::string DisplayLocation(const std::string& location) {
+  if (pg::IsPostgresUrl(location)) return pg::RedactUrl(location);
+  std::error_code ec;
+  const std::filesystem::path absolute = std::filesystem::absolute(location, ec);
+  return ec ? location : absolute.string();
+}
 
 Result<std::unique_ptr<Store>> Store::OpenPostgres(const std::string& url,
                                                    const StoreOptions& options) {

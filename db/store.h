@@ -307,6 +307,10 @@ class Store {
   virtual Result<bool> CheckpointWal() = 0;
 };
 
+/// `location` as it may be shown: a PostgreSQL URL without its password, or the absolute path
+/// of a SQLite file.
+std::string DisplayLocation(const std::string& location);
+
 /// A new random id: 128 bits, 32 lower-case hex characters (not sequential, not guessable).
 std::string NewId();
 /// SHA-256 of `bytes`, lower-case hex.

@@ -26,6 +26,7 @@
 #include "server/motion_cli.h"
 #include "server/serve.h"
 #include "server/thread_pool.h"
+#include "server/worker.h"
 
 namespace dismantle {
 namespace {
@@ -381,12 +382,25 @@ int RunCli(int argc, char** argv) {
       ->envname("DISMANTLE_PORT")
       ->check(CLI::Range(0, 65535))
       ->capture_default_str();
-  serve->add_option("--db", serve_config.db_path, "SQLite database file (created if missing)")
+  serve
+      ->add_option("--db", serve_config.db_path,
+                   "SQLite database file (created if missing), or a postgresql:// URL shared by "
+                   "several servers and workers")
       ->envname("DISMANTLE_DB")
       ->capture_default_str();
-  serve->add_option("--workers", serve_config.workers, "plan jobs run at once")
+  serve
+      ->add_option("--workers", serve_config.workers,
+                   "jobs run at once in this process (0: none; `dismantle worker` processes run "
+                   "them from a shared store)")
       ->envname("DISMANTLE_WORKERS")
-      ->check(CLI::Range(1, 256))
+      ->check(CLI::Range(0, 256))
+      ->capture_default_str();
+  serve
+      ->add_option("--lease", serve_config.lease_s,
+                   "shared store: seconds a job's lease lasts unrenewed (how soon another process "
+                   "takes the jobs of one that died)")
+      ->envname("DISMANTLE_LEASE")
+      ->check(CLI::Range(1.0, 3600.0))
       ->capture_default_str();
   serve
       ->add_option("--http-threads", serve_config.http.threads,
@@ -551,6 +565,33 @@ int RunCli(int argc, char** argv) {
       ->envname("DISMANTLE_ALLOWED_HOSTS")
       ->delimiter(',');
 
+  WorkerConfig worker_config;
+  CLI::App* worker = app.add_subcommand(
+      "worker", "Run jobs from a shared store (PostgreSQL) and nothing else, on any machine");
+  worker->add_option("--db", worker_config.db, "the postgresql:// URL the servers use")
+      ->envname("DISMANTLE_DB")
+      ->required();
+  worker->add_option("--jobs", worker_config.jobs, "jobs run at once")
+      ->envname("DISMANTLE_WORKER_JOBS")
+      ->check(CLI::Range(1, 256))
+      ->capture_default_str();
+  worker
+      ->add_option("--threads", worker_config.threads,
+                   "the most check threads one plan uses here (0: the machine's cores)")
+      ->envname("DISMANTLE_WORKER_THREADS")
+      ->check(CLI::Range(0, 1024))
+      ->capture_default_str();
+  worker
+      ->add_option("--lease", worker_config.lease_s,
+                   "seconds a job's lease lasts unrenewed: how soon another process takes the "
+                   "jobs of a worker that died")
+      ->envname("DISMANTLE_LEASE")
+      ->check(CLI::Range(1.0, 3600.0))
+      ->capture_default_str();
+  worker->add_option("--log-level", worker_config.log_level, "trace, debug, info, warn or error")
+      ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}))
+      ->capture_default_str();
+
   std::string token_file, token_name, token_scope = "write";
   CLI::App* token = app.add_subcommand("token", "Manage API tokens");
   token->require_subcommand(1);
@@ -580,6 +621,7 @@ int RunCli(int argc, char** argv) {
       }
       return RunServe(serve_config);
     }
+    if (*worker) return RunWorker(worker_config);
     if (*token_create) {
       auto made = api::AddToken(
           token_file, token_scope == "read" ? api::TokenScope::kRead : api::TokenScope::kWrite,

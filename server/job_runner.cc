@@ -11,6 +11,7 @@
 #include "api/motion_job.h"
 #include "api/plan_json.h"
 #include "api/planning.h"
+#include "api/verdict_memory.h"
 #include "server/thread_pool.h"
 
 namespace dismantle {
@@ -30,6 +31,69 @@ void JobRunner::Start() {
     threads_.emplace_back([this] {
       WorkerLoop();
     });
+  if (store_.shared() && options_.workers > 0) {
+    keeper_ = std::thread([this] {
+      KeeperLoop();
+    });
+  }
+}
+
+int JobRunner::PlanThreads(int requested) const {
+  const int threads = std::max(1, requested);
+  return options_.max_plan_threads > 0 ? std::min(threads, options_.max_plan_threads) : threads;
+}
+
+void JobRunner::KeeperLoop() {
+  using Clock = std::chrono::steady_clock;
+  auto last_renew = Clock::now();
+  auto last_recover = Clock::now() - std::chrono::hours(1);
+  for (;;) {
+    {
+      std::unique_lock<std::mutex> lock(mu_);
+      if (keeper_wake_.wait_for(lock, std::chrono::duration<double>(options_.cancel_poll_s),
+                                [this] {
+                                  return stopping_;
+                                })) {
+        return;
+      }
+    }
+    std::vector<std::string> ids;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      for (const auto& [id, run] : running_)
+        if (!run.lease_lost) ids.push_back(id);
+    }
+    // Cancels asked of another server reach this process through the store.
+    for (const std::string& id : ids) {
+      auto requested = store_.IsCancelRequested(id);
+      if (requested && *requested) Cancel(id);
+    }
+    if (Clock::now() - last_renew > std::chrono::duration<double>(options_.lease_renew_s)) {
+      last_renew = Clock::now();
+      auto lost = store_.RenewLeases(ids);
+      if (!lost) {
+        spdlog::warn("renewing job leases failed: {}", lost.error().ToString());
+      } else {
+        for (const std::string& id : *lost) {
+          spdlog::warn("job {}: its lease ran out and another process took it; stopping here", id);
+          std::lock_guard<std::mutex> lock(mu_);
+          auto it = running_.find(id);
+          if (it == running_.end()) continue;
+          it->second.lease_lost = true;
+          it->second.cancel.Cancel();
+        }
+      }
+    }
+    if (Clock::now() - last_recover > std::chrono::duration<double>(options_.recover_interval_s)) {
+      last_recover = Clock::now();
+      auto recovered = store_.RecoverJobs(options_.lost_error_json);
+      if (recovered && recovered->requeued + recovered->failed + recovered->cancelled > 0) {
+        spdlog::warn("jobs of a lost process: {} requeued, {} failed, {} cancelled",
+                     recovered->requeued, recovered->failed, recovered->cancelled);
+        if (recovered->requeued > 0) Wake();
+      }
+    }
+  }
 }
 
 void JobRunner::Stop() {
@@ -41,9 +105,11 @@ void JobRunner::Stop() {
       run.cancel.Cancel();
   }
   wake_.notify_all();
+  keeper_wake_.notify_all();
   for (std::thread& t : threads_)
     t.join();
   threads_.clear();
+  if (keeper_.joinable()) keeper_.join();
 }
 
 void JobRunner::Wake() {
@@ -145,8 +211,16 @@ void JobRunner::RunJob(const db::JobRecord& job) {
     }
   }
   spdlog::info("job {} started (attempt {})", job.id, job.attempts);
+  auto lease_lost = [&]() {
+    std::lock_guard<std::mutex> lock(mu_);
+    return running_[job.id].lease_lost;
+  };
   auto finish = [&](db::JobState state, const std::string& summary, const std::string& result,
                     const std::string& error, const std::optional<db::GraphRecord>& graph) {
+    if (lease_lost()) {
+      spdlog::info("job {}: ended here after its lease was lost; nothing stored", job.id);
+      return;
+    }
     std::string last_progress;
     {
       std::lock_guard<std::mutex> lock(mu_);
@@ -193,14 +267,31 @@ void JobRunner::RunJob(const db::JobRecord& job) {
     return std::make_pair(user_cancel, stopping_ && !user_cancel);
   };
   auto requeue = [&]() {
+    if (lease_lost()) return;
     auto requeued = store_.RequeueJob(job.id);
     if (!requeued) spdlog::error("job {}: requeue failed: {}", job.id, requeued.error().ToString());
     spdlog::info("job {} requeued (shutdown)", job.id);
   };
+  std::string scene_json;  // the stored document, for the check key
   auto load_scene = [&]() -> Result<Scene> {
     auto record = store_.GetScene(job.scene_id);
     if (!record) return tl::unexpected(record.error());
+    scene_json = record->json;
     return api::ParseStoredScene(store_, record->json);
+  };
+  // The verdicts remembered for this scene's geometry and the request's stability options
+  // (null, and every check simulated, if the store cannot read them).
+  auto remembered = [&](const PlanRequest& request) -> std::unique_ptr<api::StoredVerdicts> {
+    auto key = api::CheckKey(scene_json, request);
+    if (!key) return nullptr;
+    auto memory = api::StoredVerdicts::Load(store_, *key);
+    if (!memory) {
+      spdlog::warn("job {}: remembered verdicts unavailable: {}", job.id,
+                   memory.error().ToString());
+      return nullptr;
+    }
+    spdlog::info("job {}: {} verdicts remembered for its checks", job.id, (*memory)->size());
+    return std::move(*memory);
   };
 
   auto motion = [&]() {
@@ -250,26 +341,30 @@ void JobRunner::RunJob(const db::JobRecord& job) {
 
   // The goals other than the graph: their answer is the job's result, with no graph.
   auto goal = [&](const Scene& scene, std::shared_ptr<const SceneGeometry> geometry,
-                  const PlanRequest& request, TaskRunner& runner, const ProgressFn& progress) {
+                  const PlanRequest& request, TaskRunner& runner, const ProgressFn& progress,
+                  api::StoredVerdicts* memory) {
+    CheckServices services;
+    services.memory = memory;
     std::string result_json;
     PlanCounters counters;
     if (request.goal == PlanGoal::kRemovable) {
-      auto r = RunRemovable(scene, geometry, request, runner, progress, cancel);
+      auto r = RunRemovable(scene, geometry, request, runner, progress, cancel, services);
       if (!r) return failed_plan(r.error());
       result_json = RemovableResultToJson(*r, scene);
       counters = r->counters;
     } else if (request.goal == PlanGoal::kSequence) {
-      auto r = RunSequence(scene, geometry, request, runner, progress, cancel);
+      auto r = RunSequence(scene, geometry, request, runner, progress, cancel, services);
       if (!r) return failed_plan(r.error());
       result_json = SequenceResultToJson(*r, scene);
       counters = r->counters;
     } else {
-      auto r = RunFree(scene, geometry, request, runner, progress, cancel);
+      auto r = RunFree(scene, geometry, request, runner, progress, cancel, services);
       if (!r) return failed_plan(r.error());
       result_json = FreeResultToJson(*r, scene);
       counters = r->counters;
     }
-    metrics_.AddSimulations(counters.attempts);
+    metrics_.AddSimulations(counters.attempts - counters.remembered);
+    if (memory != nullptr) (void)memory->Flush();
     const auto [user_cancel, shutdown] = stopped_by();
     if (shutdown && counters.truncated) return requeue();
     const std::string summary = GoalSummaryJson(counters, request.goal);
@@ -298,7 +393,7 @@ void JobRunner::RunJob(const db::JobRecord& job) {
     auto indices = DemonstrationIndices(*scene, ids, "/demonstrations");
     if (!indices) return fail(indices.error());
 
-    ThreadRunner runner(std::max(1, request->threads));
+    ThreadRunner runner(PlanThreads(request->threads));
     auto last_store = Clock::now();
     ProgressFn progress = [&](const PlanProgress& p) {
       const std::string text = PlanProgressToJson(p);
@@ -326,11 +421,16 @@ void JobRunner::RunJob(const db::JobRecord& job) {
       return stopped_preparing("its scene's contact geometry was prepared");
     }
     if (!geometry) return fail(geometry.error());
+    const std::unique_ptr<api::StoredVerdicts> memory = remembered(*request);
     if (request->goal != PlanGoal::kGraph)
-      return goal(*scene, *geometry, *request, runner, progress);
-    auto result = RunPlan(*scene, *geometry, *indices, *request, runner, progress, cancel);
+      return goal(*scene, *geometry, *request, runner, progress, memory.get());
+    CheckServices services;
+    services.memory = memory.get();
+    auto result =
+        RunPlan(*scene, *geometry, *indices, *request, runner, progress, cancel, services);
+    if (memory) (void)memory->Flush();
     if (!result) return failed_plan(result.error());
-    metrics_.AddSimulations(result->counters.attempts);
+    metrics_.AddSimulations(result->counters.attempts - result->counters.remembered);
     const auto [user_cancel, shutdown] = stopped_by();
     // Stopped by a graceful shutdown: the job runs again from the start next time.
     if (shutdown && result->counters.truncated) return requeue();

@@ -202,14 +202,17 @@ int RunServe(const ServeConfig& config) {
 
   db::StoreOptions store_options;
   store_options.max_bytes = config.max_db_bytes;
+  store_options.lease_ms = static_cast<int64_t>(config.lease_s * 1000);
   auto store = db::Store::Open(config.db_path, store_options);
   if (!store) {
     std::fprintf(stderr, "dismantle serve: %s\n", store.error().ToString().c_str());
     return 1;
   }
-  auto recovered = (*store)->RecoverJobs(
-      R"({"type":"urn:dismantle:problem:worker-lost","title":"Worker lost","status":500,)"
-      R"("detail":"the server stopped while this job ran, on every attempt"})");
+  JobRunnerOptions runner_options;
+  runner_options.workers = std::max(0, config.workers);
+  runner_options.SetLease(config.lease_s);
+  // On SQLite every running job was this process's; on a shared store only the expired leases.
+  auto recovered = (*store)->RecoverJobs(runner_options.lost_error_json);
   if (!recovered) {
     std::fprintf(stderr, "dismantle serve: recovery failed: %s\n",
                  recovered.error().ToString().c_str());
@@ -226,9 +229,10 @@ int RunServe(const ServeConfig& config) {
     return 2;
   }
 
+  if (config.workers == 0 && !(*store)->shared()) {
+    spdlog::warn("--workers 0 on a SQLite database: no process runs this server's jobs");
+  }
   api::Metrics metrics;
-  JobRunnerOptions runner_options;
-  runner_options.workers = std::max(1, config.workers);
   // Prepared scene geometry, shared by the plans of a scene and kept in the store across
   // restarts.
   api::GeometryCache geometry(config.geometry_cache, store->get());
@@ -266,7 +270,7 @@ int RunServe(const ServeConfig& config) {
   runner.Start();
   service.set_ready(true);
   std::printf("dismantle serving on http://%s:%d/ (database %s)\n", config.http.host.c_str(), *port,
-              std::filesystem::absolute(config.db_path).c_str());
+              db::DisplayLocation(config.db_path).c_str());
   std::fflush(stdout);
   server.Run();
   // Run() can also end without a signal (listen failure): send one to release the stopper

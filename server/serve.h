@@ -17,6 +17,8 @@ struct ServeConfig {
   /// The database may grow to this many bytes (0: the disk's size).
   int64_t max_db_bytes = 0;
   int workers = 1;  ///< plan jobs run at once
+  /// A shared store: how long a job's lease lasts without renewal (renewed every third of it).
+  double lease_s = 30.0;
   api::ServiceLimits limits;
   /// Bounds of the in-memory cache of prepared scene geometry.
   api::GeometryCacheLimits geometry_cache;

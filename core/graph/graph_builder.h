@@ -66,6 +66,9 @@ struct PlanCounters {
   /// Checks (counted in attempts) that the static-equilibrium certificate decided unstable
   /// without simulating; filled in by core/planning.
   int64_t decided_by_statics = 0;
+  /// Checks (counted in attempts) answered by verdicts remembered from an earlier run, without
+  /// simulating; filled in by core/planning.
+  int64_t remembered = 0;
   int64_t evaluated = 0;  ///< configurations decided, stable or not
   int64_t stable_configurations = 0;
   /// Configurations evaluated whose check (or one of whose clusters' checks) was undecided;

@@ -44,16 +44,34 @@ CancelToken PreparationToken(const PlanRequest& request, const CancelToken& canc
 }
 
 StabilityFn MakeStabilityFn(const Scene& scene, std::shared_ptr<const SceneGeometry> geometry,
-                            const StabilityOptions& options,
-                            std::shared_ptr<std::atomic<int64_t>> decided_by_statics) {
-  return [&scene, geometry = std::move(geometry), options,
-          decided_by_statics = std::move(decided_by_statics)](
-             uint64_t mask, const CancelToken& token) -> Result<Verdict> {
-    auto report = CheckStability(scene, *geometry, mask, options, token);
-    if (!report) return tl::unexpected(report.error());
-    if (report->decided_by_statics && decided_by_statics) ++*decided_by_statics;
-    return report->verdict;
-  };
+                            const StabilityOptions& options, std::shared_ptr<CheckCounts> counts,
+                            CheckServices services) {
+  return
+      [&scene, geometry = std::move(geometry), options, counts = std::move(counts),
+       services = std::move(services)](uint64_t mask, const CancelToken& token) -> Result<Verdict> {
+        if (services.memory != nullptr) {
+          if (std::optional<CheckOutcome> known = services.memory->Recall(mask)) {
+            if (counts) {
+              ++counts->remembered;
+              if (known->decided_by_statics) ++counts->decided_by_statics;
+            }
+            return known->verdict;
+          }
+        }
+        CheckOutcome outcome;
+        if (services.remote) {
+          auto remote = services.remote(mask, token);
+          if (!remote) return tl::unexpected(remote.error());
+          outcome = *remote;
+        } else {
+          auto report = CheckStability(scene, *geometry, mask, options, token);
+          if (!report) return tl::unexpected(report.error());
+          outcome = CheckOutcome{report->verdict, report->decided_by_statics};
+        }
+        if (outcome.decided_by_statics && counts) ++counts->decided_by_statics;
+        if (services.memory != nullptr) services.memory->Remember(mask, outcome);
+        return outcome.verdict;
+      };
 }
 
 Result<PlanResult> RunPlan(const Scene& scene, const std::vector<std::vector<int>>& demonstrations,
@@ -67,7 +85,8 @@ Result<PlanResult> RunPlan(const Scene& scene, const std::vector<std::vector<int
 Result<PlanResult> RunPlan(const Scene& scene, std::shared_ptr<const SceneGeometry> geometry,
                            const std::vector<std::vector<int>>& demonstrations,
                            const PlanRequest& request, TaskRunner& runner,
-                           const ProgressFn& progress, const CancelToken& cancel) {
+                           const ProgressFn& progress, const CancelToken& cancel,
+                           const CheckServices& services) {
   if (!geometry || geometry->bodies.size() != scene.bodies.size()) {
     std::fprintf(stderr, "RunPlan: geometry does not belong to the scene\n");
     std::abort();
@@ -82,11 +101,14 @@ Result<PlanResult> RunPlan(const Scene& scene, std::shared_ptr<const SceneGeomet
   options.optimizations = request.optimizations;
   options.max_configurations = request.max_configurations;
   options.time_limit_s = request.time_limit_s;
-  auto statics = std::make_shared<std::atomic<int64_t>>(0);
+  auto counts = std::make_shared<CheckCounts>();
   const StabilityFn stability =
-      MakeStabilityFn(scene, std::move(geometry), request.stability, statics);
+      MakeStabilityFn(scene, std::move(geometry), request.stability, counts, services);
   auto result = BuildDisassemblyGraph(input, stability, options, runner, progress, cancel);
-  if (result) result->counters.decided_by_statics = statics->load();
+  if (result) {
+    result->counters.decided_by_statics = counts->decided_by_statics.load();
+    result->counters.remembered = counts->remembered.load();
+  }
   return result;
 }
 
@@ -95,7 +117,8 @@ namespace {
 // Runs `search` on a GoalInput wired like the graph's.
 template <class Search>
 auto WithGoalInput(const Scene& scene, std::shared_ptr<const SceneGeometry> geometry,
-                   const PlanRequest& request, const CancelToken& cancel, Search&& search)
+                   const PlanRequest& request, const CancelToken& cancel,
+                   const CheckServices& services, Search&& search)
     -> decltype(search(std::declval<GoalInput&>())) {
   auto contacts = BuildContactGraph(scene, {}, PreparationToken(request, cancel));
   if (!contacts) return tl::unexpected(contacts.error());
@@ -103,12 +126,15 @@ auto WithGoalInput(const Scene& scene, std::shared_ptr<const SceneGeometry> geom
   input.scene = &scene;
   input.geometry = geometry.get();
   input.contact_graph = &*contacts;
-  auto statics = std::make_shared<std::atomic<int64_t>>(0);
-  input.stability = MakeStabilityFn(scene, geometry, request.stability, statics);
+  auto counts = std::make_shared<CheckCounts>();
+  input.stability = MakeStabilityFn(scene, geometry, request.stability, counts, services);
   input.max_configurations = request.max_configurations;
   input.time_limit_s = request.time_limit_s;
   auto result = search(input);
-  if (result) result->counters.decided_by_statics = statics->load();
+  if (result) {
+    result->counters.decided_by_statics = counts->decided_by_statics.load();
+    result->counters.remembered = counts->remembered.load();
+  }
   return result;
 }
 
@@ -184,17 +210,20 @@ Result<std::shared_ptr<MotionMemo>> WireMotions(const Scene& scene, const PlanRe
 Result<RemovableResult> RunRemovable(const Scene& scene,
                                      std::shared_ptr<const SceneGeometry> geometry,
                                      const PlanRequest& request, TaskRunner& runner,
-                                     const ProgressFn& progress, const CancelToken& cancel) {
-  return WithGoalInput(scene, std::move(geometry), request, cancel, [&](GoalInput& input) {
-    return FindRemovable(input, request.from, runner, progress, cancel);
-  });
+                                     const ProgressFn& progress, const CancelToken& cancel,
+                                     const CheckServices& services) {
+  return WithGoalInput(scene, std::move(geometry), request, cancel, services,
+                       [&](GoalInput& input) {
+                         return FindRemovable(input, request.from, runner, progress, cancel);
+                       });
 }
 
 Result<SequenceResult> RunSequence(const Scene& scene,
                                    std::shared_ptr<const SceneGeometry> geometry,
                                    const PlanRequest& request, TaskRunner& runner,
-                                   const ProgressFn& progress, const CancelToken& cancel) {
-  return WithGoalInput(scene, std::move(geometry), request, cancel,
+                                   const ProgressFn& progress, const CancelToken& cancel,
+                                   const CheckServices& services) {
+  return WithGoalInput(scene, std::move(geometry), request, cancel, services,
                        [&](GoalInput& input) -> Result<SequenceResult> {
                          auto memo = WireMotions(scene, request, runner, &input);
                          if (!memo) return tl::unexpected(memo.error());
@@ -208,19 +237,21 @@ Result<SequenceResult> RunSequence(const Scene& scene,
 
 Result<FreeResult> RunFree(const Scene& scene, std::shared_ptr<const SceneGeometry> geometry,
                            const PlanRequest& request, TaskRunner& runner,
-                           const ProgressFn& progress, const CancelToken& cancel) {
-  return WithGoalInput(
-      scene, std::move(geometry), request, cancel, [&](GoalInput& input) -> Result<FreeResult> {
-        auto memo = WireMotions(scene, request, runner, &input);
-        if (!memo) return tl::unexpected(memo.error());
-        auto result = FindFewestRemovals(input, request.target, runner, progress, cancel);
-        if (result && *memo && result->found) {
-          std::vector<int> bodies = result->removals;
-          bodies.push_back(result->target);
-          result->motions = (*memo)->Plan(scene.MovableMask(), bodies);
-        }
-        return result;
-      });
+                           const ProgressFn& progress, const CancelToken& cancel,
+                           const CheckServices& services) {
+  return WithGoalInput(scene, std::move(geometry), request, cancel, services,
+                       [&](GoalInput& input) -> Result<FreeResult> {
+                         auto memo = WireMotions(scene, request, runner, &input);
+                         if (!memo) return tl::unexpected(memo.error());
+                         auto result =
+                             FindFewestRemovals(input, request.target, runner, progress, cancel);
+                         if (result && *memo && result->found) {
+                           std::vector<int> bodies = result->removals;
+                           bodies.push_back(result->target);
+                           result->motions = (*memo)->Plan(scene.MovableMask(), bodies);
+                         }
+                         return result;
+                       });
 }
 
 }  // namespace dismantle

@@ -16,6 +16,7 @@
 #include "core/graph/graph_builder.h"
 #include "core/graph/task_runner.h"
 #include "core/physics/stability.h"
+#include "core/planning/check_services.h"
 #include "core/planning/goals.h"
 #include "core/scene/scene.h"
 
@@ -59,11 +60,20 @@ GeometryOptions PlanGeometryOptions(const PlanRequest& request);
 /// time limit as a deadline.
 CancelToken PreparationToken(const PlanRequest& request, const CancelToken& cancel);
 
-/// The stability check as a search's StabilityFn: CheckStability on `geometry`, its verdict.
-/// `decided_by_statics`, if given, counts the checks the static-equilibrium certificate decided.
+/// Counts of a plan's checks kept by MakeStabilityFn.
+struct CheckCounts {
+  std::atomic<int64_t> decided_by_statics{0};  ///< the static-equilibrium certificate decided
+  std::atomic<int64_t> remembered{0};          ///< answered by services.memory
+};
+
+/// The stability check as a search's StabilityFn: the verdict services.memory remembers, else
+/// that of services.remote, else CheckStability on `geometry`; a new outcome is told to
+/// services.memory. `counts`, if given, counts as CheckCounts says. `services.memory` must
+/// outlive the function.
 StabilityFn MakeStabilityFn(const Scene& scene, std::shared_ptr<const SceneGeometry> geometry,
                             const StabilityOptions& options,
-                            std::shared_ptr<std::atomic<int64_t>> decided_by_statics = nullptr);
+                            std::shared_ptr<CheckCounts> counts = nullptr,
+                            CheckServices services = {});
 
 /// Builds the geometry and contact graph of `scene` and runs Algorithm 1 with `request`.
 /// `demonstrations` are body indices. Errors: those of BuildDisassemblyGraph and of the
@@ -80,7 +90,8 @@ Result<PlanResult> RunPlan(const Scene& scene, std::shared_ptr<const SceneGeomet
                            const std::vector<std::vector<int>>& demonstrations,
                            const PlanRequest& request, TaskRunner& runner,
                            const ProgressFn& progress = {},
-                           const CancelToken& cancel = CancelToken());
+                           const CancelToken& cancel = CancelToken(),
+                           const CheckServices& services = {});
 
 /// The other goals, one entry point each, on prepared geometry (see RunPlan): the contact graph
 /// and the check are wired as for the graph, and request.max_configurations, time_limit_s
@@ -89,15 +100,18 @@ Result<RemovableResult> RunRemovable(const Scene& scene,
                                      std::shared_ptr<const SceneGeometry> geometry,
                                      const PlanRequest& request, TaskRunner& runner,
                                      const ProgressFn& progress = {},
-                                     const CancelToken& cancel = CancelToken());
+                                     const CancelToken& cancel = CancelToken(),
+                                     const CheckServices& services = {});
 Result<SequenceResult> RunSequence(const Scene& scene,
                                    std::shared_ptr<const SceneGeometry> geometry,
                                    const PlanRequest& request, TaskRunner& runner,
                                    const ProgressFn& progress = {},
-                                   const CancelToken& cancel = CancelToken());
+                                   const CancelToken& cancel = CancelToken(),
+                                   const CheckServices& services = {});
 Result<FreeResult> RunFree(const Scene& scene, std::shared_ptr<const SceneGeometry> geometry,
                            const PlanRequest& request, TaskRunner& runner,
                            const ProgressFn& progress = {},
-                           const CancelToken& cancel = CancelToken());
+                           const CancelToken& cancel = CancelToken(),
+                           const CheckServices& services = {});
 
 }  // namespace dismantle

@@ -17,6 +17,7 @@
 #include "tests/support/http_client.h"
 #include "tests/support/http_testing.h"
 #include "tests/support/server_process.h"
+#include "tests/support/test_postgres.h"
 
 namespace dismantle {
 namespace {
@@ -32,14 +33,26 @@ using testing::ReadText;
 using testing::ServerProcess;
 using testing::WaitForJob;
 
-class ApiSessionTest : public ::testing::Test {
+// The session runs on either store: a SQLite file, or a new database on the tests' PostgreSQL.
+class ApiSessionTest : public ::testing::TestWithParam<std::string> {
  protected:
-  void SetUp() override { ASSERT_TRUE(server_.Start()) << server_.log(); }
+  void SetUp() override {
+    if (GetParam() == "postgresql") {
+      Result<std::string> url = testing::CreateTestDatabase();
+      ASSERT_TRUE(url) << url.error().ToString();
+      server_.UseDatabase(*url);
+    }
+    ASSERT_TRUE(server_.Start()) << server_.log();
+  }
   ServerProcess server_;
 };
+INSTANTIATE_TEST_SUITE_P(Engines, ApiSessionTest, ::testing::Values("sqlite", "postgresql"),
+                         [](const ::testing::TestParamInfo<std::string>& engine) {
+                           return engine.param;
+                         });
 
 // Meshes are content-addressed: the same bytes give the same id, 201 then 200.
-TEST_F(ApiSessionTest, MeshUploadIsContentAddressed) {
+TEST_P(ApiSessionTest, MeshUploadIsContentAddressed) {
   HttpClient http(server_.port());
   HttpReply first = http.Post("/v1/meshes?format=obj", kCubeObj, {"Content-Type: model/obj"});
   ASSERT_EQ(first.status, 201) << first.body;
@@ -70,7 +83,7 @@ TEST_F(ApiSessionTest, MeshUploadIsContentAddressed) {
 }
 
 // The whole session of the README, checked step by step.
-TEST_F(ApiSessionTest, SceneDemonstrationsPlanEventsGraphQueries) {
+TEST_P(ApiSessionTest, SceneDemonstrationsPlanEventsGraphQueries) {
   HttpClient http(server_.port());
   const std::string tower = Example("tower.json");
   HttpReply created = http.Post("/v1/scenes", tower);
@@ -237,7 +250,7 @@ TEST_F(ApiSessionTest, SceneDemonstrationsPlanEventsGraphQueries) {
 
 // Motions for a sequence of a graph: a job whose result holds one straight removal per body,
 // readable afterwards and listed under the graph; bad sequences are named by pointer.
-TEST_F(ApiSessionTest, MotionJobForASequence) {
+TEST_P(ApiSessionTest, MotionJobForASequence) {
   HttpClient http(server_.port());
   const std::string scene_id = Body(http.Post("/v1/scenes", Example("tower.json")))["id"];
   const std::string plan = Body(http.Post("/v1/scenes/" + scene_id + "/plans", "{}"))["id"];
@@ -284,7 +297,7 @@ TEST_F(ApiSessionTest, MotionJobForASequence) {
 }
 
 // Cancel stops a running plan within a second; the job ends cancelled.
-TEST_F(ApiSessionTest, CancelStopsARunningPlanWithinASecond) {
+TEST_P(ApiSessionTest, CancelStopsARunningPlanWithinASecond) {
   HttpClient http(server_.port());
   HttpReply created = http.Post("/v1/scenes", Example("experiment3.json"));
   ASSERT_EQ(created.status, 201) << created.body;
@@ -345,7 +358,7 @@ TEST(ApiLimitsTest, QueueLimitIdempotencyAndQueuedCancel) {
 }
 
 // The plan request is validated field by field.
-TEST_F(ApiSessionTest, BadPlanRequestsNameTheirFields) {
+TEST_P(ApiSessionTest, BadPlanRequestsNameTheirFields) {
   HttpClient http(server_.port());
   const std::string scene_id = Body(http.Post("/v1/scenes", Example("tower.json")))["id"];
   const std::string plans = "/v1/scenes/" + scene_id + "/plans";

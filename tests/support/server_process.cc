@@ -73,8 +73,8 @@ ServerProcess::~ServerProcess() {
 }
 
 bool ServerProcess::Start(const std::vector<std::string>& args, double timeout_s) {
-  std::vector<std::string> argv = {DISMANTLE_BINARY, "serve",   "--port",      "0",
-                                   "--db",           db_path(), "--log-level", "warn"};
+  std::vector<std::string> argv = {DISMANTLE_BINARY, "serve",       "--port",      "0",
+                                   "--db",           db_location(), "--log-level", "warn"};
   argv.insert(argv.end(), args.begin(), args.end());
   const std::string out = dir_ + "/stdout." + std::to_string(++starts_);
   pid_ = Spawn(argv, out, dir_ + "/stderr");
@@ -125,6 +125,48 @@ int ServerProcess::RunOnce(const std::vector<std::string>& args, double timeout_
 }
 
 std::string ServerProcess::log() const {
+  return ReadAll(dir_ + "/stderr");
+}
+
+WorkerProcess::WorkerProcess() {
+  std::string pattern = (fs::temp_directory_path() / "dismantle_worker_XXXXXX").string();
+  if (::mkdtemp(pattern.data()) != nullptr) dir_ = pattern;
+}
+
+WorkerProcess::~WorkerProcess() {
+  if (pid_ > 0) Stop(SIGKILL, 10);
+  std::error_code ec;
+  if (!dir_.empty()) fs::remove_all(dir_, ec);
+}
+
+bool WorkerProcess::Start(const std::string& url, const std::vector<std::string>& args,
+                          double timeout_s) {
+  std::vector<std::string> argv = {DISMANTLE_BINARY, "worker", "--db", url, "--log-level", "info"};
+  argv.insert(argv.end(), args.begin(), args.end());
+  const std::string out = dir_ + "/stdout." + std::to_string(++starts_);
+  pid_ = Spawn(argv, out, dir_ + "/stderr");
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+  while (std::chrono::steady_clock::now() < deadline) {
+    if (ReadAll(out).find("dismantle worker running") != std::string::npos) return true;
+    int status = 0;
+    if (::waitpid(pid_, &status, WNOHANG) == pid_) {
+      pid_ = -1;
+      return false;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  return false;
+}
+
+int WorkerProcess::Stop(int signal, double timeout_s) {
+  if (pid_ <= 0) return -1;
+  ::kill(pid_, signal);
+  const int code = WaitFor(pid_, timeout_s);
+  pid_ = -1;
+  return code;
+}
+
+std::string WorkerProcess::log() const {
   return ReadAll(dir_ + "/stderr");
 }
 
