@@ -1295,6 +1295,53 @@ HttpResponse Service::Readyz(const HttpRequest&) {
               json{{"status", "ready"}, {"queued", live->first}, {"running", live->second}}.dump());
 }
 
+namespace {
+
+// The check tasks of a shared store by state and worker, and every worker's totals.
+std::string TaskMetrics(db::Store& store) {
+  auto counts = store.CountTasks();
+  if (!counts) return "";
+  auto label = [](const std::string& text) {
+    std::string out;
+    for (char ch : text) {
+      if (ch == '"' || ch == '\\') out += '\\';
+      if (ch == '\n') {
+        out += "\\n";
+        continue;
+      }
+      out += ch;
+    }
+    return out;
+  };
+  std::string g;
+  g += "# HELP dismantle_tasks Check tasks by state and worker (queued ones have no worker).\n";
+  g += "# TYPE dismantle_tasks gauge\n";
+  int64_t queued = 0;
+  for (const auto& row : counts->tasks)
+    if (row.state == "queued") queued += row.count;
+  g += "dismantle_tasks{state=\"queued\",worker=\"\"} " + std::to_string(queued) + "\n";
+  for (const auto& row : counts->tasks) {
+    if (row.state == "queued") continue;
+    g += "dismantle_tasks{state=\"" + label(row.state) + "\",worker=\"" + label(row.worker) +
+         "\"} " + std::to_string(row.count) + "\n";
+  }
+  g += "# HELP dismantle_worker_tasks_done_total Check tasks each worker ended.\n";
+  g += "# TYPE dismantle_worker_tasks_done_total counter\n";
+  for (const auto& w : counts->workers) {
+    g += "dismantle_worker_tasks_done_total{worker=\"" + label(w.id) + "\"} " +
+         std::to_string(w.tasks_done) + "\n";
+  }
+  g += "# HELP dismantle_worker_check_seconds_total Time each worker spent in checks.\n";
+  g += "# TYPE dismantle_worker_check_seconds_total counter\n";
+  for (const auto& w : counts->workers) {
+    g += "dismantle_worker_check_seconds_total{worker=\"" + label(w.id) + "\"} " +
+         std::to_string(static_cast<double>(w.check_ms) / 1000.0) + "\n";
+  }
+  return g;
+}
+
+}  // namespace
+
 HttpResponse Service::MetricsText(const HttpRequest&) {
   std::string gauges;
   if (auto live = store_.CountLiveJobs()) {
@@ -1320,6 +1367,7 @@ HttpResponse Service::MetricsText(const HttpRequest&) {
     gauges += "# TYPE dismantle_geometry_cache_bytes gauge\n";
     gauges += "dismantle_geometry_cache_bytes " + std::to_string(g.bytes) + "\n";
   }
+  if (store_.shared()) gauges += TaskMetrics(store_);
   HttpResponse r;
   r.content_type = "text/plain; version=0.0.4";
   r.body = metrics_.Render(gauges);

@@ -41,6 +41,7 @@ class StoredVerdicts final : public CheckMemory {
   Result<void> Flush();
 
   size_t size() const;
+  const std::string& key() const { return key_; }
 
  private:
   StoredVerdicts(db::Store& store, std::string key) : store_(store), key_(std::move(key)) {}

@@ -30,6 +30,18 @@ if(TARGET soak_bench)
     DISMANTLE_BINARY="$<TARGET_FILE:dismantle>")
   add_dependencies(soak_bench dismantle)
 endif()
+# Several machines on this one: a plan's checks over 1 and 2 `dismantle worker` processes on a
+# PostgreSQL of its own, and the same plan with remembered verdicts.
+if(TARGET cluster_bench)
+  if(TARGET dismantle_test_postgres)
+    target_link_libraries(cluster_bench PRIVATE dismantle_test_support dismantle_test_postgres
+      nlohmann_json::nlohmann_json Threads::Threads)
+    target_compile_definitions(cluster_bench PRIVATE DISMANTLE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+    add_dependencies(cluster_bench dismantle)
+  else()
+    set_target_properties(cluster_bench PROPERTIES EXCLUDE_FROM_ALL ON)
+  endif()
+endif()
 # Removal motions: straight lines and the targetless RRT on the cage, peg and beam cases.
 if(TARGET motion_bench)
   target_link_libraries(motion_bench PRIVATE dismantle_motion)

@@ -110,7 +110,37 @@ CREATE TABLE verdicts (
 );
 )sql";
 
-constexpr std::array<const char*, 1> kMigrations = {kMigration1};
+// One plan's stability checks spread over every worker: a task per (check key, mask), claimed
+// under a lease like a job, and each worker's totals (/metrics).
+constexpr const char* kMigration2 = R"sql(
+CREATE TABLE tasks (
+  check_key TEXT NOT NULL,
+  mask BIGINT NOT NULL,
+  seq BIGSERIAL,
+  job_id TEXT NOT NULL,
+  scene_id TEXT NOT NULL,
+  request_json TEXT NOT NULL,
+  state TEXT NOT NULL DEFAULT 'queued' CHECK (state IN ('queued', 'running', 'done', 'failed')),
+  worker TEXT NOT NULL DEFAULT '',
+  lease_until_ms BIGINT NOT NULL DEFAULT 0,
+  attempts INTEGER NOT NULL DEFAULT 0,
+  verdict SMALLINT NOT NULL DEFAULT 2,
+  statics BOOLEAN NOT NULL DEFAULT false,
+  error TEXT NOT NULL DEFAULT '',
+  created_at_ms BIGINT NOT NULL,
+  PRIMARY KEY (check_key, mask)
+);
+CREATE INDEX tasks_queue ON tasks (state, seq);
+CREATE INDEX tasks_by_job ON tasks (job_id);
+CREATE TABLE workers (
+  id TEXT PRIMARY KEY,
+  tasks_done BIGINT NOT NULL DEFAULT 0,
+  check_ms BIGINT NOT NULL DEFAULT 0,
+  last_seen_ms BIGINT NOT NULL
+);
+)sql";
+
+constexpr std::array<const char*, 2> kMigrations = {kMigration1, kMigration2};
 
 // Any 64-bit number the project owns: the advisory lock that serialises migrations.
 constexpr const char* kMigrationLock = "SELECT pg_advisory_xact_lock(7420190001)";

@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <condition_variable>
 #include <filesystem>
 #include <limits>
@@ -40,6 +41,7 @@ using pg::TextOrNull;
 // The channel of job changes, and the advisory lock that serialises enqueues (the live-job
 // limits count, then insert).
 constexpr const char* kJobChannel = "dismantle_jobs";
+constexpr const char* kTaskChannel = "dismantle_tasks";
 constexpr int64_t kEnqueueLock = 7420190002;
 
 constexpr const char* kJobColumns =
@@ -151,6 +153,33 @@ class Pool {
     free_.push_back(all_.back().get());
   }
 
+ private:
+  // Reconnects a broken connection, with backoff: while the database is down, a request fails
+  // at once (kUnavailable) instead of every request trying to connect; the pause doubles from
+  // 100 ms to 2 s and resets on success.
+  Result<void> Reconnect(Connection& conn) {
+    using Clock = std::chrono::steady_clock;
+    {
+      std::lock_guard lock(mutex_);
+      if (Clock::now() < next_try_) {
+        return Fail(ErrorCode::kUnavailable,
+                    "the database is unreachable (" + last_error_ + "); reconnecting with backoff");
+      }
+    }
+    Result<void> reset = conn.Reset();
+    std::lock_guard lock(mutex_);
+    if (reset) {
+      backoff_ms_ = 0;
+      next_try_ = Clock::time_point();
+      return {};
+    }
+    backoff_ms_ = backoff_ms_ == 0 ? 100 : std::min(backoff_ms_ * 2, 2000);
+    next_try_ = Clock::now() + std::chrono::milliseconds(backoff_ms_);
+    last_error_ = reset.error().message;
+    return reset;
+  }
+
+ public:
   Result<Lease> Acquire() {
     Connection* conn = nullptr;
     {
@@ -162,7 +191,7 @@ class Pool {
       free_.pop_back();
     }
     Lease lease(this, conn);
-    if (!conn->ok()) DISMANTLE_PG_TRY(conn->Reset());
+    if (!conn->ok()) DISMANTLE_PG_TRY(Reconnect(*conn));
     return lease;
   }
 
@@ -179,6 +208,9 @@ class Pool {
   std::condition_variable available_;
   std::vector<Connection*> free_;
   std::vector<std::unique_ptr<Connection>> all_;
+  int backoff_ms_ = 0;
+  std::chrono::steady_clock::time_point next_try_;
+  std::string last_error_;
 };
 
 // LISTENs for job changes on a connection of its own, reconnecting with backoff, and counts
@@ -195,21 +227,24 @@ class Listener {
     thread_.join();
   }
 
-  bool Wait(uint64_t* seen, int timeout_ms) {
+  enum Channel { kJobs = 0, kTasks = 1 };
+
+  bool Wait(Channel channel, uint64_t* seen, int timeout_ms) {
     std::unique_lock lock(mutex_);
     const bool changed =
         changed_.wait_for(lock, std::chrono::milliseconds(std::max(0, timeout_ms)), [&] {
-          return count_ != *seen;
+          return count_[channel] != *seen;
         });
-    *seen = count_;
+    *seen = count_[channel];
     return changed;
   }
 
  private:
-  void Bump() {
+  void Bump(bool jobs, bool tasks) {
     {
       std::lock_guard lock(mutex_);
-      ++count_;
+      if (jobs) ++count_[kJobs];
+      if (tasks) ++count_[kTasks];
     }
     changed_.notify_all();
   }
@@ -219,11 +254,11 @@ class Listener {
     while (!stopping_) {
       auto conn = Connection::Connect(url_);
       if (conn) {
-        auto listening = conn->ExecScript("LISTEN dismantle_jobs");
+        auto listening = conn->ExecScript("LISTEN dismantle_jobs; LISTEN dismantle_tasks");
         if (listening) {
           backoff_ms = 100;
           // Reconnected: whatever changed meanwhile was not told; waiters look again.
-          Bump();
+          Bump(true, true);
           Listen(*conn);
         }
       }
@@ -241,12 +276,12 @@ class Listener {
       if (n < 0) continue;
       if (n > 0) {
         if (PQconsumeInput(conn.get()) == 0) return;
-        bool any = false;
+        bool jobs = false, tasks = false;
         while (PGnotify* note = PQnotifies(conn.get())) {
-          any = true;
+          (std::string(note->relname) == kTaskChannel ? tasks : jobs) = true;
           PQfreemem(note);
         }
-        if (any) Bump();
+        if (jobs || tasks) Bump(jobs, tasks);
       }
       if (PQstatus(conn.get()) != CONNECTION_OK) return;
     }
@@ -256,7 +291,7 @@ class Listener {
   std::atomic<bool> stopping_{false};
   std::mutex mutex_;
   std::condition_variable changed_;
-  uint64_t count_ = 0;
+  uint64_t count_[2] = {0, 0};
   std::thread thread_;
 };
 
@@ -354,7 +389,157 @@ class PostgresStore final : public Store {
   }
 
   bool WaitForJobChange(uint64_t* seen, int timeout_ms) override {
-    return listener_->Wait(seen, timeout_ms);
+    return listener_->Wait(Listener::kJobs, seen, timeout_ms);
+  }
+  bool WaitForTaskChange(uint64_t* seen, int timeout_ms) override {
+    return listener_->Wait(Listener::kTasks, seen, timeout_ms);
+  }
+  const std::string& worker_id() const override { return options_.worker_id; }
+
+  Result<void> PublishTasks(const std::vector<CheckTask>& tasks) override {
+    if (tasks.empty()) return {};
+    const int64_t now = Now();
+    // One statement per task (one round trip): the insert, and a notification when it was new.
+    return Use([&](Connection& c) -> Result<void> {
+      for (const CheckTask& t : tasks) {
+        DISMANTLE_PG_TRY(c.Run(
+            "WITH added AS (INSERT INTO tasks (check_key, mask, job_id, scene_id, request_json, "
+            "created_at_ms) VALUES ($1, $2, $3, $4, $5, $6) ON CONFLICT (check_key, mask) "
+            "DO NOTHING RETURNING 1) SELECT pg_notify($7, '') FROM added",
+            t.check_key, t.mask, t.job_id, t.scene_id, t.request_json, now, kTaskChannel));
+      }
+      return {};
+    });
+  }
+
+  Result<std::vector<CheckTask>> ClaimTasks(int max) override {
+    const int64_t now = Now();
+    return Use([&](Connection& c) -> Result<std::vector<CheckTask>> {
+      auto r = c.Run(
+          "WITH next AS (SELECT check_key, mask FROM tasks WHERE state = 'queued' OR "
+          "(state = 'running' AND lease_until_ms < $1) ORDER BY seq LIMIT $2 "
+          "FOR UPDATE SKIP LOCKED) "
+          "UPDATE tasks t SET state = 'running', worker = $3, lease_until_ms = $4, "
+          "attempts = t.attempts + 1 FROM next "
+          "WHERE t.check_key = next.check_key AND t.mask = next.mask "
+          "RETURNING t.check_key, t.mask, t.job_id, t.scene_id, t.request_json, t.attempts",
+          now, std::max(1, max), options_.worker_id, now + options_.lease_ms);
+      if (!r) return tl::unexpected(r.error());
+      std::vector<CheckTask> tasks;
+      for (int i = 0; i < r->size(); ++i) {
+        tasks.push_back(CheckTask{r->Text(i, 0), static_cast<uint64_t>(r->Int64(i, 1)),
+                                  r->Text(i, 2), r->Text(i, 3), r->Text(i, 4), r->Int(i, 5)});
+      }
+      return tasks;
+    });
+  }
+
+  Result<void> RenewTaskLeases(const std::vector<CheckTask>& tasks) override {
+    if (tasks.empty()) return {};
+    const int64_t now = Now();
+    return Tx([&](Connection& c) -> Result<void> {
+      for (const CheckTask& t : tasks) {
+        DISMANTLE_PG_TRY(
+            c.Run("UPDATE tasks SET lease_until_ms = $1 WHERE check_key = $2 AND mask = $3 "
+                  "AND state = 'running' AND worker = $4",
+                  now + options_.lease_ms, t.check_key, t.mask, options_.worker_id));
+      }
+      return {};
+    });
+  }
+
+  Result<void> ReleaseTasks(const std::vector<CheckTask>& tasks) override {
+    if (tasks.empty()) return {};
+    return Tx([&](Connection& c) -> Result<void> {
+      for (const CheckTask& t : tasks) {
+        DISMANTLE_PG_TRY(c.Run(
+            "UPDATE tasks SET state = 'queued', worker = '', attempts = greatest(attempts - 1, 0) "
+            "WHERE check_key = $1 AND mask = $2 AND state = 'running' AND worker = $3",
+            t.check_key, t.mask, options_.worker_id));
+      }
+      DISMANTLE_PG_TRY(c.Run("SELECT pg_notify($1, '')", kTaskChannel));
+      return {};
+    });
+  }
+
+  Result<void> CompleteTasks(const std::vector<TaskOutcome>& outcomes) override {
+    if (outcomes.empty()) return {};
+    const int64_t now = Now();
+    // One statement per outcome (atomic, one round trip): the task's end, the remembered
+    // verdict, the worker's totals and the notification.
+    return Use([&](Connection& c) -> Result<void> {
+      for (const TaskOutcome& o : outcomes) {
+        const bool remember = o.error.empty() && o.verdict != Verdict::kUndecided;
+        DISMANTLE_PG_TRY(c.Run(
+            "WITH ended AS (UPDATE tasks SET state = $1, verdict = $2, statics = $3, error = $4, "
+            "lease_until_ms = 0 WHERE check_key = $5 AND mask = $6 AND state = 'running' "
+            "RETURNING 1), "
+            "kept AS (INSERT INTO verdicts (check_key, mask, verdict, statics, created_at_ms) "
+            "SELECT $5, $6, $2, $3, $7 WHERE $8 ON CONFLICT (check_key, mask) DO NOTHING), "
+            "counted AS (INSERT INTO workers (id, tasks_done, check_ms, last_seen_ms) "
+            "VALUES ($9, 1, $10, $7) ON CONFLICT (id) DO UPDATE SET "
+            "tasks_done = workers.tasks_done + 1, check_ms = workers.check_ms + excluded.check_ms, "
+            "last_seen_ms = excluded.last_seen_ms) "
+            "SELECT pg_notify($11, '')",
+            o.error.empty() ? "done" : "failed", EncodeVerdict(o.verdict), o.decided_by_statics,
+            o.error, o.check_key, o.mask, now, remember, options_.worker_id, o.check_ms,
+            kTaskChannel));
+      }
+      return {};
+    });
+  }
+
+  Result<std::vector<TaskOutcome>> EndedTasks(const std::string& check_key,
+                                              const std::vector<uint64_t>& masks) override {
+    if (masks.empty()) return std::vector<TaskOutcome>();
+    std::vector<std::string> texts;
+    texts.reserve(masks.size());
+    for (uint64_t m : masks)
+      texts.push_back(std::to_string(static_cast<int64_t>(m)));
+    return Use([&](Connection& c) -> Result<std::vector<TaskOutcome>> {
+      auto r = c.Run(
+          "SELECT mask, verdict, statics, error FROM tasks WHERE check_key = $1 "
+          "AND mask = ANY($2::bigint[]) AND state IN ('done', 'failed')",
+          check_key, TextArray{&texts});
+      if (!r) return tl::unexpected(r.error());
+      std::vector<TaskOutcome> out;
+      for (int i = 0; i < r->size(); ++i) {
+        auto verdict = DecodeVerdict(r->Int64(i, 1));
+        if (!verdict) return tl::unexpected(verdict.error());
+        TaskOutcome o;
+        o.check_key = check_key;
+        o.mask = static_cast<uint64_t>(r->Int64(i, 0));
+        o.verdict = *verdict;
+        o.decided_by_statics = r->Bool(i, 2);
+        o.error = r->Text(i, 3);
+        out.push_back(std::move(o));
+      }
+      return out;
+    });
+  }
+
+  Result<void> DeleteTasks(const std::string& job_id) override {
+    return Use([&](Connection& c) -> Result<void> {
+      DISMANTLE_PG_TRY(c.Run("DELETE FROM tasks WHERE job_id = $1 AND state <> 'running'", job_id));
+      return {};
+    });
+  }
+
+  Result<TaskCounts> CountTasks() override {
+    return Use([&](Connection& c) -> Result<TaskCounts> {
+      TaskCounts counts;
+      auto r = c.Run(
+          "SELECT state, CASE WHEN state = 'queued' THEN '' ELSE worker END AS w, count(*) "
+          "FROM tasks GROUP BY 1, 2 ORDER BY 1, 2");
+      if (!r) return tl::unexpected(r.error());
+      for (int i = 0; i < r->size(); ++i)
+        counts.tasks.push_back({r->Text(i, 0), r->Text(i, 1), r->Int64(i, 2)});
+      auto w = c.Run("SELECT id, tasks_done, check_ms, last_seen_ms FROM workers ORDER BY id");
+      if (!w) return tl::unexpected(w.error());
+      for (int i = 0; i < w->size(); ++i)
+        counts.workers.push_back({w->Text(i, 0), w->Int64(i, 1), w->Int64(i, 2), w->Int64(i, 3)});
+      return counts;
+    });
   }
 
   Result<bool> PutMesh(const MeshRecord& mesh) override {

@@ -302,6 +302,23 @@ class SqliteStore final : public Store {
     return false;
   }
 
+  // One process: its plans run their checks on its own threads; no task table.
+  Result<void> PublishTasks(const std::vector<CheckTask>&) override { return NoTasks(); }
+  Result<std::vector<CheckTask>> ClaimTasks(int) override { return NoTasks(); }
+  Result<void> RenewTaskLeases(const std::vector<CheckTask>&) override { return NoTasks(); }
+  Result<void> ReleaseTasks(const std::vector<CheckTask>&) override { return NoTasks(); }
+  Result<void> CompleteTasks(const std::vector<TaskOutcome>&) override { return NoTasks(); }
+  Result<std::vector<TaskOutcome>> EndedTasks(const std::string&,
+                                              const std::vector<uint64_t>&) override {
+    return NoTasks();
+  }
+  Result<void> DeleteTasks(const std::string&) override { return {}; }
+  Result<TaskCounts> CountTasks() override { return TaskCounts{}; }
+  bool WaitForTaskChange(uint64_t* seen, int timeout_ms) override {
+    return WaitForJobChange(seen, timeout_ms);
+  }
+  const std::string& worker_id() const override { return worker_id_; }
+
   Result<std::vector<StoredVerdict>> GetVerdicts(const std::string& check_key) override {
     return Read([&](sqlite3* db) -> Result<std::vector<StoredVerdict>> {
       Result<Statement> stmt =
@@ -943,7 +960,14 @@ class SqliteStore final : public Store {
     });
   }
 
+  static tl::unexpected<Error> NoTasks() {
+    return Fail(ErrorCode::kUnimplemented,
+                "check tasks need a shared store (PostgreSQL); SQLite runs a plan's checks on "
+                "its own threads");
+  }
+
   const StoreOptions options_;
+  const std::string worker_id_ = options_.worker_id.empty() ? NewId() : options_.worker_id;
   // Declared first, destroyed last: the lock outlives every connection.
   FileLock lock_;
   std::mutex writer_mutex_;

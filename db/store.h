@@ -127,6 +127,46 @@ struct StoredGeometry {
   std::string data;
 };
 
+/// One stability check of a plan, published for any worker to run (PostgreSQL only): the
+/// configuration `mask` of the scene `scene_id` with the geometry and stability options of the
+/// plan request `request_json`. Keyed by (check_key, mask): plans that need the same check
+/// share one task.
+struct CheckTask {
+  std::string check_key;
+  uint64_t mask = 0;
+  std::string job_id;  ///< the plan that published it first
+  std::string scene_id;
+  std::string request_json;
+  int attempts = 0;  ///< times a worker claimed it (set by ClaimTasks)
+};
+
+/// What a worker found for a task: a verdict, or `error` (the check failed; the plan fails).
+struct TaskOutcome {
+  std::string check_key;
+  uint64_t mask = 0;
+  Verdict verdict = Verdict::kUndecided;
+  bool decided_by_statics = false;
+  std::string error;     ///< "" when the check gave a verdict
+  int64_t check_ms = 0;  ///< how long the check took, for the worker's counters
+};
+
+/// Tasks by state and worker ("" for queued ones), and each worker's totals (/metrics).
+struct TaskCounts {
+  struct Row {
+    std::string state;
+    std::string worker;
+    int64_t count = 0;
+  };
+  std::vector<Row> tasks;
+  struct Worker {
+    std::string id;
+    int64_t tasks_done = 0;
+    int64_t check_ms = 0;
+    int64_t last_seen_ms = 0;
+  };
+  std::vector<Worker> workers;
+};
+
 struct StoreOptions {
   int max_attempts = 3;        ///< a job started this many times and lost again is failed
   int busy_timeout_ms = 5000;  ///< SQLite busy timeout
@@ -297,6 +337,32 @@ class Store {
   /// synchronous=NORMAL: a lost row is only checked again).
   virtual Result<void> PutVerdicts(const std::string& check_key,
                                    const std::vector<StoredVerdict>& verdicts) = 0;
+
+  // Check tasks: one plan's stability checks spread over every worker (shared stores only;
+  // SQLite answers kUnimplemented).
+  /// Publishes `tasks` (queued); a task whose (check_key, mask) exists is left as it is.
+  virtual Result<void> PublishTasks(const std::vector<CheckTask>& tasks) = 0;
+  /// Claims up to `max` tasks, oldest first: queued ones, and running ones whose lease ran out
+  /// (their worker died). They run under this store's worker id until lease_ms from now.
+  virtual Result<std::vector<CheckTask>> ClaimTasks(int max) = 0;
+  /// Renews the leases of tasks this store claimed and still runs.
+  virtual Result<void> RenewTaskLeases(const std::vector<CheckTask>& tasks) = 0;
+  /// Puts claimed tasks back in the queue (a worker that stops), not counting the attempt.
+  virtual Result<void> ReleaseTasks(const std::vector<CheckTask>& tasks) = 0;
+  /// Ends claimed tasks with their outcomes (verdicts are also remembered, as PutVerdicts), and
+  /// adds them to this worker's totals.
+  virtual Result<void> CompleteTasks(const std::vector<TaskOutcome>& outcomes) = 0;
+  /// The outcomes of the ended tasks among `masks` of `check_key`.
+  virtual Result<std::vector<TaskOutcome>> EndedTasks(const std::string& check_key,
+                                                      const std::vector<uint64_t>& masks) = 0;
+  /// Deletes the tasks `job_id` published that no worker runs (its plan ended).
+  virtual Result<void> DeleteTasks(const std::string& job_id) = 0;
+  /// Tasks by state and worker, and the workers' totals.
+  virtual Result<TaskCounts> CountTasks() = 0;
+  /// As WaitForJobChange, for tasks published or ended by any process.
+  virtual bool WaitForTaskChange(uint64_t* seen, int timeout_ms) = 0;
+  /// This store's worker id (StoreOptions::worker_id, or the one made for it).
+  virtual const std::string& worker_id() const = 0;
 
   // Maintenance.
   /// Bytes a write may still add: the free space of the database's file system, and at most

@@ -403,6 +403,13 @@ int RunCli(int argc, char** argv) {
       ->check(CLI::Range(1.0, 3600.0))
       ->capture_default_str();
   serve
+      ->add_option("--check-threads", serve_config.check_threads,
+                   "shared store: threads that run any plan's checks when this server runs jobs "
+                   "(0: the machine's cores)")
+      ->envname("DISMANTLE_CHECK_THREADS")
+      ->check(CLI::Range(0, 1024))
+      ->capture_default_str();
+  serve
       ->add_option("--http-threads", serve_config.http.threads,
                    "connection threads (each keep-alive client or event stream holds one)")
       ->envname("DISMANTLE_HTTP_THREADS")
@@ -577,7 +584,7 @@ int RunCli(int argc, char** argv) {
       ->capture_default_str();
   worker
       ->add_option("--threads", worker_config.threads,
-                   "the most check threads one plan uses here (0: the machine's cores)")
+                   "threads that run check tasks of any plan (0: the machine's cores)")
       ->envname("DISMANTLE_WORKER_THREADS")
       ->check(CLI::Range(0, 1024))
       ->capture_default_str();

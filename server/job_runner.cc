@@ -12,6 +12,7 @@
 #include "api/plan_json.h"
 #include "api/planning.h"
 #include "api/verdict_memory.h"
+#include "server/remote_checks.h"
 #include "server/thread_pool.h"
 
 namespace dismantle {
@@ -342,9 +343,7 @@ void JobRunner::RunJob(const db::JobRecord& job) {
   // The goals other than the graph: their answer is the job's result, with no graph.
   auto goal = [&](const Scene& scene, std::shared_ptr<const SceneGeometry> geometry,
                   const PlanRequest& request, TaskRunner& runner, const ProgressFn& progress,
-                  api::StoredVerdicts* memory) {
-    CheckServices services;
-    services.memory = memory;
+                  const CheckServices& services, api::StoredVerdicts* memory) {
     std::string result_json;
     PlanCounters counters;
     if (request.goal == PlanGoal::kRemovable) {
@@ -363,7 +362,8 @@ void JobRunner::RunJob(const db::JobRecord& job) {
       result_json = FreeResultToJson(*r, scene);
       counters = r->counters;
     }
-    metrics_.AddSimulations(counters.attempts - counters.remembered);
+    // Checks run as tasks are counted by the workers that ran them.
+    if (!services.remote) metrics_.AddSimulations(counters.attempts - counters.remembered);
     if (memory != nullptr) (void)memory->Flush();
     const auto [user_cancel, shutdown] = stopped_by();
     if (shutdown && counters.truncated) return requeue();
@@ -422,15 +422,24 @@ void JobRunner::RunJob(const db::JobRecord& job) {
     }
     if (!geometry) return fail(geometry.error());
     const std::unique_ptr<api::StoredVerdicts> memory = remembered(*request);
-    if (request->goal != PlanGoal::kGraph)
-      return goal(*scene, *geometry, *request, runner, progress, memory.get());
+    // On a shared store the checks run as tasks on every worker with free threads
+    // (server/remote_checks.h, server/task_worker.h); the plan waits for them here.
+    std::unique_ptr<RemoteChecks> remote;
+    if (store_.shared() && options_.spread_checks && memory) {
+      remote = std::make_unique<RemoteChecks>(store_, job.id, job.scene_id, job.request_json,
+                                              memory->key());
+    }
+    TaskRunner& plan_runner = remote ? remote->runner() : static_cast<TaskRunner&>(runner);
     CheckServices services;
     services.memory = memory.get();
+    if (remote) services.remote = remote->Fn();
+    if (request->goal != PlanGoal::kGraph)
+      return goal(*scene, *geometry, *request, plan_runner, progress, services, memory.get());
     auto result =
-        RunPlan(*scene, *geometry, *indices, *request, runner, progress, cancel, services);
+        RunPlan(*scene, *geometry, *indices, *request, plan_runner, progress, cancel, services);
     if (memory) (void)memory->Flush();
     if (!result) return failed_plan(result.error());
-    metrics_.AddSimulations(result->counters.attempts - result->counters.remembered);
+    if (!remote) metrics_.AddSimulations(result->counters.attempts - result->counters.remembered);
     const auto [user_cancel, shutdown] = stopped_by();
     // Stopped by a graceful shutdown: the job runs again from the start next time.
     if (shutdown && result->counters.truncated) return requeue();

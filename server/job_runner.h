@@ -28,6 +28,9 @@ struct JobRunnerOptions {
   double poll_interval_s = 1.0;            ///< look for queued jobs this often even without Wake()
   int finish_attempts = 3;                 ///< tries to store a job's end before failing it
   double finish_retry_s = 0.5;             ///< pause between those tries
+  /// A shared store: a plan's checks run as tasks on every worker (server/remote_checks.h)
+  /// instead of on this process's threads.
+  bool spread_checks = true;
   /// The most check threads one plan uses here (a plan asking for more gets this); 0: no cap.
   int max_plan_threads = 0;
   // A shared store (PostgreSQL): how often this process renews the leases of its jobs, looks for

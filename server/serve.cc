@@ -20,6 +20,8 @@
 #include "db/store.h"
 #include "server/job_runner.h"
 #include "server/log_text.h"
+#include "server/task_worker.h"
+#include "server/worker.h"
 
 namespace dismantle {
 
@@ -203,6 +205,7 @@ int RunServe(const ServeConfig& config) {
   db::StoreOptions store_options;
   store_options.max_bytes = config.max_db_bytes;
   store_options.lease_ms = static_cast<int64_t>(config.lease_s * 1000);
+  store_options.worker_id = ProcessWorkerId();
   auto store = db::Store::Open(config.db_path, store_options);
   if (!store) {
     std::fprintf(stderr, "dismantle serve: %s\n", store.error().ToString().c_str());
@@ -237,6 +240,17 @@ int RunServe(const ServeConfig& config) {
   // restarts.
   api::GeometryCache geometry(config.geometry_cache, store->get());
   JobRunner runner(**store, metrics, runner_options, &geometry);
+  // On a shared store a process that runs jobs also runs check tasks (server/task_worker.h).
+  std::unique_ptr<TaskWorker> checks;
+  if ((*store)->shared() && runner_options.workers > 0) {
+    TaskWorkerOptions task_options;
+    task_options.threads =
+        config.check_threads > 0
+            ? config.check_threads
+            : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+    task_options.lease_renew_s = config.lease_s / 3.0;
+    checks = std::make_unique<TaskWorker>(**store, geometry, metrics, task_options);
+  }
   api::Service service(**store, runner, config.limits, metrics, &geometry);
   api::Router router;
   service.Register(router);
@@ -265,8 +279,10 @@ int RunServe(const ServeConfig& config) {
     // Workers first: running plans are cancelled and put back in the queue at once, instead of
     // running on while httplib waits out idle keep-alive connections.
     runner.Stop();
+    if (checks) checks->Stop();
     server.Stop();
   });
+  if (checks) checks->Start();
   runner.Start();
   service.set_ready(true);
   std::printf("dismantle serving on http://%s:%d/ (database %s)\n", config.http.host.c_str(), *port,

@@ -19,6 +19,8 @@ struct ServeConfig {
   int workers = 1;  ///< plan jobs run at once
   /// A shared store: how long a job's lease lasts without renewal (renewed every third of it).
   double lease_s = 30.0;
+  /// A shared store with workers > 0: threads that run any plan's checks (0: the cores).
+  int check_threads = 0;
   api::ServiceLimits limits;
   /// Bounds of the in-memory cache of prepared scene geometry.
   api::GeometryCacheLimits geometry_cache;

@@ -16,6 +16,7 @@
 #include "api/metrics.h"
 #include "db/store.h"
 #include "server/job_runner.h"
+#include "server/task_worker.h"
 
 namespace dismantle {
 namespace {
@@ -38,6 +39,12 @@ Result<std::unique_ptr<db::Store>> OpenWithBackoff(const std::string& location,
 
 }  // namespace
 
+std::string ProcessWorkerId() {
+  char host[256] = {};
+  if (gethostname(host, sizeof(host) - 1) != 0 || host[0] == '\0') std::snprintf(host, 8, "host");
+  return std::string(host) + "-" + std::to_string(getpid()) + "-" + db::NewId().substr(0, 4);
+}
+
 int RunWorker(const WorkerConfig& config) {
   auto logger = spdlog::stderr_color_mt("dismantle");
   spdlog::set_default_logger(logger);
@@ -52,6 +59,7 @@ int RunWorker(const WorkerConfig& config) {
 
   db::StoreOptions store_options;
   store_options.lease_ms = static_cast<int64_t>(config.lease_s * 1000);
+  store_options.worker_id = ProcessWorkerId();
   auto store = OpenWithBackoff(config.db, store_options, signals);
   if (!store) {
     std::fprintf(stderr, "dismantle worker: %s\n", store.error().ToString().c_str());
@@ -77,15 +85,23 @@ int RunWorker(const WorkerConfig& config) {
   api::Metrics metrics;
   api::GeometryCache geometry({}, store->get());
   JobRunner runner(**store, metrics, options, &geometry);
+  // The check threads: any plan's checks, this worker's own plans' among them.
+  TaskWorkerOptions task_options;
+  task_options.threads = options.max_plan_threads;
+  task_options.lease_renew_s = config.lease_s / 3.0;
+  TaskWorker checks(**store, geometry, metrics, task_options);
+  checks.Start();
   runner.Start();
   std::printf(
-      "dismantle worker running %d job(s) at once, %d check thread(s) per plan (database %s)\n",
-      options.workers, options.max_plan_threads, db::DisplayLocation(config.db).c_str());
+      "dismantle worker %s running %d job(s) at once and %d check thread(s) (database %s)\n",
+      (*store)->worker_id().c_str(), options.workers, task_options.threads,
+      db::DisplayLocation(config.db).c_str());
   std::fflush(stdout);
   int sig = 0;
   sigwait(&signals, &sig);
   spdlog::info("signal {}: stopping (running jobs go back to the queue)", sig);
   runner.Stop();
+  checks.Stop();
   spdlog::info("stopped");
   return 0;
 }

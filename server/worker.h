@@ -15,6 +15,10 @@ struct WorkerConfig {
   std::string log_level = "info";
 };
 
+/// This process's worker id on a shared store: "<host>-<pid>-<4 random hex digits>", readable in
+/// /metrics and the logs, unique across restarts.
+std::string ProcessWorkerId();
+
 /// Runs jobs until SIGTERM/SIGINT, then puts the running ones back in the queue. Returns the
 /// exit code: 0 after a graceful stop, 2 for a store that is not shared (SQLite).
 int RunWorker(const WorkerConfig& config);

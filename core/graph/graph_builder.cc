@@ -239,6 +239,10 @@ Result<PlanResult> BuildDisassemblyGraph(const PlanInput& input, const Stability
         runner.ParallelFor(order.size(), [&](size_t k) {
           run(order[k]);
         });
+      } else if (runner.spreads_checks()) {
+        // Without D the level's checks still go out at once to a runner that spreads them
+        // over other processes (a plan asks one at a time otherwise).
+        runner.ParallelFor(batch.size(), run);
       } else {
         for (size_t i = 0; i < batch.size(); ++i)
           run(i);

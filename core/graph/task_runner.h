@@ -16,6 +16,11 @@ class TaskRunner {
   virtual void ParallelFor(size_t count, const std::function<void(size_t)>& fn) = 0;
   /// How many tasks may run at once.
   virtual int concurrency() const = 0;
+  /// True for a runner that spreads a plan's checks over other processes (server/
+  /// remote_checks.h): it gets each level's checks at once even without optimization D, which
+  /// otherwise runs them one after the other here. Outcomes keep their slots, so the graph is
+  /// the same.
+  virtual bool spreads_checks() const { return false; }
 };
 
 /// Runs tasks one after the other on the calling thread.

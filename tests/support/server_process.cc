@@ -147,7 +147,7 @@ bool WorkerProcess::Start(const std::string& url, const std::vector<std::string>
   pid_ = Spawn(argv, out, dir_ + "/stderr");
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
   while (std::chrono::steady_clock::now() < deadline) {
-    if (ReadAll(out).find("dismantle worker running") != std::string::npos) return true;
+    if (ReadAll(out).find(" running ") != std::string::npos) return true;
     int status = 0;
     if (::waitpid(pid_, &status, WNOHANG) == pid_) {
       pid_ = -1;

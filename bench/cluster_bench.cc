@@ -1,0 +1,191 @@
+// Several machines (issue 16), measured on this one: one plan's stability checks spread over
+// `dismantle worker` processes on a shared PostgreSQL, side by side in one run.
+//
+// Starts its own PostgreSQL (scripts/pg-test-server.sh, in a temporary folder) and, for each
+// row, a new database with one `dismantle serve --workers 0` and the worker processes (one
+// check thread each). The plan is experiment 1 with optimization D only (no A, B, C: every
+// configuration is simulated, as in Table I's row without optimizations, and D is what lets
+// one level's checks run at once; without D a plan asks for one check at a time). Rows:
+//   local, 1 thread     the same plan in one `dismantle serve` on SQLite with 1 check thread
+//   1 worker            1 worker process, its checks as tasks in PostgreSQL
+//   2 workers           2 worker processes
+//   2 workers, again    the same plan once more on a new upload of the scene: every verdict
+//                       is remembered
+// and prints checks per second, the speed-up over 1 worker, and the overhead per task: the
+// check-thread time a task costs beyond the local run's, (T(1 worker) - T(local)) / checks.
+//   cluster_bench [--scene examples/experiment1.json] [--optimizations D]
+// Exit code 0 when every plan succeeded with the same graph; 1 otherwise; 2 for a failed setup.
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "tests/support/http_client.h"
+#include "tests/support/server_process.h"
+#include "tests/support/test_postgres.h"
+
+namespace {
+
+using dismantle::testing::HttpClient;
+using dismantle::testing::HttpReply;
+using dismantle::testing::ServerProcess;
+using dismantle::testing::WorkerProcess;
+using nlohmann::json;
+
+std::string ReadFile(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
+struct Run {
+  std::string name;
+  bool ok = false;
+  double seconds = 0;  // the plan's wall_seconds
+  int64_t attempts = 0;
+  int64_t remembered = 0;
+  int64_t stable = 0;
+  std::string sequences;
+};
+
+// Posts the scene and the plan to `port`, waits for the end and reads its summary.
+Run Plan(const std::string& name, int port, const std::string& scene, const std::string& request) {
+  Run run;
+  run.name = name;
+  HttpClient http(port, 600);
+  HttpReply created = http.Post("/v1/scenes", scene);
+  const std::string scene_id = json::parse(created.body, nullptr, false).value("id", "");
+  HttpReply accepted = http.Post("/v1/scenes/" + scene_id + "/plans", request);
+  const std::string job_id = json::parse(accepted.body, nullptr, false).value("id", "");
+  if (job_id.empty()) {
+    std::fprintf(stderr, "%s: plan not accepted: %d %s\n", name.c_str(), accepted.status,
+                 accepted.body.c_str());
+    return run;
+  }
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::hours(1);
+  json job;
+  while (std::chrono::steady_clock::now() < deadline) {
+    job = json::parse(http.Get("/v1/jobs/" + job_id).body, nullptr, false);
+    const std::string state = job.value("state", "");
+    if (state != "queued" && state != "running") break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  if (job.value("state", "") != "succeeded") {
+    std::fprintf(stderr, "%s: %s\n", name.c_str(), job.dump().c_str());
+    return run;
+  }
+  const json& s = job["summary"];
+  run.ok = true;
+  run.seconds = s.value("wall_seconds", 0.0);
+  run.attempts = s.value("attempts", int64_t{0});
+  run.remembered = s.value("remembered", int64_t{0});
+  run.stable = s.value("stable_configurations", int64_t{0});
+  run.sequences = s.value("sequences", "");
+  return run;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string scene_path = std::string(DISMANTLE_SOURCE_DIR) + "/examples/experiment1.json";
+  std::string optimizations = "D";
+  for (int i = 1; i < argc; ++i) {
+    if (std::strcmp(argv[i], "--scene") == 0 && i + 1 < argc) {
+      scene_path = argv[++i];
+    } else if (std::strcmp(argv[i], "--optimizations") == 0 && i + 1 < argc) {
+      optimizations = argv[++i];
+    } else {
+      std::fprintf(stderr, "usage: cluster_bench [--scene FILE] [--optimizations LETTERS]\n");
+      return 2;
+    }
+  }
+  const std::string scene = ReadFile(scene_path);
+  if (scene.empty()) {
+    std::fprintf(stderr, "cannot read %s\n", scene_path.c_str());
+    return 2;
+  }
+  const std::string request =
+      R"({"optimizations": ")" + optimizations + R"(", "threads": 1, "time_limit_s": 3600})";
+
+  // A PostgreSQL of our own, stopped at the end.
+  char dir_template[] = "/tmp/dismantle_cluster_bench_XXXXXX";
+  const char* state = ::mkdtemp(dir_template);
+  if (state == nullptr) return 2;
+  const std::string script = std::string(DISMANTLE_SOURCE_DIR) + "/scripts/pg-test-server.sh";
+  if (std::system((script + " start " + state + " >/dev/null").c_str()) != 0) {
+    std::fprintf(stderr, "cannot start PostgreSQL (%s)\n", script.c_str());
+    return 2;
+  }
+  ::setenv("DISMANTLE_TEST_PG_DIR", state, 1);
+  struct StopPostgres {
+    std::string command;
+    ~StopPostgres() { (void)std::system(command.c_str()); }
+  } stop{script + " stop " + state + " >/dev/null; rm -rf " + state};
+
+  std::vector<Run> runs;
+  {
+    ServerProcess local;
+    if (!local.Start({"--workers", "1"})) return 2;
+    runs.push_back(Plan("local, 1 thread (SQLite)", local.port(), scene, request));
+  }
+  auto on_workers = [&](int workers, bool again) {
+    auto url = dismantle::testing::CreateTestDatabase();
+    if (!url) {
+      std::fprintf(stderr, "%s\n", url.error().ToString().c_str());
+      return;
+    }
+    ServerProcess server;
+    server.UseDatabase(*url);
+    if (!server.Start({"--workers", "0"})) {
+      std::fprintf(stderr, "%s\n", server.log().c_str());
+      return;
+    }
+    std::vector<std::unique_ptr<WorkerProcess>> procs;
+    for (int i = 0; i < workers; ++i) {
+      procs.push_back(std::make_unique<WorkerProcess>());
+      if (!procs.back()->Start(*url, {"--threads", "1"})) {
+        std::fprintf(stderr, "worker did not start: %s\n", procs.back()->log().c_str());
+        return;
+      }
+    }
+    const std::string name = std::to_string(workers) + (workers == 1 ? " worker" : " workers");
+    runs.push_back(Plan(name, server.port(), scene, request));
+    if (again) runs.push_back(Plan(name + ", again", server.port(), scene, request));
+  };
+  on_workers(1, false);
+  on_workers(2, true);
+
+  bool ok = runs.size() == 4;
+  for (const Run& r : runs) {
+    ok = ok && r.ok && r.stable == runs[0].stable && r.sequences == runs[0].sequences;
+  }
+  std::printf("| run | checks | remembered | wall s | checks/s | vs 1 worker |\n");
+  std::printf("|---|---:|---:|---:|---:|---:|\n");
+  const double one = runs.size() > 1 && runs[1].seconds > 0 ? runs[1].seconds : 0;
+  for (const Run& r : runs) {
+    const double rate = r.seconds > 0 ? static_cast<double>(r.attempts) / r.seconds : 0;
+    std::printf("| %s | %lld | %lld | %.2f | %.1f | %.2fx |\n", r.name.c_str(),
+                static_cast<long long>(r.attempts), static_cast<long long>(r.remembered), r.seconds,
+                rate, one > 0 && r.seconds > 0 ? one / r.seconds : 0.0);
+  }
+  if (runs.size() == 4 && runs[0].attempts > 0) {
+    const double overhead_ms =
+        (runs[1].seconds - runs[0].seconds) * 1000.0 / static_cast<double>(runs[0].attempts);
+    std::printf("\noverhead per task: %.2f ms of check-thread time (1 worker against local)\n",
+                overhead_ms);
+    std::printf("2 workers against 1: %.2fx; remembered against first: %.1fx faster\n",
+                runs[1].seconds / runs[2].seconds, runs[2].seconds / runs[3].seconds);
+  }
+  std::printf("graphs agree: %s\n", ok ? "yes" : "NO");
+  return ok ? 0 : 1;
+}

@@ -1,0 +1,137 @@
+#include "server/remote_checks.h"
+
+#include <chrono>
+
+#include <spdlog/spdlog.h>
+
+namespace dismantle {
+namespace {
+
+// How often every pending check is published again: a task deleted by another plan that
+// ended (plans share tasks) comes back.
+constexpr auto kRepublish = std::chrono::seconds(2);
+
+}  // namespace
+
+RemoteChecks::RemoteChecks(db::Store& store, std::string job_id, std::string scene_id,
+                           std::string request_json, std::string check_key)
+    : store_(store),
+      job_id_(std::move(job_id)),
+      scene_id_(std::move(scene_id)),
+      request_json_(std::move(request_json)),
+      check_key_(std::move(check_key)) {
+  pump_ = std::thread([this] {
+    Pump();
+  });
+}
+
+RemoteChecks::~RemoteChecks() {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    stopping_ = true;
+  }
+  pump_.join();
+  if (auto deleted = store_.DeleteTasks(job_id_); !deleted) {
+    spdlog::warn("job {}: deleting its check tasks failed: {}", job_id_,
+                 deleted.error().ToString());
+  }
+}
+
+RemoteCheckFn RemoteChecks::Fn() {
+  return [this](uint64_t mask, const CancelToken& cancel) {
+    return Check(mask, cancel);
+  };
+}
+
+Result<CheckOutcome> RemoteChecks::Check(uint64_t mask, const CancelToken& cancel) {
+  std::unique_lock<std::mutex> lock(mu_);
+  if (pending_.emplace(mask, Slot{}).second) {
+    // Published at once by the asking thread: the workers hear of it without waiting for the
+    // pump (a plan without D asks one check at a time).
+    lock.unlock();
+    auto published = store_.PublishTasks(
+        {db::CheckTask{check_key_, mask, job_id_, scene_id_, request_json_, 0}});
+    lock.lock();
+    if (!published) to_publish_.push_back(mask);  // the pump tries again
+  }
+  for (;;) {
+    auto it = pending_.find(mask);
+    if (it->second.ended) {
+      Slot slot = it->second;
+      pending_.erase(it);
+      if (!slot.error.empty()) return Fail(ErrorCode::kInternal, slot.error);
+      return slot.outcome;
+    }
+    if (cancel.cancelled()) {
+      pending_.erase(it);
+      return Fail(ErrorCode::kCancelled, "plan cancelled");
+    }
+    ended_.wait_for(lock, std::chrono::milliseconds(50));
+  }
+}
+
+void RemoteChecks::Pump() {
+  using Clock = std::chrono::steady_clock;
+  uint64_t seen = 0;
+  auto last_republish = Clock::now();
+  auto last_poll = Clock::now();
+  bool changed = true;
+  for (;;) {
+    std::vector<uint64_t> publish, waiting;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      if (stopping_) return;
+      const bool again = Clock::now() - last_republish > kRepublish;
+      if (again) last_republish = Clock::now();
+      publish.swap(to_publish_);
+      for (const auto& [mask, slot] : pending_) {
+        if (slot.ended) continue;
+        waiting.push_back(mask);
+        if (again) publish.push_back(mask);
+      }
+    }
+    if (!publish.empty()) {
+      std::vector<db::CheckTask> tasks;
+      tasks.reserve(publish.size());
+      for (uint64_t mask : publish)
+        tasks.push_back(db::CheckTask{check_key_, mask, job_id_, scene_id_, request_json_, 0});
+      if (auto published = store_.PublishTasks(tasks); !published) {
+        spdlog::warn("job {}: publishing {} checks failed: {}", job_id_, tasks.size(),
+                     published.error().ToString());
+        std::lock_guard<std::mutex> lock(mu_);
+        to_publish_.insert(to_publish_.end(), publish.begin(), publish.end());
+      }
+    }
+    // Outcomes are read when a task ended somewhere (a notification), and every half second in
+    // case a notification was lost (a reconnect).
+    if (!waiting.empty() &&
+        (changed || Clock::now() - last_poll > std::chrono::milliseconds(500))) {
+      last_poll = Clock::now();
+      auto ended = store_.EndedTasks(check_key_, waiting);
+      if (ended && !ended->empty()) {
+        {
+          std::lock_guard<std::mutex> lock(mu_);
+          for (const db::TaskOutcome& o : *ended) {
+            auto it = pending_.find(o.mask);
+            if (it == pending_.end()) continue;
+            it->second.ended = true;
+            it->second.outcome = CheckOutcome{o.verdict, o.decided_by_statics};
+            it->second.error = o.error;
+          }
+        }
+        ended_.notify_all();
+      }
+    }
+    // A task ended anywhere wakes this at once; new checks to publish within 20 ms.
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      if (!to_publish_.empty()) continue;
+    }
+    // Outcomes are collected at most every 5 ms: each one read costs a query, and a level's
+    // other checks keep the workers busy meanwhile.
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    changed = store_.WaitForTaskChange(&seen, 20);
+  }
+}
+
+}  // namespace dismantle

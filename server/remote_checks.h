@@ -1,0 +1,74 @@
+#pragma once
+// A plan's stability checks as tasks in a shared store (the plan side of TaskWorker): each
+// check the search asks for is published (in batches) and its outcome awaited, so the checks
+// of one level run on every worker at once. Many checks wait at a time: the runner lets the
+// search ask for up to kInFlight of them concurrently (core/ is unchanged: it sees a
+// TaskRunner and a CheckServices::remote).
+
+#include <condition_variable>
+#include <map>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "core/planning/check_services.h"
+#include "db/store.h"
+#include "server/thread_pool.h"
+
+namespace dismantle {
+
+/// Runs each batch on up to `threads` threads that mostly wait for remote checks.
+class SpreadingRunner final : public TaskRunner {
+ public:
+  explicit SpreadingRunner(int threads) : threads_(threads) {}
+  void ParallelFor(size_t count, const std::function<void(size_t)>& fn) override {
+    threads_.ParallelFor(count, fn);
+  }
+  int concurrency() const override { return threads_.concurrency(); }
+  bool spreads_checks() const override { return true; }
+
+ private:
+  ThreadRunner threads_;
+};
+
+class RemoteChecks {
+ public:
+  /// Checks the tasks wait for at once.
+  static constexpr int kInFlight = 64;
+
+  /// The checks of plan `job_id` (request `request_json`) on scene `scene_id`, keyed by
+  /// `check_key` (api::CheckKey). Starts the thread that publishes and collects.
+  RemoteChecks(db::Store& store, std::string job_id, std::string scene_id, std::string request_json,
+               std::string check_key);
+  /// Stops that thread and deletes the plan's tasks that nobody runs.
+  ~RemoteChecks();
+  RemoteChecks(const RemoteChecks&) = delete;
+  RemoteChecks& operator=(const RemoteChecks&) = delete;
+
+  /// For CheckServices::remote.
+  RemoteCheckFn Fn();
+  /// The runner for the plan: up to kInFlight checks at once, each mostly waiting.
+  TaskRunner& runner() { return runner_; }
+
+ private:
+  struct Slot {
+    bool ended = false;
+    CheckOutcome outcome;
+    std::string error;
+  };
+  Result<CheckOutcome> Check(uint64_t mask, const CancelToken& cancel);
+  void Pump();
+
+  db::Store& store_;
+  const std::string job_id_, scene_id_, request_json_, check_key_;
+  SpreadingRunner runner_{kInFlight};
+  std::mutex mu_;
+  std::condition_variable ended_;
+  std::map<uint64_t, Slot> pending_;
+  std::vector<uint64_t> to_publish_;
+  bool stopping_ = false;
+  std::thread pump_;
+};
+
+}  // namespace dismantle
