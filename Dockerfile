@@ -9,6 +9,11 @@
 #   docker logs dismantle 2>&1 | grep -A1 'created /data/tokens'
 #   docker exec dismantle /src/build/dismantle token create --file /data/tokens --name NAME --scope read
 #   docker restart dismantle   # tokens are read at start
+# Several machines (README, "Deploying on several machines"): the same image runs API servers
+# and workers on one PostgreSQL, e.g.
+#   docker run -d -p 127.0.0.1:8080:8080 -v dismantle-data:/data dismantle serve --host 0.0.0.0 \
+#     --port 8080 --db postgresql://dismantle@db/dismantle --workers 0 --auth-token-file /data/tokens
+#   docker run -d dismantle worker --db postgresql://dismantle@db/dismantle --threads 8
 # (podman takes the same commands.) A command given after the image replaces CMD: a `serve` there
 # must pass --auth-token-file itself. The server speaks plain HTTP, so tokens cross the network in
 # clear: publish it on the host's loopback (127.0.0.1:8080:8080, as above) unless a TLS proxy is
@@ -18,7 +23,9 @@ FROM debian:12
 WORKDIR /src
 COPY scripts/install-deps.sh /src/scripts/install-deps.sh
 # Dependencies first, in their own layer, so that source edits do not reinstall packages.
-RUN DISMANTLE_WITH_NODE=1 scripts/install-deps.sh && rm -rf /var/lib/apt/lists/*
+# The image is a client of PostgreSQL (libpq), never its server: DISMANTLE_WITHOUT_PG_SERVER=1.
+RUN DISMANTLE_WITH_NODE=1 DISMANTLE_WITHOUT_PG_SERVER=1 scripts/install-deps.sh \
+    && rm -rf /var/lib/apt/lists/*
 
 # .dockerignore keeps build trees, node_modules and databases out of the context. The viewer's
 # three and cytoscape come from package-lock.json (served from /src/node_modules).

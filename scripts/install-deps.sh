@@ -11,13 +11,18 @@ PACKAGES="
   libsimbody-dev libeigen3-dev libfcl-dev libccd-dev libompl-dev
   libboost-serialization-dev libboost-filesystem-dev libboost-system-dev
   libcpp-httplib-dev nlohmann-json3-dev libsqlite3-dev sqlite3 libssl-dev
-  libpq-dev postgresql-15
+  libpq-dev
   libexpected-dev libspdlog-dev libfmt-dev libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libqhull-dev libbullet-extras-dev libbullet-dev
   coinor-libclp-dev
   curl jq
 "
+# PostgreSQL's server: the tests and scripts/cluster.sh start a throwaway one. An image that only
+# runs `dismantle` (client of a PostgreSQL elsewhere) skips it: DISMANTLE_WITHOUT_PG_SERVER=1.
+if [ "${DISMANTLE_WITHOUT_PG_SERVER:-0}" != "1" ]; then
+  PACKAGES="$PACKAGES postgresql-15"
+fi
 if [ "${DISMANTLE_WITH_BROWSER:-0}" = "1" ]; then
   PACKAGES="$PACKAGES chromium"
 fi

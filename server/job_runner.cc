@@ -233,10 +233,21 @@ void JobRunner::RunJob(const db::JobRecord& job) {
     auto store_end = [&](db::JobState s, const std::string& sum, const std::string& res,
                          const std::string& err, const std::optional<db::GraphRecord>& g) {
       Result<bool> done = store_.FinishJob(job.id, s, sum, res, err, g);
-      for (int attempt = 1; !done && attempt < options_.finish_attempts; ++attempt) {
+      // An unreachable database (a restart, a network cut) is waited for, with backoff, for up
+      // to unavailable_retry_s: the result is kept rather than the job failed.
+      const auto start = Clock::now();
+      double pause = options_.finish_retry_s;
+      for (int attempt = 1; !done; ++attempt) {
+        const bool unavailable = store_.shared() && done.error().code == ErrorCode::kUnavailable;
+        const double waited = std::chrono::duration<double>(Clock::now() - start).count();
+        if (unavailable ? waited >= options_.unavailable_retry_s
+                        : attempt >= options_.finish_attempts) {
+          break;
+        }
         spdlog::warn("job {}: storing its end failed (attempt {}): {}", job.id, attempt,
                      done.error().ToString());
-        std::this_thread::sleep_for(std::chrono::duration<double>(options_.finish_retry_s));
+        std::this_thread::sleep_for(std::chrono::duration<double>(pause));
+        if (unavailable) pause = std::min(pause * 2, 4.0);
         done = store_.FinishJob(job.id, s, sum, res, err, g);
       }
       return done;
@@ -259,6 +270,26 @@ void JobRunner::RunJob(const db::JobRecord& job) {
     spdlog::info("job {} {}", job.id, db::JobStateName(state));
   };
   auto fail = [&](const Error& error) {
+    // A shared store that could not be read (a restart, a network cut) did not fail the job:
+    // it goes back in the queue as soon as the store answers (or its lease runs out and another
+    // process recovers it).
+    if (store_.shared() && error.code == ErrorCode::kUnavailable && !lease_lost()) {
+      const auto start = Clock::now();
+      double pause = options_.finish_retry_s;
+      for (;;) {
+        auto requeued = store_.RequeueJob(job.id);
+        if (requeued || requeued.error().code != ErrorCode::kUnavailable) {
+          spdlog::warn("job {}: the store was unavailable ({}); requeued", job.id, error.message);
+          return;
+        }
+        if (std::chrono::duration<double>(Clock::now() - start).count() >=
+            options_.unavailable_retry_s) {
+          return;  // left running: its lease runs out and another process recovers it
+        }
+        std::this_thread::sleep_for(std::chrono::duration<double>(pause));
+        pause = std::min(pause * 2, 4.0);
+      }
+    }
     finish(db::JobState::kFailed, "", "", api::ProblemJson(error), std::nullopt);
   };
   // Why the job was stopped: by its user (cancel), or by a graceful shutdown (requeue).

@@ -28,6 +28,8 @@ struct JobRunnerOptions {
   double poll_interval_s = 1.0;            ///< look for queued jobs this often even without Wake()
   int finish_attempts = 3;                 ///< tries to store a job's end before failing it
   double finish_retry_s = 0.5;             ///< pause between those tries
+  /// A shared store that is unreachable (kUnavailable) is tried again, with backoff, this long.
+  double unavailable_retry_s = 30.0;
   /// A shared store: a plan's checks run as tasks on every worker (server/remote_checks.h)
   /// instead of on this process's threads.
   bool spread_checks = true;

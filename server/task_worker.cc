@@ -107,6 +107,11 @@ std::optional<db::TaskOutcome> TaskWorker::Run(const db::CheckTask& task) {
   auto prepared = Prepare(task);
   if (!prepared) {
     if (prepared.error().code == ErrorCode::kCancelled) return std::nullopt;  // stopping
+    // The database is away (a restart): not the check's failure; the task goes back.
+    if (prepared.error().code == ErrorCode::kUnavailable) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(200));
+      return std::nullopt;
+    }
     out.error = prepared.error().message;
     return out;
   }

@@ -35,6 +35,11 @@ add_test(NAME postgres_server_stop
          COMMAND ${PROJECT_SOURCE_DIR}/scripts/pg-test-server.sh stop ${DISMANTLE_TEST_PG_DIR})
 set_tests_properties(postgres_server_start PROPERTIES FIXTURES_SETUP postgres_server TIMEOUT 120)
 set_tests_properties(postgres_server_stop PROPERTIES FIXTURES_CLEANUP postgres_server TIMEOUT 120)
+# scripts/cluster.sh end to end: its own PostgreSQL, two servers, three workers, one plan.
+add_test(NAME cluster_script COMMAND ${PROJECT_SOURCE_DIR}/scripts/cluster.sh
+         WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(cluster_script PROPERTIES TIMEOUT 300 LABELS cluster_script
+                     ENVIRONMENT DISMANTLE_BUILD=${CMAKE_BINARY_DIR})
 add_library(dismantle_test_postgres STATIC support/test_postgres.cc)
 target_link_libraries(dismantle_test_postgres
   PUBLIC dismantle_core PRIVATE PkgConfig::PQ dismantle_warnings)

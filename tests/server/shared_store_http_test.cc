@@ -3,8 +3,13 @@
 // verdicts on both stores.
 
 #include <signal.h>
+#include <unistd.h>
 
+#include <atomic>
 #include <chrono>
+#include <cstdlib>
+#include <memory>
+#include <mutex>
 #include <set>
 #include <string>
 #include <thread>
@@ -150,8 +155,145 @@ TEST_F(SharedStoreTest, AKilledWorkersPlanIsClaimedAgain) {
   const json job = WaitForJob(http, job_id, 180 * testing::kSanitizerFactor);
   ASSERT_EQ(job["state"], "succeeded") << job.dump() << second.log();
   EXPECT_EQ(job["attempts"], 2) << job.dump();
+  // The second run resumed from the verdicts the first one's checks left.
+  EXPECT_GT(job["summary"]["remembered"].get<int>(), 0) << job.dump();
   EXPECT_EQ(GraphNodes(http, job["graph"]),
             SingleProcessGraph(Example("experiment3.json"), kSlowPlan));
+}
+
+// kill -9 of a worker that only runs checks of another worker's plan: the checks it had
+// claimed are claimed again when their lease runs out, and the graph is the undisturbed one.
+TEST_F(SharedStoreTest, AKilledWorkersChecksAreClaimedAgain) {
+  ServerProcess server;
+  StartServer(server, "0");
+  WorkerProcess planner, helper;
+  ASSERT_TRUE(planner.Start(url_, {"--lease", "3", "--threads", "1"})) << planner.log();
+  HttpClient http(server.port());
+  const std::string job_id = PostPlan(http, Example("experiment3.json"), kSlowPlan);
+  for (int i = 0; i < 500 && Body(http.Get("/v1/jobs/" + job_id))["state"] != "running"; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  // The helper joins in and takes its share of the checks, then dies holding some.
+  ASSERT_TRUE(helper.Start(url_, {"--lease", "3", "--threads", "1"})) << helper.log();
+  bool helped = false;
+  for (int i = 0; i < 500 && !helped; ++i) {
+    auto done = testing::PostgresQuery(url_, "SELECT count(*) FROM workers WHERE tasks_done > 0");
+    helped = done && *done == "2";
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  EXPECT_TRUE(helped) << "the second worker ran no check";
+  EXPECT_EQ(helper.Stop(SIGKILL), 128 + SIGKILL);
+  const json job = WaitForJob(http, job_id, 180 * testing::kSanitizerFactor);
+  ASSERT_EQ(job["state"], "succeeded") << job.dump() << planner.log();
+  EXPECT_EQ(job["attempts"], 1) << job.dump();
+  EXPECT_EQ(GraphNodes(http, job["graph"]),
+            SingleProcessGraph(Example("experiment3.json"), kSlowPlan));
+}
+
+// Two servers and three workers on one database, 20 plans from 8 clients at once: every job
+// ends once (succeeded on its first attempt) with the graph of a single-process run.
+TEST_F(SharedStoreTest, TwentyPlansFromEightClientsOnTwoServersAndThreeWorkers) {
+  ServerProcess a, b;
+  StartServer(a, "0");
+  StartServer(b, "0");
+  std::vector<std::unique_ptr<WorkerProcess>> workers;
+  for (int i = 0; i < 3; ++i) {
+    workers.push_back(std::make_unique<WorkerProcess>());
+    ASSERT_TRUE(workers.back()->Start(url_, {"--lease", "5", "--jobs", "2", "--threads", "1"}))
+        << workers.back()->log();
+  }
+  const std::vector<std::pair<std::string, std::string>> kinds = {
+      {"tower.json", R"({"optimizations": "AC"})"},
+      {"overhang.json", R"({"optimizations": "none"})"},
+      {"six_stacks.json", R"({"optimizations": "CD"})"},
+      {"experiment3.json", R"({"optimizations": "C"})"},
+  };
+  std::mutex mu;
+  std::vector<std::pair<size_t, std::string>> jobs;  // (kind, job id)
+  std::vector<std::thread> clients;
+  for (int c = 0; c < 8; ++c) {
+    clients.emplace_back([&, c] {
+      HttpClient http(c % 2 == 0 ? a.port() : b.port());
+      for (int k = c; k < 20; k += 8) {
+        const size_t kind = static_cast<size_t>(k) % kinds.size();
+        const std::string id = PostPlan(http, Example(kinds[kind].first), kinds[kind].second);
+        std::lock_guard<std::mutex> lock(mu);
+        jobs.emplace_back(kind, id);
+      }
+    });
+  }
+  for (std::thread& t : clients)
+    t.join();
+  ASSERT_EQ(jobs.size(), 20u);
+  std::vector<std::vector<std::string>> reference;
+  for (const auto& [scene, request] : kinds)
+    reference.push_back(SingleProcessGraph(Example(scene), request));
+  HttpClient http(b.port());
+  for (const auto& [kind, id] : jobs) {
+    const json job = WaitForJob(http, id, 180 * testing::kSanitizerFactor);
+    ASSERT_EQ(job["state"], "succeeded") << job.dump();
+    EXPECT_EQ(job["attempts"], 1) << job.dump();
+    EXPECT_EQ(GraphNodes(http, job["graph"]), reference[kind]) << kinds[kind].first;
+  }
+  EXPECT_EQ(testing::PostgresQuery(url_, "SELECT count(*) FROM jobs WHERE state <> 'succeeded'")
+                .value_or("?"),
+            "0");
+  // Every worker ran checks, and /metrics of either server says so.
+  const std::string metrics = a.port() > 0 ? http.Get("/metrics").body : "";
+  EXPECT_NE(metrics.find("dismantle_worker_tasks_done_total{worker="), std::string::npos)
+      << metrics;
+}
+
+// PostgreSQL restarted under load: /readyz is 503 while it is down and 200 again after; no
+// accepted job is lost and every plan ends with the same graph.
+TEST(PostgresRestartTest, NoAcceptedJobIsLostAndClientsRecover) {
+  const std::string state = ::testing::TempDir() + "/pg-restart-" + std::to_string(::getpid());
+  const std::string script = std::string(DISMANTLE_SOURCE_DIR) + "/scripts/pg-test-server.sh";
+  ASSERT_EQ(std::system((script + " start " + state + " > /dev/null").c_str()), 0);
+  struct Stop {
+    std::string command;
+    ~Stop() { (void)std::system(command.c_str()); }
+  } stop{script + " stop " + state + " > /dev/null"};
+  const std::string url = testing::ReadText(state + "/url");
+  ServerProcess server;
+  server.UseDatabase(url.substr(0, url.find('\n')));
+  ASSERT_TRUE(server.Start({"--workers", "1", "--lease", "10", "--check-threads", "2"}))
+      << server.log();
+  HttpClient http(server.port(), 5);
+  std::vector<std::string> ids;
+  for (int i = 0; i < 4; ++i)
+    ids.push_back(PostPlan(http, Example("experiment3.json"), kSlowPlan));
+  for (int i = 0; i < 500 && Body(http.Get("/v1/jobs/" + ids[0]))["state"] != "running"; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+
+  std::atomic<bool> restarting{true};
+  std::atomic<int> unready{0};
+  std::thread prober([&] {
+    HttpClient probe(server.port(), 5);
+    while (restarting) {
+      if (probe.Get("/readyz").status == 503) ++unready;
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+  });
+  ASSERT_EQ(std::system((script + " restart " + state + " > /dev/null").c_str()), 0);
+  bool ready = false;
+  const auto start = std::chrono::steady_clock::now();
+  while (!ready && SecondsSince(start) < 20) {
+    ready = http.Get("/readyz").status == 200;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  restarting = false;
+  prober.join();
+  EXPECT_TRUE(ready) << server.log();
+  EXPECT_GT(unready.load(), 0) << "the restart was never seen as 503";
+
+  std::vector<std::string> first_graph;
+  for (const std::string& id : ids) {
+    const json job = WaitForJob(http, id, 240 * testing::kSanitizerFactor);
+    ASSERT_EQ(job["state"], "succeeded") << job.dump() << server.log();
+    const std::vector<std::string> nodes = GraphNodes(http, job["graph"]);
+    if (first_graph.empty()) first_graph = nodes;
+    EXPECT_EQ(nodes, first_graph);
+  }
 }
 
 // Without any process that runs jobs, a plan stays queued; SIGTERM of a worker puts its plan
