@@ -1,5 +1,7 @@
 #include "db/pg_handle.h"
 
+#include <poll.h>
+
 #include <charconv>
 #include <cstdio>
 #include <cstdlib>
@@ -161,6 +163,18 @@ Result<void> Connection::ExecScript(const char* sql) {
   }
   PQclear(r);
   return {};
+}
+
+bool Connection::Alive() {
+  if (!ok()) return false;
+  pollfd p{PQsocket(conn_.get()), POLLIN, 0};
+  if (::poll(&p, 1, 0) > 0) {
+    if (PQconsumeInput(conn_.get()) == 0) return false;
+    // Notifications are not listened for on pooled connections; drop any.
+    while (PGnotify* note = PQnotifies(conn_.get()))
+      PQfreemem(note);
+  }
+  return ok();
 }
 
 bool Connection::in_transaction() const {

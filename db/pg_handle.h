@@ -115,6 +115,9 @@ class Connection {
 
   /// True while the connection is usable.
   bool ok() const { return conn_ && PQstatus(conn_.get()) == CONNECTION_OK; }
+  /// For an idle connection: reads what the server sent meanwhile (a restarting server says
+  /// goodbye and closes) and returns ok(). One poll(2), no round trip.
+  bool Alive();
   /// True if a transaction is open (or failed and not yet rolled back).
   bool in_transaction() const;
   /// Reconnects. Errors: kUnavailable.

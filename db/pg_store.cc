@@ -191,7 +191,9 @@ class Pool {
       free_.pop_back();
     }
     Lease lease(this, conn);
-    if (!conn->ok()) DISMANTLE_PG_TRY(Reconnect(*conn));
+    // A connection the server closed while it was idle (a restart) is made again before use,
+    // so that a request after the database came back does not fail on it.
+    if (!conn->Alive()) DISMANTLE_PG_TRY(Reconnect(*conn));
     return lease;
   }
 
@@ -703,16 +705,7 @@ class PostgresStore final : public Store {
 
   Result<JobRecord> EnqueueJob(const JobRecord& job, int max_live,
                                int max_live_per_owner) override {
-    JobRecord rec;
-    rec.id = job.id.empty() ? NewId() : job.id;
-    rec.kind = job.kind.empty() ? "plan" : job.kind;
-    rec.scene_id = job.scene_id;
-    rec.graph_id = job.graph_id;
-    rec.request_json = job.request_json;
-    rec.idempotency_key = job.idempotency_key;
-    rec.request_hash = job.request_hash;
-    rec.owner = job.owner;
-    rec.created_at_ms = job.created_at_ms != 0 ? job.created_at_ms : Now();
+    const JobRecord rec = QueuedJobRecord(job, Now());
     return Tx([&](Connection& c) -> Result<JobRecord> {
       // One enqueue at a time across every process: the limits below count, then insert.
       DISMANTLE_PG_TRY(c.Run("SELECT pg_advisory_xact_lock($1)", kEnqueueLock));

@@ -591,16 +591,7 @@ class SqliteStore final : public Store {
 
   Result<JobRecord> EnqueueJob(const JobRecord& job, int max_live,
                                int max_live_per_owner) override {
-    JobRecord rec;
-    rec.id = job.id.empty() ? NewId() : job.id;
-    rec.kind = job.kind.empty() ? "plan" : job.kind;
-    rec.scene_id = job.scene_id;
-    rec.graph_id = job.graph_id;
-    rec.request_json = job.request_json;
-    rec.idempotency_key = job.idempotency_key;
-    rec.request_hash = job.request_hash;
-    rec.owner = job.owner;
-    rec.created_at_ms = job.created_at_ms != 0 ? job.created_at_ms : Now();
+    const JobRecord rec = QueuedJobRecord(job, Now());
     return Write(Sync::kFull, [&](sqlite3* db) -> Result<JobRecord> {
       if (!rec.idempotency_key.empty()) {
         Result<Statement> stmt =
@@ -1102,6 +1093,20 @@ Result<std::unique_ptr<Store>> Store::OpenSqlite(const std::string& path,
     store->AddReader(std::move(*reader));
   }
   return std::unique_ptr<Store>(std::move(store));
+}
+
+JobRecord QueuedJobRecord(const JobRecord& job, int64_t now_ms) {
+  JobRecord rec;
+  rec.id = job.id.empty() ? NewId() : job.id;
+  rec.kind = job.kind.empty() ? "plan" : job.kind;
+  rec.scene_id = job.scene_id;
+  rec.graph_id = job.graph_id;
+  rec.request_json = job.request_json;
+  rec.idempotency_key = job.idempotency_key;
+  rec.request_hash = job.request_hash;
+  rec.owner = job.owner;
+  rec.created_at_ms = job.created_at_ms != 0 ? job.created_at_ms : now_ms;
+  return rec;
 }
 
 std::string NewId() {

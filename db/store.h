@@ -373,6 +373,11 @@ class Store {
   virtual Result<bool> CheckpointWal() = 0;
 };
 
+/// The record EnqueueJob stores for `job`: its id, or a new one; its kind, or "plan"; created
+/// at `now_ms` when `created_at_ms` is 0; scene, graph, request, idempotency key, request hash
+/// and owner as given; queued, with everything else at its default.
+JobRecord QueuedJobRecord(const JobRecord& job, int64_t now_ms);
+
 /// `location` as it may be shown: a PostgreSQL URL without its password, or the absolute path
 /// of a SQLite file.
 std::string DisplayLocation(const std::string& location);

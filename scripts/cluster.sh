@@ -32,20 +32,25 @@ trap cleanup EXIT INT TERM
 url=$(scripts/pg-test-server.sh start "$work/pg")
 echo "cluster: PostgreSQL at $url"
 
-# serve NAME: starts an API server on a free port; prints its port.
+# serve NAME: starts an API server on a free port (in this shell, so that cleanup stops it).
 serve() {
   "$bin" serve --port 0 --db "$url" --workers 0 --log-level warn >"$work/$1.out" 2>"$work/$1.err" &
   pids="$pids $!"
+}
+# port NAME: waits for server NAME's port and prints it.
+port() {
   for _ in $(seq 1 200); do
-    port=$(sed -n 's|.*serving on http://[^:]*:\([0-9]*\)/.*|\1|p' "$work/$1.out")
-    if [ -n "$port" ]; then echo "$port"; return 0; fi
+    p=$(sed -n 's|.*serving on http://[^:]*:\([0-9]*\)/.*|\1|p' "$work/$1.out")
+    if [ -n "$p" ]; then echo "$p"; return 0; fi
     sleep 0.05
   done
   cat "$work/$1.err" >&2
   return 1
 }
-a=$(serve a)
-b=$(serve b)
+serve a
+serve b
+a=$(port a)
+b=$(port b)
 echo "cluster: API servers on http://127.0.0.1:$a/ and http://127.0.0.1:$b/ (they run no jobs)"
 for w in 1 2 3; do
   "$bin" worker --db "$url" --threads 1 --log-level warn >"$work/w$w.out" 2>"$work/w$w.err" &

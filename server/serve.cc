@@ -1,6 +1,5 @@
 #include "server/serve.h"
 
-#include <pthread.h>
 #include <signal.h>
 #include <unistd.h>
 
@@ -14,12 +13,12 @@
 #include <thread>
 
 #include <nlohmann/json.hpp>
-#include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
 #include "db/store.h"
 #include "server/job_runner.h"
 #include "server/log_text.h"
+#include "server/process_setup.h"
 #include "server/task_worker.h"
 #include "server/worker.h"
 
@@ -190,17 +189,8 @@ Result<std::unique_ptr<api::Admission>> MakeAdmission(const ServeConfig& config)
 }  // namespace
 
 int RunServe(const ServeConfig& config) {
-  auto logger = spdlog::stderr_color_mt("dismantle");
-  spdlog::set_default_logger(logger);
-  spdlog::set_level(spdlog::level::from_str(config.log_level));
-
   // Signals are taken by one thread with sigwait; every other thread inherits the mask.
-  sigset_t signals;
-  sigemptyset(&signals);
-  sigaddset(&signals, SIGTERM);
-  sigaddset(&signals, SIGINT);
-  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
-  signal(SIGPIPE, SIG_IGN);
+  sigset_t signals = StartProcess(config.log_level);
 
   db::StoreOptions store_options;
   store_options.max_bytes = config.max_db_bytes;

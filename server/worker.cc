@@ -1,6 +1,5 @@
 #include "server/worker.h"
 
-#include <pthread.h>
 #include <signal.h>
 #include <unistd.h>
 
@@ -9,13 +8,13 @@
 #include <cstdio>
 #include <thread>
 
-#include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
 #include "api/geometry_cache.h"
 #include "api/metrics.h"
 #include "db/store.h"
 #include "server/job_runner.h"
+#include "server/process_setup.h"
 #include "server/task_worker.h"
 
 namespace dismantle {
@@ -46,16 +45,8 @@ std::string ProcessWorkerId() {
 }
 
 int RunWorker(const WorkerConfig& config) {
-  auto logger = spdlog::stderr_color_mt("dismantle");
-  spdlog::set_default_logger(logger);
-  spdlog::set_level(spdlog::level::from_str(config.log_level));
-
-  sigset_t signals;
-  sigemptyset(&signals);
-  sigaddset(&signals, SIGTERM);
-  sigaddset(&signals, SIGINT);
-  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
-  signal(SIGPIPE, SIG_IGN);
+  // Signals are taken by one thread with sigwait; every other thread inherits the mask.
+  sigset_t signals = StartProcess(config.log_level);
 
   db::StoreOptions store_options;
   store_options.lease_ms = static_cast<int64_t>(config.lease_s * 1000);

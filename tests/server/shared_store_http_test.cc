@@ -288,8 +288,16 @@ TEST(PostgresRestartTest, NoAcceptedJobIsLostAndClientsRecover) {
 
   std::vector<std::string> first_graph;
   for (const std::string& id : ids) {
-    const json job = WaitForJob(http, id, 240 * testing::kSanitizerFactor);
-    ASSERT_EQ(job["state"], "succeeded") << job.dump() << server.log();
+    // Until the job is final; an answer without a state (a 503 while connections are made
+    // again) is not the end.
+    json job;
+    const auto waiting = std::chrono::steady_clock::now();
+    while (SecondsSince(waiting) < 240 * testing::kSanitizerFactor) {
+      job = WaitForJob(http, id, 240 * testing::kSanitizerFactor);
+      if (job.contains("state")) break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+    ASSERT_EQ(job.value("state", ""), "succeeded") << job.dump() << server.log();
     const std::vector<std::string> nodes = GraphNodes(http, job["graph"]);
     if (first_graph.empty()) first_graph = nodes;
     EXPECT_EQ(nodes, first_graph);

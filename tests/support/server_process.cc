@@ -13,6 +13,7 @@
 #include <sstream>
 #include <thread>
 
+#include <sys/prctl.h>
 #include <sys/wait.h>
 
 namespace dismantle::testing {
@@ -31,6 +32,8 @@ std::string ReadAll(const std::string& path) {
 pid_t Spawn(const std::vector<std::string>& argv, const std::string& out, const std::string& err) {
   const pid_t pid = ::fork();
   if (pid != 0) return pid;
+  // A test that aborts takes its servers and workers with it instead of leaving them running.
+  ::prctl(PR_SET_PDEATHSIG, SIGKILL);
   const int o = ::open(out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
   const int e = ::open(err.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
   ::dup2(o, STDOUT_FILENO);
