@@ -3,9 +3,9 @@
 //
 // Starts its own PostgreSQL (scripts/pg-test-server.sh, in a temporary folder) and, for each
 // row, a new database with one `dismantle serve --workers 0` and the worker processes (one
-// check thread each). The plan is experiment 1 with optimization D only (no A, B, C: every
-// configuration is simulated, as in Table I's row without optimizations, and D is what lets
-// one level's checks run at once; without D a plan asks for one check at a time). Rows:
+// check thread each). The plan is experiment 1 without optimizations (Table I's first row:
+// every configuration is simulated, 507 checks); on workers each level's checks go out at
+// once even without D. Rows:
 //   local, 1 thread     the same plan in one `dismantle serve` on SQLite with 1 check thread
 //   1 worker            1 worker process, its checks as tasks in PostgreSQL
 //   2 workers           2 worker processes
@@ -13,11 +13,13 @@
 //                       is remembered
 // and prints checks per second, the speed-up over 1 worker, and the overhead per task: the
 // check-thread time a task costs beyond the local run's, (T(1 worker) - T(local)) / checks.
-//   cluster_bench [--scene examples/experiment1.json] [--optimizations D]
+// Each row is the median of --repeat plans (3), the rows taken in turn.
+//   cluster_bench [--scene examples/experiment1.json] [--optimizations none] [--repeat 3]
 // Exit code 0 when every plan succeeded with the same graph; 1 otherwise; 2 for a failed setup.
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -98,14 +100,18 @@ Run Plan(const std::string& name, int port, const std::string& scene, const std:
 
 int main(int argc, char** argv) {
   std::string scene_path = std::string(DISMANTLE_SOURCE_DIR) + "/examples/experiment1.json";
-  std::string optimizations = "D";
+  std::string optimizations = "none";
+  int repeat = 3;
   for (int i = 1; i < argc; ++i) {
     if (std::strcmp(argv[i], "--scene") == 0 && i + 1 < argc) {
       scene_path = argv[++i];
     } else if (std::strcmp(argv[i], "--optimizations") == 0 && i + 1 < argc) {
       optimizations = argv[++i];
+    } else if (std::strcmp(argv[i], "--repeat") == 0 && i + 1 < argc) {
+      repeat = std::max(1, std::atoi(argv[++i]));
     } else {
-      std::fprintf(stderr, "usage: cluster_bench [--scene FILE] [--optimizations LETTERS]\n");
+      std::fprintf(stderr,
+                   "usage: cluster_bench [--scene FILE] [--optimizations LETTERS] [--repeat N]\n");
       return 2;
     }
   }
@@ -132,12 +138,15 @@ int main(int argc, char** argv) {
     ~StopPostgres() { (void)std::system(command.c_str()); }
   } stop{script + " stop " + state + " >/dev/null; rm -rf " + state};
 
-  std::vector<Run> runs;
-  {
+  // Each row is the median of `repeat` plans, each on a new database (a plan again on the same
+  // one would find its verdicts remembered); the rows alternate so that a slow phase of this
+  // shared machine falls on all of them.
+  std::vector<std::vector<Run>> samples(4);
+  auto local_plan = [&]() {
     ServerProcess local;
-    if (!local.Start({"--workers", "1"})) return 2;
-    runs.push_back(Plan("local, 1 thread (SQLite)", local.port(), scene, request));
-  }
+    if (!local.Start({"--workers", "1"})) return Run{};
+    return Plan("local, 1 thread (SQLite)", local.port(), scene, request);
+  };
   auto on_workers = [&](int workers, bool again) {
     auto url = dismantle::testing::CreateTestDatabase();
     if (!url) {
@@ -159,11 +168,25 @@ int main(int argc, char** argv) {
       }
     }
     const std::string name = std::to_string(workers) + (workers == 1 ? " worker" : " workers");
-    runs.push_back(Plan(name, server.port(), scene, request));
-    if (again) runs.push_back(Plan(name + ", again", server.port(), scene, request));
+    samples[workers].push_back(Plan(name, server.port(), scene, request));
+    if (again) samples[3].push_back(Plan(name + ", again", server.port(), scene, request));
   };
-  on_workers(1, false);
-  on_workers(2, true);
+  for (int r = 0; r < repeat; ++r) {
+    samples[0].push_back(local_plan());
+    on_workers(1, false);
+    on_workers(2, true);
+  }
+  std::vector<Run> runs;
+  for (std::vector<Run>& row : samples) {
+    if (row.empty()) continue;
+    std::sort(row.begin(), row.end(), [](const Run& x, const Run& y) {
+      return x.seconds < y.seconds;
+    });
+    Run median = row[row.size() / 2];
+    for (const Run& r : row)
+      median.ok = median.ok && r.ok && r.stable == row[0].stable;
+    runs.push_back(median);
+  }
 
   bool ok = runs.size() == 4;
   for (const Run& r : runs) {

@@ -141,9 +141,22 @@ Result<Connection> Connection::Connect(const std::string& url) {
 }
 
 Result<Rows> Connection::Exec(std::string_view sql, const Params& params) {
-  const std::string text(sql);
-  PGresult* r = PQexecParams(conn_.get(), text.c_str(), params.count(), nullptr, params.values(),
-                             params.lengths(), params.formats(), 0);
+  auto it = prepared_.find(sql);
+  if (it == prepared_.end()) {
+    const std::string text(sql);
+    const std::string name = "s" + std::to_string(prepared_.size());
+    PGresult* p = PQprepare(conn_.get(), name.c_str(), text.c_str(), params.count(), nullptr);
+    if (p == nullptr || PQresultStatus(p) != PGRES_COMMAND_OK) {
+      Error e = PgError(conn_.get(), p, text.substr(0, 80));
+      PQclear(p);
+      return tl::unexpected(std::move(e));
+    }
+    PQclear(p);
+    it = prepared_.emplace(text, name).first;
+  }
+  PGresult* r = PQexecPrepared(conn_.get(), it->second.c_str(), params.count(), params.values(),
+                               params.lengths(), params.formats(), 0);
+  const std::string_view text = it->first;
   const ExecStatusType status = r != nullptr ? PQresultStatus(r) : PGRES_FATAL_ERROR;
   if (status != PGRES_COMMAND_OK && status != PGRES_TUPLES_OK) {
     Error e = PgError(conn_.get(), r, text.substr(0, 80));
@@ -183,6 +196,7 @@ bool Connection::in_transaction() const {
 }
 
 Result<void> Connection::Reset() {
+  prepared_.clear();  // statements belong to the session that prepared them
   PQreset(conn_.get());
   if (PQstatus(conn_.get()) != CONNECTION_OK) {
     std::string message = PQerrorMessage(conn_.get());

@@ -6,6 +6,7 @@
 // text and bytea columns are decoded from PostgreSQL's hex form.
 
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <string>
 #include <string_view>
@@ -104,7 +105,8 @@ class Connection {
   /// Connects to `url` (a postgresql:// URL or a key=value string). Errors: kUnavailable.
   static Result<Connection> Connect(const std::string& url);
 
-  /// Runs `sql` with `params`. Errors: PgError.
+  /// Runs `sql` with `params`, as a statement prepared on this connection the first time it
+  /// is seen (the server parses and plans it once). Errors: PgError.
   Result<Rows> Exec(std::string_view sql, const Params& params);
   template <class... Args>
   Result<Rows> Run(std::string_view sql, const Args&... args) {
@@ -127,6 +129,7 @@ class Connection {
  private:
   explicit Connection(PGconn* conn) : conn_(conn) {}
   std::unique_ptr<PGconn, ConnectionCloser> conn_;
+  std::map<std::string, std::string, std::less<>> prepared_;  // SQL -> statement name
 };
 
 /// True if `text` names a PostgreSQL database (postgresql:// or postgres://).

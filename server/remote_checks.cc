@@ -45,7 +45,7 @@ RemoteCheckFn RemoteChecks::Fn() {
 
 Result<CheckOutcome> RemoteChecks::Check(uint64_t mask, const CancelToken& cancel) {
   std::unique_lock<std::mutex> lock(mu_);
-  if (pending_.emplace(mask, Slot{}).second) {
+  if (pending_.try_emplace(mask).second) {
     // Published at once by the asking thread: the workers hear of it without waiting for the
     // pump (a plan without D asks one check at a time).
     lock.unlock();
@@ -57,16 +57,18 @@ Result<CheckOutcome> RemoteChecks::Check(uint64_t mask, const CancelToken& cance
   for (;;) {
     auto it = pending_.find(mask);
     if (it->second.ended) {
-      Slot slot = it->second;
+      const CheckOutcome outcome = it->second.outcome;
+      const std::string error = it->second.error;
       pending_.erase(it);
-      if (!slot.error.empty()) return Fail(ErrorCode::kInternal, slot.error);
-      return slot.outcome;
+      if (!error.empty()) return Fail(ErrorCode::kInternal, error);
+      return outcome;
     }
     if (cancel.cancelled()) {
       pending_.erase(it);
       return Fail(ErrorCode::kCancelled, "plan cancelled");
     }
-    ended_.wait_for(lock, std::chrono::milliseconds(50));
+    // Woken by its outcome; every 50 ms it also looks at the cancel token.
+    it->second.cv.wait_for(lock, std::chrono::milliseconds(50));
   }
 }
 
@@ -109,17 +111,15 @@ void RemoteChecks::Pump() {
       last_poll = Clock::now();
       auto ended = store_.EndedTasks(check_key_, waiting);
       if (ended && !ended->empty()) {
-        {
-          std::lock_guard<std::mutex> lock(mu_);
-          for (const db::TaskOutcome& o : *ended) {
-            auto it = pending_.find(o.mask);
-            if (it == pending_.end()) continue;
-            it->second.ended = true;
-            it->second.outcome = CheckOutcome{o.verdict, o.decided_by_statics};
-            it->second.error = o.error;
-          }
+        std::lock_guard<std::mutex> lock(mu_);
+        for (const db::TaskOutcome& o : *ended) {
+          auto it = pending_.find(o.mask);
+          if (it == pending_.end() || it->second.ended) continue;
+          it->second.ended = true;
+          it->second.outcome = CheckOutcome{o.verdict, o.decided_by_statics};
+          it->second.error = o.error;
+          it->second.cv.notify_one();
         }
-        ended_.notify_all();
       }
     }
     // A task ended anywhere wakes this at once; new checks to publish within 20 ms.

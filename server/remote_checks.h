@@ -52,10 +52,12 @@ class RemoteChecks {
   TaskRunner& runner() { return runner_; }
 
  private:
+  // One awaited check; its own condition variable, so that an outcome wakes only its waiter.
   struct Slot {
     bool ended = false;
     CheckOutcome outcome;
     std::string error;
+    std::condition_variable cv;
   };
   Result<CheckOutcome> Check(uint64_t mask, const CancelToken& cancel);
   void Pump();
@@ -64,7 +66,6 @@ class RemoteChecks {
   const std::string job_id_, scene_id_, request_json_, check_key_;
   SpreadingRunner runner_{kInFlight};
   std::mutex mu_;
-  std::condition_variable ended_;
   std::map<uint64_t, Slot> pending_;
   std::vector<uint64_t> to_publish_;
   bool stopping_ = false;

@@ -1,7 +1,6 @@
 #include "server/task_worker.h"
 
 #include <chrono>
-#include <condition_variable>
 
 #include <spdlog/spdlog.h>
 
@@ -25,23 +24,156 @@ TaskWorker::~TaskWorker() {
 }
 
 void TaskWorker::Start() {
+  checking_ = options_.threads;
   for (int i = 0; i < options_.threads; ++i)
-    threads_.emplace_back([this] {
-      Loop();
+    checkers_.emplace_back([this] {
+      CheckLoop();
     });
+  claimer_ = std::thread([this] {
+    ClaimLoop();
+  });
+  writer_ = std::thread([this] {
+    WriteLoop();
+  });
   keeper_ = std::thread([this] {
     KeepLeases();
   });
 }
 
 void TaskWorker::Stop() {
-  if (threads_.empty()) return;
+  if (checkers_.empty()) return;
   stopping_ = true;
   stop_.Cancel();
-  for (std::thread& t : threads_)
+  ready_cv_.notify_all();
+  room_cv_.notify_all();
+  for (std::thread& t : checkers_)
     t.join();
-  threads_.clear();
-  if (keeper_.joinable()) keeper_.join();
+  checkers_.clear();
+  claimer_.join();
+  done_cv_.notify_all();
+  writer_.join();  // it writes the outcomes found and gives the rest back
+  keeper_.join();
+}
+
+void TaskWorker::Forget(const std::vector<TaskKey>& keys) {
+  std::lock_guard<std::mutex> lock(mu_);
+  for (const TaskKey& k : keys)
+    held_.erase(k);
+}
+
+void TaskWorker::ClaimLoop() {
+  const size_t want =
+      static_cast<size_t>(std::max(1, options_.threads * options_.ready_per_thread));
+  uint64_t seen = 0;
+  while (!stopping_) {
+    size_t room = 0;
+    {
+      std::unique_lock<std::mutex> lock(mu_);
+      room_cv_.wait_for(lock, std::chrono::milliseconds(100), [&] {
+        return stopping_ || ready_.size() < want;
+      });
+      if (stopping_) return;
+      room = want - std::min(want, ready_.size());
+    }
+    if (room == 0) continue;
+    auto claimed = store_.ClaimTasks(static_cast<int>(room));
+    if (!claimed) {
+      spdlog::warn("claiming check tasks failed: {}", claimed.error().ToString());
+      store_.WaitForTaskChange(&seen, 1000);
+      continue;
+    }
+    if (claimed->empty()) {
+      store_.WaitForTaskChange(&seen, static_cast<int>(options_.idle_wait_s * 1000));
+      continue;
+    }
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      for (db::CheckTask& t : *claimed) {
+        held_[TaskKey(t.check_key, t.mask)] = t;
+        ready_.push_back(std::move(t));
+      }
+    }
+    ready_cv_.notify_all();
+  }
+}
+
+void TaskWorker::CheckLoop() {
+  for (;;) {
+    db::CheckTask task;
+    {
+      std::unique_lock<std::mutex> lock(mu_);
+      ready_cv_.wait(lock, [&] {
+        return stopping_ || !ready_.empty();
+      });
+      if (stopping_ || ready_.empty()) break;
+      task = std::move(ready_.front());
+      ready_.pop_front();
+    }
+    room_cv_.notify_one();
+    std::optional<db::TaskOutcome> outcome = Run(task);
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      // Stopped before or in the middle: not an outcome, the task goes back.
+      if (outcome) {
+        done_.push_back(std::move(*outcome));
+      } else {
+        give_back_.push_back(std::move(task));
+      }
+    }
+    done_cv_.notify_one();
+  }
+  std::lock_guard<std::mutex> lock(mu_);
+  --checking_;
+  done_cv_.notify_one();
+}
+
+void TaskWorker::WriteLoop() {
+  for (;;) {
+    std::vector<db::TaskOutcome> outcomes;
+    std::vector<db::CheckTask> back;
+    bool last = false;
+    {
+      std::unique_lock<std::mutex> lock(mu_);
+      done_cv_.wait(lock, [&] {
+        return !done_.empty() || !give_back_.empty() || (stopping_ && checking_ == 0);
+      });
+      outcomes.swap(done_);
+      back.swap(give_back_);
+      // The checks have ended: what was claimed and never started goes back too.
+      if (stopping_ && checking_ == 0) {
+        last = true;
+        for (db::CheckTask& t : ready_)
+          back.push_back(std::move(t));
+        ready_.clear();
+      }
+    }
+    if (!outcomes.empty()) {
+      Result<void> written = store_.CompleteTasks(outcomes);
+      for (int attempt = 1; !written && attempt < 3; ++attempt) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(200 * attempt));
+        written = store_.CompleteTasks(outcomes);
+      }
+      if (!written) {
+        // Their leases run out and another worker checks them again.
+        spdlog::warn("storing {} check outcomes failed: {}", outcomes.size(),
+                     written.error().ToString());
+      } else {
+        metrics_.AddSimulations(static_cast<int64_t>(outcomes.size()));
+      }
+      std::vector<TaskKey> keys;
+      for (const db::TaskOutcome& o : outcomes)
+        keys.emplace_back(o.check_key, o.mask);
+      Forget(keys);
+    }
+    if (!back.empty()) {
+      (void)store_.ReleaseTasks(back);
+      std::vector<TaskKey> keys;
+      for (const db::CheckTask& t : back)
+        keys.emplace_back(t.check_key, t.mask);
+      Forget(keys);
+    }
+    if (last) return;
+  }
 }
 
 void TaskWorker::KeepLeases() {
@@ -56,7 +188,8 @@ void TaskWorker::KeepLeases() {
     std::vector<db::CheckTask> held;
     {
       std::lock_guard<std::mutex> lock(mu_);
-      held.assign(in_flight_.begin(), in_flight_.end());
+      for (const auto& [key, task] : held_)
+        held.push_back(task);
     }
     if (auto renewed = store_.RenewTaskLeases(held); !renewed) {
       spdlog::warn("renewing task leases failed: {}", renewed.error().ToString());
@@ -128,54 +261,6 @@ std::optional<db::TaskOutcome> TaskWorker::Run(const db::CheckTask& task) {
                      std::chrono::steady_clock::now() - start)
                      .count();
   return out;
-}
-
-void TaskWorker::Loop() {
-  uint64_t seen = 0;
-  while (!stopping_) {
-    auto claimed = store_.ClaimTasks(options_.batch);
-    if (!claimed) {
-      spdlog::warn("claiming check tasks failed: {}", claimed.error().ToString());
-      store_.WaitForTaskChange(&seen, 1000);
-      continue;
-    }
-    if (claimed->empty()) {
-      store_.WaitForTaskChange(&seen, static_cast<int>(options_.idle_wait_s * 1000));
-      continue;
-    }
-    std::vector<std::list<db::CheckTask>::iterator> mine;
-    {
-      std::lock_guard<std::mutex> lock(mu_);
-      for (const db::CheckTask& t : *claimed)
-        mine.push_back(in_flight_.insert(in_flight_.end(), t));
-    }
-    // Claimed in a batch, ended one by one: a plan waits for each outcome, not for the batch.
-    std::vector<db::CheckTask> give_back;
-    for (const db::CheckTask& task : *claimed) {
-      std::optional<db::TaskOutcome> outcome;
-      if (!stopping_) outcome = Run(task);
-      // Stopped before or in the middle: not an outcome, the task goes back.
-      if (!outcome) {
-        give_back.push_back(task);
-        continue;
-      }
-      Result<void> written = store_.CompleteTasks({*outcome});
-      for (int attempt = 1; !written && attempt < 3; ++attempt) {
-        std::this_thread::sleep_for(std::chrono::milliseconds(200 * attempt));
-        written = store_.CompleteTasks({*outcome});
-      }
-      if (!written) {
-        // Its lease runs out and another worker checks it again.
-        spdlog::warn("storing a check outcome failed: {}", written.error().ToString());
-      } else {
-        metrics_.AddSimulations(1);
-      }
-    }
-    if (!give_back.empty()) (void)store_.ReleaseTasks(give_back);
-    std::lock_guard<std::mutex> lock(mu_);
-    for (auto it : mine)
-      in_flight_.erase(it);
-  }
 }
 
 }  // namespace dismantle

@@ -1,17 +1,21 @@
 #pragma once
-// The check threads of a process on a shared store: each claims a batch of the stability
-// checks that any plan published (db::CheckTask), runs them here and writes the outcomes back,
-// so one plan's checks run on every worker with free threads. Claimed tasks run under a lease
-// renewed here; a stop gives the unfinished ones back.
+// The check threads of a process on a shared store: any plan's stability checks (db::CheckTask)
+// are claimed from the store, run here and their outcomes written back, so one plan's checks
+// run on every worker with free threads. Three kinds of thread, so that the check threads only
+// compute: a claimer keeps a few claimed tasks ready (claimed in batches), the check threads
+// run them, and a writer stores the outcomes (in batches) and tells the plans. Claimed tasks
+// run under a lease renewed here; a stop gives the unfinished ones back.
 
 #include <atomic>
-#include <list>
+#include <condition_variable>
+#include <deque>
 #include <map>
 #include <memory>
 #include <mutex>
 #include <optional>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include "api/geometry_cache.h"
@@ -24,7 +28,7 @@ namespace dismantle {
 
 struct TaskWorkerOptions {
   int threads = 1;            ///< checks run at once
-  int batch = 4;              ///< tasks one thread claims at a time
+  int ready_per_thread = 2;   ///< claimed tasks kept waiting for each check thread
   double lease_renew_s = 10;  ///< how often the leases of claimed tasks are renewed
   int max_attempts = 3;       ///< a task claimed this often (its workers died) fails
   double idle_wait_s = 1.0;   ///< longest wait for a task notification when the queue is empty
@@ -39,7 +43,8 @@ class TaskWorker {
   TaskWorker& operator=(const TaskWorker&) = delete;
 
   void Start();
-  /// Stops the checks in flight and gives their tasks back; joins the threads.
+  /// Stops the checks in flight, stores the outcomes already found and gives the other claimed
+  /// tasks back; joins the threads.
   void Stop();
 
  private:
@@ -49,11 +54,17 @@ class TaskWorker {
     PlanRequest request;
     std::shared_ptr<const SceneGeometry> geometry;
   };
-  void Loop();
+  using TaskKey = std::pair<std::string, uint64_t>;  // check key, mask
+
+  void ClaimLoop();
+  void CheckLoop();
+  void WriteLoop();
   void KeepLeases();
   // The outcome of `task`, or nullopt when the worker stopped in the middle (it goes back).
   std::optional<db::TaskOutcome> Run(const db::CheckTask& task);
   Result<std::shared_ptr<const Prepared>> Prepare(const db::CheckTask& task);
+  // Forgets claimed tasks (ended or given back): their leases are no longer renewed.
+  void Forget(const std::vector<TaskKey>& keys);
 
   db::Store& store_;
   api::GeometryCache& geometry_;
@@ -61,11 +72,18 @@ class TaskWorker {
   const TaskWorkerOptions options_;
   CancelToken stop_;
   std::atomic<bool> stopping_{false};
-  std::vector<std::thread> threads_;
-  std::thread keeper_;
+  std::vector<std::thread> checkers_;
+  std::thread claimer_, writer_, keeper_;
 
   std::mutex mu_;
-  std::list<db::CheckTask> in_flight_;  // claimed, not ended: their leases are renewed
+  std::condition_variable ready_cv_;  // a task is ready, or stopping
+  std::condition_variable room_cv_;   // a ready task was taken
+  std::condition_variable done_cv_;   // an outcome waits to be written, or the checks ended
+  std::deque<db::CheckTask> ready_;
+  std::vector<db::TaskOutcome> done_;
+  std::vector<db::CheckTask> give_back_;
+  int checking_ = 0;                       // check threads still running
+  std::map<TaskKey, db::CheckTask> held_;  // claimed, not ended: leases renewed
   std::map<std::pair<std::string, std::string>, std::shared_ptr<const Prepared>> prepared_;
 };
 
