@@ -401,14 +401,30 @@ class PostgresStore final : public Store {
   Result<void> PublishTasks(const std::vector<CheckTask>& tasks) override {
     if (tasks.empty()) return {};
     const int64_t now = Now();
-    // One statement per task (one round trip): the insert, and a notification when it was new.
+    // One statement for each run of tasks of the same plan (a level's checks: one round trip),
+    // with one notification when any of them was new.
     return Use([&](Connection& c) -> Result<void> {
-      for (const CheckTask& t : tasks) {
+      for (size_t begin = 0; begin < tasks.size();) {
+        const CheckTask& first = tasks[begin];
+        std::vector<std::string> masks;
+        size_t end = begin;
+        for (; end < tasks.size(); ++end) {
+          const CheckTask& t = tasks[end];
+          if (t.check_key != first.check_key || t.job_id != first.job_id ||
+              t.scene_id != first.scene_id || t.request_json != first.request_json) {
+            break;
+          }
+          masks.push_back(std::to_string(static_cast<int64_t>(t.mask)));
+        }
         DISMANTLE_PG_TRY(c.Run(
             "WITH added AS (INSERT INTO tasks (check_key, mask, job_id, scene_id, request_json, "
-            "created_at_ms) VALUES ($1, $2, $3, $4, $5, $6) ON CONFLICT (check_key, mask) "
-            "DO NOTHING RETURNING 1) SELECT pg_notify($7, '') FROM added",
-            t.check_key, t.mask, t.job_id, t.scene_id, t.request_json, now, kTaskChannel));
+            "created_at_ms) SELECT $1, m, $3, $4, $5, $6 FROM unnest($2::bigint[]) "
+            "WITH ORDINALITY AS u (m, n) ORDER BY n "
+            "ON CONFLICT (check_key, mask) DO NOTHING RETURNING 1) "
+            "SELECT pg_notify($7, '') WHERE EXISTS (SELECT 1 FROM added)",
+            first.check_key, TextArray{&masks}, first.job_id, first.scene_id, first.request_json,
+            now, kTaskChannel));
+        begin = end;
       }
       return {};
     });
@@ -467,26 +483,38 @@ class PostgresStore final : public Store {
   Result<void> CompleteTasks(const std::vector<TaskOutcome>& outcomes) override {
     if (outcomes.empty()) return {};
     const int64_t now = Now();
-    // One statement per outcome (atomic, one round trip): the task's end, the remembered
-    // verdict, the worker's totals and the notification.
+    std::vector<std::string> keys, masks, states, verdicts, statics, errors;
+    int64_t check_ms = 0;
+    for (const TaskOutcome& o : outcomes) {
+      keys.push_back(o.check_key);
+      masks.push_back(std::to_string(static_cast<int64_t>(o.mask)));
+      states.push_back(o.error.empty() ? "done" : "failed");
+      verdicts.push_back(std::to_string(EncodeVerdict(o.verdict)));
+      statics.push_back(o.decided_by_statics ? "t" : "f");
+      errors.push_back(o.error);
+      check_ms += o.check_ms;
+    }
+    // One statement for the batch (atomic, one round trip): the tasks' ends, the remembered
+    // verdicts (stable and unstable ones), the worker's totals and one notification.
     return Use([&](Connection& c) -> Result<void> {
-      for (const TaskOutcome& o : outcomes) {
-        const bool remember = o.error.empty() && o.verdict != Verdict::kUndecided;
-        DISMANTLE_PG_TRY(c.Run(
-            "WITH ended AS (UPDATE tasks SET state = $1, verdict = $2, statics = $3, error = $4, "
-            "lease_until_ms = 0 WHERE check_key = $5 AND mask = $6 AND state = 'running' "
-            "RETURNING 1), "
-            "kept AS (INSERT INTO verdicts (check_key, mask, verdict, statics, created_at_ms) "
-            "SELECT $5, $6, $2, $3, $7 WHERE $8 ON CONFLICT (check_key, mask) DO NOTHING), "
-            "counted AS (INSERT INTO workers (id, tasks_done, check_ms, last_seen_ms) "
-            "VALUES ($9, 1, $10, $7) ON CONFLICT (id) DO UPDATE SET "
-            "tasks_done = workers.tasks_done + 1, check_ms = workers.check_ms + excluded.check_ms, "
-            "last_seen_ms = excluded.last_seen_ms) "
-            "SELECT pg_notify($11, '')",
-            o.error.empty() ? "done" : "failed", EncodeVerdict(o.verdict), o.decided_by_statics,
-            o.error, o.check_key, o.mask, now, remember, options_.worker_id, o.check_ms,
-            kTaskChannel));
-      }
+      DISMANTLE_PG_TRY(c.Run(
+          "WITH o AS (SELECT * FROM unnest($1::text[], $2::bigint[], $3::text[], "
+          "$4::smallint[], $5::boolean[], $6::text[]) AS o (k, m, st, v, s, e)), "
+          "ended AS (UPDATE tasks t SET state = o.st, verdict = o.v, statics = o.s, error = o.e, "
+          "lease_until_ms = 0 FROM o WHERE t.check_key = o.k AND t.mask = o.m "
+          "AND t.state = 'running' RETURNING 1), "
+          "kept AS (INSERT INTO verdicts (check_key, mask, verdict, statics, created_at_ms) "
+          "SELECT k, m, v, s, $7 FROM o WHERE st = 'done' AND v <> 2 "
+          "ON CONFLICT (check_key, mask) DO NOTHING), "
+          "counted AS (INSERT INTO workers (id, tasks_done, check_ms, last_seen_ms) "
+          "VALUES ($8, $9, $10, $7) ON CONFLICT (id) DO UPDATE SET "
+          "tasks_done = workers.tasks_done + excluded.tasks_done, "
+          "check_ms = workers.check_ms + excluded.check_ms, "
+          "last_seen_ms = excluded.last_seen_ms) "
+          "SELECT pg_notify($11, '')",
+          TextArray{&keys}, TextArray{&masks}, TextArray{&states}, TextArray{&verdicts},
+          TextArray{&statics}, TextArray{&errors}, now, options_.worker_id,
+          static_cast<int64_t>(outcomes.size()), check_ms, kTaskChannel));
       return {};
     });
   }

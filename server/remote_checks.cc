@@ -30,6 +30,7 @@ RemoteChecks::~RemoteChecks() {
     std::lock_guard<std::mutex> lock(mu_);
     stopping_ = true;
   }
+  pump_cv_.notify_all();
   pump_.join();
   if (auto deleted = store_.DeleteTasks(job_id_); !deleted) {
     spdlog::warn("job {}: deleting its check tasks failed: {}", job_id_,
@@ -46,13 +47,9 @@ RemoteCheckFn RemoteChecks::Fn() {
 Result<CheckOutcome> RemoteChecks::Check(uint64_t mask, const CancelToken& cancel) {
   std::unique_lock<std::mutex> lock(mu_);
   if (pending_.try_emplace(mask).second) {
-    // Published at once by the asking thread: the workers hear of it without waiting for the
-    // pump (a plan without D asks one check at a time).
-    lock.unlock();
-    auto published = store_.PublishTasks(
-        {db::CheckTask{check_key_, mask, job_id_, scene_id_, request_json_, 0}});
-    lock.lock();
-    if (!published) to_publish_.push_back(mask);  // the pump tries again
+    // The pump publishes what the level's threads asked for together, in one statement.
+    to_publish_.push_back(mask);
+    pump_cv_.notify_one();
   }
   for (;;) {
     auto it = pending_.find(mask);
@@ -77,11 +74,14 @@ void RemoteChecks::Pump() {
   uint64_t seen = 0;
   auto last_republish = Clock::now();
   auto last_poll = Clock::now();
-  bool changed = true;
   for (;;) {
     std::vector<uint64_t> publish, waiting;
     {
-      std::lock_guard<std::mutex> lock(mu_);
+      std::unique_lock<std::mutex> lock(mu_);
+      // New checks wake this at once; otherwise it looks for outcomes every 5 ms.
+      pump_cv_.wait_for(lock, std::chrono::milliseconds(5), [&] {
+        return stopping_ || !to_publish_.empty();
+      });
       if (stopping_) return;
       const bool again = Clock::now() - last_republish > kRepublish;
       if (again) last_republish = Clock::now();
@@ -106,31 +106,23 @@ void RemoteChecks::Pump() {
     }
     // Outcomes are read when a task ended somewhere (a notification), and every half second in
     // case a notification was lost (a reconnect).
-    if (!waiting.empty() &&
-        (changed || Clock::now() - last_poll > std::chrono::milliseconds(500))) {
-      last_poll = Clock::now();
-      auto ended = store_.EndedTasks(check_key_, waiting);
-      if (ended && !ended->empty()) {
-        std::lock_guard<std::mutex> lock(mu_);
-        for (const db::TaskOutcome& o : *ended) {
-          auto it = pending_.find(o.mask);
-          if (it == pending_.end() || it->second.ended) continue;
-          it->second.ended = true;
-          it->second.outcome = CheckOutcome{o.verdict, o.decided_by_statics};
-          it->second.error = o.error;
-          it->second.cv.notify_one();
-        }
-      }
+    const bool changed = store_.WaitForTaskChange(&seen, 0);
+    if (waiting.empty() ||
+        (!changed && Clock::now() - last_poll < std::chrono::milliseconds(500))) {
+      continue;
     }
-    // A task ended anywhere wakes this at once; new checks to publish within 20 ms.
-    {
-      std::lock_guard<std::mutex> lock(mu_);
-      if (!to_publish_.empty()) continue;
+    last_poll = Clock::now();
+    auto ended = store_.EndedTasks(check_key_, waiting);
+    if (!ended) continue;
+    std::lock_guard<std::mutex> lock(mu_);
+    for (const db::TaskOutcome& o : *ended) {
+      auto it = pending_.find(o.mask);
+      if (it == pending_.end() || it->second.ended) continue;
+      it->second.ended = true;
+      it->second.outcome = CheckOutcome{o.verdict, o.decided_by_statics};
+      it->second.error = o.error;
+      it->second.cv.notify_one();
     }
-    // Outcomes are collected at most every 5 ms: each one read costs a query, and a level's
-    // other checks keep the workers busy meanwhile.
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-    changed = store_.WaitForTaskChange(&seen, 20);
   }
 }
 

@@ -66,6 +66,7 @@ class RemoteChecks {
   const std::string job_id_, scene_id_, request_json_, check_key_;
   SpreadingRunner runner_{kInFlight};
   std::mutex mu_;
+  std::condition_variable pump_cv_;  // checks to publish, or stopping
   std::map<uint64_t, Slot> pending_;
   std::vector<uint64_t> to_publish_;
   bool stopping_ = false;
