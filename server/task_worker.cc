@@ -25,6 +25,7 @@ TaskWorker::~TaskWorker() {
 
 void TaskWorker::Start() {
   checking_ = options_.threads;
+  claiming_ = true;
   for (int i = 0; i < options_.threads; ++i)
     checkers_.emplace_back([this] {
       CheckLoop();
@@ -65,6 +66,17 @@ void TaskWorker::ClaimLoop() {
   const size_t want =
       static_cast<size_t>(std::max(1, options_.threads * options_.ready_per_thread));
   uint64_t seen = 0;
+  // The writer's last sweep gives back what is still ready: only after the last claim.
+  struct Done {
+    TaskWorker* self;
+    ~Done() {
+      {
+        std::lock_guard<std::mutex> lock(self->mu_);
+        self->claiming_ = false;
+      }
+      self->done_cv_.notify_one();
+    }
+  } done{this};
   while (!stopping_) {
     size_t room = 0;
     {
@@ -134,13 +146,16 @@ void TaskWorker::WriteLoop() {
     bool last = false;
     {
       std::unique_lock<std::mutex> lock(mu_);
+      const auto ended = [&] {
+        return stopping_ && checking_ == 0 && !claiming_;
+      };
       done_cv_.wait(lock, [&] {
-        return !done_.empty() || !give_back_.empty() || (stopping_ && checking_ == 0);
+        return !done_.empty() || !give_back_.empty() || ended();
       });
       outcomes.swap(done_);
       back.swap(give_back_);
-      // The checks have ended: what was claimed and never started goes back too.
-      if (stopping_ && checking_ == 0) {
+      // The checks and the claims have ended: what was claimed and never started goes back.
+      if (ended()) {
         last = true;
         for (db::CheckTask& t : ready_)
           back.push_back(std::move(t));

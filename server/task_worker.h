@@ -82,6 +82,7 @@ class TaskWorker {
   std::deque<db::CheckTask> ready_;
   std::vector<db::TaskOutcome> done_;
   std::vector<db::CheckTask> give_back_;
+  bool claiming_ = false;                  // the claimer still runs
   int checking_ = 0;                       // check threads still running
   std::map<TaskKey, db::CheckTask> held_;  // claimed, not ended: leases renewed
   std::map<std::pair<std::string, std::string>, std::shared_ptr<const Prepared>> prepared_;
