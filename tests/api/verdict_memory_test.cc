@@ -1,0 +1,85 @@
+#include "api/verdict_memory.h"
+
+#include <memory>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "db/store.h"
+#include "tests/db/temp_dir.h"
+
+namespace dismantle::api {
+namespace {
+
+// A stored scene document as api/ makes it: one box on the ground.
+std::string Scene(const std::string& id, const std::string& name, double x,
+                  const std::string& demonstrations = "[]") {
+  return R"({"id":")" + id + R"(","name":")" + name +
+         R"(","version":1,"gravity":[0,0,-9.81],"ground":{"height":0,"friction":0.6},)"
+         R"("bodies":[{"id":1,"name":"box","shape":{"type":"box","size":[0.1,0.1,0.1]},)"
+         R"("pose":{"position":[)" +
+         std::to_string(x) +
+         R"(,0,0.05]},"density":600,"friction":0.6,"fixed":false}],)"
+         R"("demonstrations":)" +
+         demonstrations + "}";
+}
+
+// Names, ids and demonstrations do not decide a check: the same scene uploaded again (another
+// id, another name) shares its verdicts.
+TEST(CheckKeyTest, IgnoresNamesIdsAndDemonstrations) {
+  const PlanRequest request;
+  const auto a = CheckKey(Scene("a", "first", 0.0), request);
+  const auto b = CheckKey(Scene("b", "second", 0.0, "[[1]]"), request);
+  ASSERT_TRUE(a && b);
+  EXPECT_EQ(*a, *b);
+  EXPECT_EQ(a->size(), 64u);
+}
+
+// The geometry and the stability and geometry options do.
+TEST(CheckKeyTest, ChangesWithTheGeometryAndTheOptions) {
+  const PlanRequest request;
+  const std::string base = CheckKey(Scene("a", "n", 0.0), request).value();
+  EXPECT_NE(CheckKey(Scene("a", "n", 0.01), request).value(), base);
+  PlanRequest longer = request;
+  longer.stability.simulated_time += 0.1;
+  EXPECT_NE(CheckKey(Scene("a", "n", 0.0), longer).value(), base);
+  PlanRequest sides = request;
+  sides.stability.cylinder_sides = 24;
+  EXPECT_NE(CheckKey(Scene("a", "n", 0.0), sides).value(), base);
+  // The goal and the optimizations do not: they choose which checks, not their verdicts.
+  PlanRequest other = request;
+  other.goal = PlanGoal::kSequence;
+  other.optimizations = Optimizations{false, false, false, false};
+  EXPECT_EQ(CheckKey(Scene("a", "n", 0.0), other).value(), base);
+  EXPECT_EQ(CheckKey("not json", request).error().code, ErrorCode::kInternal);
+}
+
+// Verdicts are recalled at once, written on Flush (undecided ones never), and a new Load of the
+// same key sees them; another key does not.
+TEST(StoredVerdictsTest, RememberFlushAndLoadAgain) {
+  db::testing::TempDir dir;
+  auto store = db::Store::Open(dir.File("d.db"));
+  ASSERT_TRUE(store) << store.error().ToString();
+  auto memory = StoredVerdicts::Load(**store, "k");
+  ASSERT_TRUE(memory);
+  EXPECT_FALSE((*memory)->Recall(3).has_value());
+  (*memory)->Remember(3, CheckOutcome{Verdict::kStable, false});
+  (*memory)->Remember(5, CheckOutcome{Verdict::kUnstable, true});
+  (*memory)->Remember(7, CheckOutcome{Verdict::kUndecided, false});
+  ASSERT_TRUE((*memory)->Recall(5).has_value());
+  EXPECT_EQ((*memory)->Recall(5)->verdict, Verdict::kUnstable);
+  EXPECT_TRUE((*memory)->Recall(5)->decided_by_statics);
+  EXPECT_FALSE((*memory)->Recall(7).has_value());
+  EXPECT_EQ((*store)->GetVerdicts("k")->size(), 0u);  // not written yet: batched
+  ASSERT_TRUE((*memory)->Flush());
+  EXPECT_EQ((*store)->GetVerdicts("k")->size(), 2u);
+  auto again = StoredVerdicts::Load(**store, "k");
+  ASSERT_TRUE(again);
+  EXPECT_EQ((*again)->size(), 2u);
+  EXPECT_EQ((*again)->Recall(3)->verdict, Verdict::kStable);
+  auto other = StoredVerdicts::Load(**store, "other");
+  EXPECT_EQ((*other)->size(), 0u);
+}
+
+}  // namespace
+}  // namespace dismantle::api
