@@ -11,8 +11,10 @@
 //   2 workers           2 worker processes
 //   2 workers, again    the same plan once more on a new upload of the scene: every verdict
 //                       is remembered
-// and prints checks per second, the speed-up over 1 worker, and the overhead per task: the
-// check-thread time a task costs beyond the local run's, (T(1 worker) - T(local)) / checks.
+// and prints checks per second, the speed-up over 1 worker, the overhead per task: the
+// check-thread time a task costs beyond the local run's, (T(1 worker) - T(local)) / checks,
+// and the processor time of the plan: in the dismantle processes (server and workers) and in
+// PostgreSQL (its server processes), from /proc, with what a task costs beyond a local check.
 // Each row is the median of --repeat plans (3), the rows taken in turn.
 //   cluster_bench [--scene examples/experiment1.json] [--optimizations none] [--repeat 3]
 // Exit code 0 when every plan succeeded with the same graph; 1 otherwise; 2 for a failed setup.
@@ -27,6 +29,7 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -50,9 +53,62 @@ std::string ReadFile(const std::string& path) {
   return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
 }
 
+// Processor seconds (user and system) that process `pid` has used, or 0 when it is gone.
+double CpuSeconds(pid_t pid) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/stat");
+  std::string stat((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const size_t paren = stat.rfind(')');  // the name may hold spaces
+  if (paren == std::string::npos) return 0;
+  std::istringstream fields(stat.substr(paren + 2));
+  std::string f;
+  double ticks = 0;
+  for (int i = 3; i <= 15 && fields >> f; ++i)
+    if (i >= 14) ticks += std::atof(f.c_str());  // utime, stime
+  return ticks / static_cast<double>(::sysconf(_SC_CLK_TCK));
+}
+
+// The processes whose parent is `parent`.
+std::vector<pid_t> Children(pid_t parent) {
+  std::vector<pid_t> out;
+  for (const auto& entry : std::filesystem::directory_iterator("/proc")) {
+    const std::string name = entry.path().filename().string();
+    if (name.empty() || name.find_first_not_of("0123456789") != std::string::npos) continue;
+    std::ifstream in(entry.path() / "stat");
+    std::string stat((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const size_t paren = stat.rfind(')');
+    if (paren == std::string::npos) continue;
+    std::istringstream fields(stat.substr(paren + 2));
+    std::string state;
+    long ppid = 0;
+    fields >> state >> ppid;
+    if (ppid == parent) out.push_back(static_cast<pid_t>(std::atol(name.c_str())));
+  }
+  return out;
+}
+
+// Processor time of a set of processes: the dismantle ones and PostgreSQL's (its postmaster
+// and the server processes it forked; the connections are pooled, so they live through a plan).
+struct Cpu {
+  std::vector<pid_t> dismantle;
+  pid_t postmaster = -1;
+  double DismantleSeconds() const {
+    double s = 0;
+    for (pid_t p : dismantle) s += CpuSeconds(p);
+    return s;
+  }
+  double PostgresSeconds() const {
+    if (postmaster <= 0) return 0;
+    double s = CpuSeconds(postmaster);
+    for (pid_t p : Children(postmaster)) s += CpuSeconds(p);
+    return s;
+  }
+};
+
 struct Run {
   std::string name;
   bool ok = false;
+  double cpu_dismantle = 0;  // processor seconds during the plan
+  double cpu_postgres = 0;
   double seconds = 0;  // the plan's wall_seconds
   int64_t attempts = 0;
   int64_t remembered = 0;
@@ -60,11 +116,15 @@ struct Run {
   std::string sequences;
 };
 
-// Posts the scene and the plan to `port`, waits for the end and reads its summary.
-Run Plan(const std::string& name, int port, const std::string& scene, const std::string& request) {
+// Posts the scene and the plan to `port`, waits for the end and reads its summary and the
+// processor time `cpu` used meanwhile.
+Run Plan(const std::string& name, int port, const std::string& scene, const std::string& request,
+         const Cpu& cpu) {
   Run run;
   run.name = name;
   HttpClient http(port, 600);
+  const double dismantle_before = cpu.DismantleSeconds();
+  const double postgres_before = cpu.PostgresSeconds();
   HttpReply created = http.Post("/v1/scenes", scene);
   const std::string scene_id = json::parse(created.body, nullptr, false).value("id", "");
   HttpReply accepted = http.Post("/v1/scenes/" + scene_id + "/plans", request);
@@ -82,6 +142,8 @@ Run Plan(const std::string& name, int port, const std::string& scene, const std:
     if (state != "queued" && state != "running") break;
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }
+  run.cpu_dismantle = cpu.DismantleSeconds() - dismantle_before;
+  run.cpu_postgres = cpu.PostgresSeconds() - postgres_before;
   if (job.value("state", "") != "succeeded") {
     std::fprintf(stderr, "%s: %s\n", name.c_str(), job.dump().c_str());
     return run;
@@ -137,6 +199,12 @@ int main(int argc, char** argv) {
     std::string command;
     ~StopPostgres() { (void)std::system(command.c_str()); }
   } stop{script + " stop " + state + " >/dev/null; rm -rf " + state};
+  pid_t postmaster = -1;
+  {
+    std::string data = ReadFile(std::string(state) + "/datadir");
+    while (!data.empty() && (data.back() == '\n' || data.back() == ' ')) data.pop_back();
+    postmaster = static_cast<pid_t>(std::atol(ReadFile(data + "/pgdata/postmaster.pid").c_str()));
+  }
 
   // Each row is the median of `repeat` plans, each on a new database (a plan again on the same
   // one would find its verdicts remembered); the rows alternate so that a slow phase of this
@@ -145,7 +213,7 @@ int main(int argc, char** argv) {
   auto local_plan = [&]() {
     ServerProcess local;
     if (!local.Start({"--workers", "1"})) return Run{};
-    return Plan("local, 1 thread (SQLite)", local.port(), scene, request);
+    return Plan("local, 1 thread (SQLite)", local.port(), scene, request, Cpu{{local.pid()}});
   };
   auto on_workers = [&](int workers, bool again) {
     auto url = dismantle::testing::CreateTestDatabase();
@@ -167,9 +235,12 @@ int main(int argc, char** argv) {
         return;
       }
     }
+    Cpu cpu{{server.pid()}, postmaster};
+    for (const auto& w : procs)
+      cpu.dismantle.push_back(w->pid());
     const std::string name = std::to_string(workers) + (workers == 1 ? " worker" : " workers");
-    samples[workers].push_back(Plan(name, server.port(), scene, request));
-    if (again) samples[3].push_back(Plan(name + ", again", server.port(), scene, request));
+    samples[workers].push_back(Plan(name, server.port(), scene, request, cpu));
+    if (again) samples[3].push_back(Plan(name + ", again", server.port(), scene, request, cpu));
   };
   for (int r = 0; r < repeat; ++r) {
     samples[0].push_back(local_plan());
@@ -192,20 +263,33 @@ int main(int argc, char** argv) {
   for (const Run& r : runs) {
     ok = ok && r.ok && r.stable == runs[0].stable && r.sequences == runs[0].sequences;
   }
-  std::printf("| run | checks | remembered | wall s | checks/s | vs 1 worker |\n");
-  std::printf("|---|---:|---:|---:|---:|---:|\n");
+  std::printf(
+      "| run | checks | remembered | wall s | checks/s | vs 1 worker | CPU s dismantle | CPU s "
+      "PostgreSQL |\n");
+  std::printf("|---|---:|---:|---:|---:|---:|---:|---:|\n");
   const double one = runs.size() > 1 && runs[1].seconds > 0 ? runs[1].seconds : 0;
   for (const Run& r : runs) {
     const double rate = r.seconds > 0 ? static_cast<double>(r.attempts) / r.seconds : 0;
-    std::printf("| %s | %lld | %lld | %.2f | %.1f | %.2fx |\n", r.name.c_str(),
+    std::printf("| %s | %lld | %lld | %.2f | %.1f | %.2fx | %.2f | %.2f |\n", r.name.c_str(),
                 static_cast<long long>(r.attempts), static_cast<long long>(r.remembered), r.seconds,
-                rate, one > 0 && r.seconds > 0 ? one / r.seconds : 0.0);
+                rate, one > 0 && r.seconds > 0 ? one / r.seconds : 0.0, r.cpu_dismantle,
+                r.cpu_postgres);
   }
   if (runs.size() == 4 && runs[0].attempts > 0) {
     const double overhead_ms =
         (runs[1].seconds - runs[0].seconds) * 1000.0 / static_cast<double>(runs[0].attempts);
     std::printf("\noverhead per task: %.2f ms of check-thread time (1 worker against local)\n",
                 overhead_ms);
+    for (size_t i = 1; i <= 2; ++i) {
+      const double extra = (runs[i].cpu_dismantle + runs[i].cpu_postgres - runs[0].cpu_dismantle) *
+                           1000.0 / static_cast<double>(runs[0].attempts);
+      std::printf("processor time per task beyond a local check, %s: %.2f ms (%.2f in dismantle, "
+                  "%.2f in PostgreSQL)\n",
+                  runs[i].name.c_str(), extra,
+                  (runs[i].cpu_dismantle - runs[0].cpu_dismantle) * 1000.0 /
+                      static_cast<double>(runs[0].attempts),
+                  runs[i].cpu_postgres * 1000.0 / static_cast<double>(runs[0].attempts));
+    }
     std::printf("2 workers against 1: %.2fx; remembered against first: %.1fx faster\n",
                 runs[1].seconds / runs[2].seconds, runs[2].seconds / runs[3].seconds);
   }

@@ -140,7 +140,18 @@ CREATE TABLE workers (
 );
 )sql";
 
-constexpr std::array<const char*, 2> kMigrations = {kMigration1, kMigration2};
+// Tasks are a work queue that each plan publishes again while it waits (every 2 s), and their
+// verdicts are kept in `verdicts`: they need no write-ahead log. An unlogged table is emptied by
+// a crash of the database and costs no WAL per claim and end. A claim finds the oldest queued
+// task and the expired leases through partial indexes, whatever the number of ended tasks.
+constexpr const char* kMigration3 = R"sql(
+ALTER TABLE tasks SET UNLOGGED;
+DROP INDEX tasks_queue;
+CREATE INDEX tasks_ready ON tasks (seq) WHERE state = 'queued';
+CREATE INDEX tasks_leased ON tasks (lease_until_ms) WHERE state = 'running';
+)sql";
+
+constexpr std::array<const char*, 3> kMigrations = {kMigration1, kMigration2, kMigration3};
 
 // Any 64-bit number the project owns: the advisory lock that serialises migrations.
 constexpr const char* kMigrationLock = "SELECT pg_advisory_xact_lock(7420190001)";

@@ -434,9 +434,13 @@ class PostgresStore final : public Store {
     const int64_t now = Now();
     return Use([&](Connection& c) -> Result<std::vector<CheckTask>> {
       auto r = c.Run(
-          "WITH next AS (SELECT check_key, mask FROM tasks WHERE state = 'queued' OR "
-          "(state = 'running' AND lease_until_ms < $1) ORDER BY seq LIMIT $2 "
-          "FOR UPDATE SKIP LOCKED) "
+          // Expired leases first (their workers died), then the oldest queued tasks; the second
+          // part runs only when the first found too few.
+          "WITH expired AS (SELECT check_key, mask FROM tasks WHERE state = 'running' AND "
+          "lease_until_ms < $1 ORDER BY lease_until_ms LIMIT $2 FOR UPDATE SKIP LOCKED), "
+          "queued AS (SELECT check_key, mask FROM tasks WHERE state = 'queued' ORDER BY seq "
+          "LIMIT $2 FOR UPDATE SKIP LOCKED), "
+          "next AS (SELECT * FROM expired UNION ALL SELECT * FROM queued LIMIT $2) "
           "UPDATE tasks t SET state = 'running', worker = $3, lease_until_ms = $4, "
           "attempts = t.attempts + 1 FROM next "
           "WHERE t.check_key = next.check_key AND t.mask = next.mask "

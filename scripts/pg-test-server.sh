@@ -9,6 +9,8 @@
 # PostgreSQL refuses to run as root: under root (CI) the server runs as `nobody`. Trust
 # authentication on 127.0.0.1 only; the superuser is `dismantle`, the database `postgres`.
 # fsync is off: these databases are thrown away, and a crash of the machine is not tested.
+# DISMANTLE_PG_OPTIONS adds server options, e.g. to profile statements:
+#   DISMANTLE_PG_OPTIONS='-c shared_preload_libraries=pg_stat_statements'
 set -eu
 
 cmd=${1:?usage: $0 start|stop|restart STATE_DIR}
@@ -42,7 +44,7 @@ stop() {
 
 start_on() {  # start_on DATA PORT: 0 if the server came up
   as_owner "$bindir/pg_ctl" -D "$1/pgdata" -l "$1/log" -w -t 30 \
-    -o "-p $2 -k $1 -c listen_addresses=127.0.0.1 -c max_connections=400 -c fsync=off -c shared_buffers=64MB" \
+    -o "-p $2 -k $1 -c listen_addresses=127.0.0.1 -c max_connections=400 -c fsync=off -c shared_buffers=64MB ${DISMANTLE_PG_OPTIONS:-}" \
     start >/dev/null 2>&1
 }
 

@@ -20,8 +20,11 @@ RemoteChecks::RemoteChecks(db::Store& store, std::string job_id, std::string sce
       scene_id_(std::move(scene_id)),
       request_json_(std::move(request_json)),
       check_key_(std::move(check_key)) {
-  pump_ = std::thread([this] {
-    Pump();
+  publisher_ = std::thread([this] {
+    Publish();
+  });
+  collector_ = std::thread([this] {
+    Collect();
   });
 }
 
@@ -30,8 +33,10 @@ RemoteChecks::~RemoteChecks() {
     std::lock_guard<std::mutex> lock(mu_);
     stopping_ = true;
   }
-  pump_cv_.notify_all();
-  pump_.join();
+  publish_cv_.notify_all();
+  collect_cv_.notify_all();
+  publisher_.join();
+  collector_.join();
   if (auto deleted = store_.DeleteTasks(job_id_); !deleted) {
     spdlog::warn("job {}: deleting its check tasks failed: {}", job_id_,
                  deleted.error().ToString());
@@ -47,9 +52,10 @@ RemoteCheckFn RemoteChecks::Fn() {
 Result<CheckOutcome> RemoteChecks::Check(uint64_t mask, const CancelToken& cancel) {
   std::unique_lock<std::mutex> lock(mu_);
   if (pending_.try_emplace(mask).second) {
-    // The pump publishes what the level's threads asked for together, in one statement.
     to_publish_.push_back(mask);
-    pump_cv_.notify_one();
+    ++awaited_;
+    publish_cv_.notify_one();
+    collect_cv_.notify_one();
   }
   for (;;) {
     auto it = pending_.find(mask);
@@ -61,6 +67,7 @@ Result<CheckOutcome> RemoteChecks::Check(uint64_t mask, const CancelToken& cance
       return outcome;
     }
     if (cancel.cancelled()) {
+      --awaited_;
       pending_.erase(it);
       return Fail(ErrorCode::kCancelled, "plan cancelled");
     }
@@ -69,56 +76,77 @@ Result<CheckOutcome> RemoteChecks::Check(uint64_t mask, const CancelToken& cance
   }
 }
 
-void RemoteChecks::Pump() {
+void RemoteChecks::Publish() {
   using Clock = std::chrono::steady_clock;
-  uint64_t seen = 0;
   auto last_republish = Clock::now();
-  auto last_poll = Clock::now();
   for (;;) {
-    std::vector<uint64_t> publish, waiting;
+    std::vector<uint64_t> publish;
     {
       std::unique_lock<std::mutex> lock(mu_);
-      // New checks wake this at once; otherwise it looks for outcomes every 5 ms.
-      pump_cv_.wait_for(lock, std::chrono::milliseconds(5), [&] {
+      // New checks wake this at once: the checks a level's threads ask for together go out in
+      // one statement.
+      publish_cv_.wait_for(lock, kRepublish, [&] {
         return stopping_ || !to_publish_.empty();
       });
       if (stopping_) return;
-      const bool again = Clock::now() - last_republish > kRepublish;
-      if (again) last_republish = Clock::now();
       publish.swap(to_publish_);
-      for (const auto& [mask, slot] : pending_) {
-        if (slot.ended) continue;
-        waiting.push_back(mask);
-        if (again) publish.push_back(mask);
+      if (Clock::now() - last_republish > kRepublish) {
+        last_republish = Clock::now();
+        for (const auto& [mask, slot] : pending_)
+          if (!slot.ended) publish.push_back(mask);
       }
     }
-    if (!publish.empty()) {
-      std::vector<db::CheckTask> tasks;
-      tasks.reserve(publish.size());
-      for (uint64_t mask : publish)
-        tasks.push_back(db::CheckTask{check_key_, mask, job_id_, scene_id_, request_json_, 0});
-      if (auto published = store_.PublishTasks(tasks); !published) {
-        spdlog::warn("job {}: publishing {} checks failed: {}", job_id_, tasks.size(),
-                     published.error().ToString());
-        std::lock_guard<std::mutex> lock(mu_);
-        to_publish_.insert(to_publish_.end(), publish.begin(), publish.end());
-      }
+    if (publish.empty()) continue;
+    std::vector<db::CheckTask> tasks;
+    tasks.reserve(publish.size());
+    for (uint64_t mask : publish)
+      tasks.push_back(db::CheckTask{check_key_, mask, job_id_, scene_id_, request_json_, 0});
+    if (auto published = store_.PublishTasks(tasks); !published) {
+      spdlog::warn("job {}: publishing {} checks failed: {}", job_id_, tasks.size(),
+                   published.error().ToString());
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      std::lock_guard<std::mutex> lock(mu_);
+      to_publish_.insert(to_publish_.end(), publish.begin(), publish.end());
     }
-    // Outcomes are read when a task ended somewhere (a notification), and every half second in
-    // case a notification was lost (a reconnect).
-    const bool changed = store_.WaitForTaskChange(&seen, 0);
-    if (waiting.empty() ||
-        (!changed && Clock::now() - last_poll < std::chrono::milliseconds(500))) {
+  }
+}
+
+void RemoteChecks::Collect() {
+  using Clock = std::chrono::steady_clock;
+  uint64_t seen = 0;
+  auto last_poll = Clock::now();
+  for (;;) {
+    {
+      std::unique_lock<std::mutex> lock(mu_);
+      collect_cv_.wait(lock, [&] {
+        return stopping_ || awaited_ > 0;
+      });
+      if (stopping_) return;
+    }
+    // Outcomes are read as soon as a task ended somewhere (a notification), and every half
+    // second in case a notification was lost (a reconnect). The awaited checks are listed after
+    // the wait, so that an outcome notified meanwhile is not missed.
+    const bool changed = store_.WaitForTaskChange(&seen, 100);
+    if (!changed && Clock::now() - last_poll < std::chrono::milliseconds(500)) continue;
+    last_poll = Clock::now();
+    std::vector<uint64_t> waiting;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      for (const auto& [mask, slot] : pending_)
+        if (!slot.ended) waiting.push_back(mask);
+    }
+    if (waiting.empty()) continue;
+    auto ended = store_.EndedTasks(check_key_, waiting);
+    if (!ended) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
       continue;
     }
-    last_poll = Clock::now();
-    auto ended = store_.EndedTasks(check_key_, waiting);
-    if (!ended) continue;
     std::lock_guard<std::mutex> lock(mu_);
     for (const db::TaskOutcome& o : *ended) {
       auto it = pending_.find(o.mask);
       if (it == pending_.end() || it->second.ended) continue;
       it->second.ended = true;
+      --awaited_;
       it->second.outcome = CheckOutcome{o.verdict, o.decided_by_statics};
       it->second.error = o.error;
       it->second.cv.notify_one();

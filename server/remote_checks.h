@@ -60,17 +60,20 @@ class RemoteChecks {
     std::condition_variable cv;
   };
   Result<CheckOutcome> Check(uint64_t mask, const CancelToken& cancel);
-  void Pump();
+  void Publish();  // the publisher thread: new checks as tasks, and again every 2 s
+  void Collect();  // the collector thread: outcomes, as soon as a task ends somewhere
 
   db::Store& store_;
   const std::string job_id_, scene_id_, request_json_, check_key_;
   SpreadingRunner runner_{kInFlight};
   std::mutex mu_;
-  std::condition_variable pump_cv_;  // checks to publish, or stopping
+  std::condition_variable publish_cv_;  // checks to publish, or stopping
+  std::condition_variable collect_cv_;  // checks awaited, or stopping
   std::map<uint64_t, Slot> pending_;
+  size_t awaited_ = 0;  // slots of pending_ without an outcome
   std::vector<uint64_t> to_publish_;
   bool stopping_ = false;
-  std::thread pump_;
+  std::thread publisher_, collector_;
 };
 
 }  // namespace dismantle

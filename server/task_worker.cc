@@ -94,12 +94,21 @@ void TaskWorker::ClaimLoop() {
       store_.WaitForTaskChange(&seen, 1000);
       continue;
     }
+    const bool drained = claimed->size() < room;
+    if (drained) {
+      {
+        std::lock_guard<std::mutex> lock(mu_);
+        drained_ = true;
+      }
+      done_cv_.notify_one();  // the outcomes found are written at once
+    }
     if (claimed->empty()) {
       store_.WaitForTaskChange(&seen, static_cast<int>(options_.idle_wait_s * 1000));
       continue;
     }
     {
       std::lock_guard<std::mutex> lock(mu_);
+      drained_ = drained;
       for (db::CheckTask& t : *claimed) {
         held_[TaskKey(t.check_key, t.mask)] = t;
         ready_.push_back(std::move(t));
@@ -127,6 +136,7 @@ void TaskWorker::CheckLoop() {
       std::lock_guard<std::mutex> lock(mu_);
       // Stopped before or in the middle: not an outcome, the task goes back.
       if (outcome) {
+        if (done_.empty()) first_done_at_ = std::chrono::steady_clock::now();
         done_.push_back(std::move(*outcome));
       } else {
         give_back_.push_back(std::move(task));
@@ -151,6 +161,15 @@ void TaskWorker::WriteLoop() {
       };
       done_cv_.wait(lock, [&] {
         return !done_.empty() || !give_back_.empty() || ended();
+      });
+      // Outcomes found while tasks are still queued wait a little for others, so that they
+      // are written (and read by their plans) together.
+      const auto write_by =
+          first_done_at_ + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                               std::chrono::duration<double>(options_.write_delay_s));
+      done_cv_.wait_until(lock, write_by, [&] {
+        return drained_ || stopping_ || !give_back_.empty() ||
+               done_.size() >= static_cast<size_t>(std::max(1, options_.write_batch));
       });
       outcomes.swap(done_);
       back.swap(give_back_);

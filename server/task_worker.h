@@ -7,6 +7,7 @@
 // run under a lease renewed here; a stop gives the unfinished ones back.
 
 #include <atomic>
+#include <chrono>
 #include <condition_variable>
 #include <deque>
 #include <map>
@@ -28,7 +29,11 @@ namespace dismantle {
 
 struct TaskWorkerOptions {
   int threads = 1;            ///< checks run at once
-  int ready_per_thread = 2;   ///< claimed tasks kept waiting for each check thread
+  int ready_per_thread = 1;   ///< claimed tasks kept waiting for each check thread
+  /// Outcomes wait up to this long, or until `write_batch` of them are found, to be written
+  /// together; not when the queue ran dry (a plan waits for the last checks of its level).
+  double write_delay_s = 0.015;
+  int write_batch = 8;
   double lease_renew_s = 10;  ///< how often the leases of claimed tasks are renewed
   int max_attempts = 3;       ///< a task claimed this often (its workers died) fails
   double idle_wait_s = 1.0;   ///< longest wait for a task notification when the queue is empty
@@ -82,6 +87,8 @@ class TaskWorker {
   std::deque<db::CheckTask> ready_;
   std::vector<db::TaskOutcome> done_;
   std::vector<db::CheckTask> give_back_;
+  std::chrono::steady_clock::time_point first_done_at_;  // when done_ last became non-empty
+  bool drained_ = true;                    // the last claim found fewer tasks than it asked for
   bool claiming_ = false;                  // the claimer still runs
   int checking_ = 0;                       // check threads still running
   std::map<TaskKey, db::CheckTask> held_;  // claimed, not ended: leases renewed

@@ -790,7 +790,8 @@ TEST_F(PostgresStoreTest, SeveralProcessesShareOneDatabase) {
   for (int i = 0; i < 3; ++i)
     others.push_back(Other());
   ASSERT_TRUE(others.back());
-  EXPECT_EQ(dut_->schema_version(), 2);  // tasks and workers
+  EXPECT_EQ(dut_->schema_version(), 3);  // tasks and workers; tasks unlogged
+  EXPECT_EQ(Raw("SELECT relpersistence FROM pg_class WHERE relname = 'tasks'"), "u");
   EXPECT_EQ(Raw("SELECT count(*) FROM schema_version"), "1");
   DB_ASSERT_OK(dut_->PutScene(MakeScene("s1")));
   DB_ASSERT_OK(others[1]->GetScene("s1"));
