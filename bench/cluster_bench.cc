@@ -93,13 +93,15 @@ struct Cpu {
   pid_t postmaster = -1;
   double DismantleSeconds() const {
     double s = 0;
-    for (pid_t p : dismantle) s += CpuSeconds(p);
+    for (pid_t p : dismantle)
+      s += CpuSeconds(p);
     return s;
   }
   double PostgresSeconds() const {
     if (postmaster <= 0) return 0;
     double s = CpuSeconds(postmaster);
-    for (pid_t p : Children(postmaster)) s += CpuSeconds(p);
+    for (pid_t p : Children(postmaster))
+      s += CpuSeconds(p);
     return s;
   }
 };
@@ -202,7 +204,8 @@ int main(int argc, char** argv) {
   pid_t postmaster = -1;
   {
     std::string data = ReadFile(std::string(state) + "/datadir");
-    while (!data.empty() && (data.back() == '\n' || data.back() == ' ')) data.pop_back();
+    while (!data.empty() && (data.back() == '\n' || data.back() == ' '))
+      data.pop_back();
     postmaster = static_cast<pid_t>(std::atol(ReadFile(data + "/pgdata/postmaster.pid").c_str()));
   }
 
@@ -283,12 +286,13 @@ int main(int argc, char** argv) {
     for (size_t i = 1; i <= 2; ++i) {
       const double extra = (runs[i].cpu_dismantle + runs[i].cpu_postgres - runs[0].cpu_dismantle) *
                            1000.0 / static_cast<double>(runs[0].attempts);
-      std::printf("processor time per task beyond a local check, %s: %.2f ms (%.2f in dismantle, "
-                  "%.2f in PostgreSQL)\n",
-                  runs[i].name.c_str(), extra,
-                  (runs[i].cpu_dismantle - runs[0].cpu_dismantle) * 1000.0 /
-                      static_cast<double>(runs[0].attempts),
-                  runs[i].cpu_postgres * 1000.0 / static_cast<double>(runs[0].attempts));
+      std::printf(
+          "processor time per task beyond a local check, %s: %.2f ms (%.2f in dismantle, "
+          "%.2f in PostgreSQL)\n",
+          runs[i].name.c_str(), extra,
+          (runs[i].cpu_dismantle - runs[0].cpu_dismantle) * 1000.0 /
+              static_cast<double>(runs[0].attempts),
+          runs[i].cpu_postgres * 1000.0 / static_cast<double>(runs[0].attempts));
     }
     std::printf("2 workers against 1: %.2fx; remembered against first: %.1fx faster\n",
                 runs[1].seconds / runs[2].seconds, runs[2].seconds / runs[3].seconds);

@@ -28,8 +28,8 @@
 namespace dismantle {
 
 struct TaskWorkerOptions {
-  int threads = 1;            ///< checks run at once
-  int ready_per_thread = 1;   ///< claimed tasks kept waiting for each check thread
+  int threads = 1;           ///< checks run at once
+  int ready_per_thread = 1;  ///< claimed tasks kept waiting for each check thread
   /// Outcomes wait up to this long, or until `write_batch` of them are found, to be written
   /// together; not when the queue ran dry (a plan waits for the last checks of its level).
   double write_delay_s = 0.015;
