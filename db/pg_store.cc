@@ -11,6 +11,7 @@
 #include <condition_variable>
 #include <filesystem>
 #include <limits>
+#include <map>
 #include <mutex>
 #include <set>
 #include <thread>
@@ -21,6 +22,7 @@
 #include "db/pg_handle.h"
 #include "db/pg_schema.h"
 #include "db/store.h"
+#include "db/task_notice.h"
 
 namespace dismantle::db {
 namespace {
@@ -231,6 +233,26 @@ class Listener {
 
   enum Channel { kJobs = 0, kTasks = 1 };
 
+  uint64_t Subscribe(const std::string& check_key) {
+    std::lock_guard lock(mutex_);
+    const uint64_t id = ++last_subscription_;
+    inboxes_[id].check_key = check_key;
+    return id;
+  }
+  Store::NotifiedOutcomes Take(uint64_t id) {
+    std::lock_guard lock(mutex_);
+    auto it = inboxes_.find(id);
+    if (it == inboxes_.end()) return Store::NotifiedOutcomes{{}, true};
+    Store::NotifiedOutcomes taken;
+    taken.outcomes.swap(it->second.outcomes);
+    taken.look_up = std::exchange(it->second.look_up, false);
+    return taken;
+  }
+  void Unsubscribe(uint64_t id) {
+    std::lock_guard lock(mutex_);
+    inboxes_.erase(id);
+  }
+
   bool Wait(Channel channel, uint64_t* seen, int timeout_ms) {
     std::unique_lock lock(mutex_);
     const bool changed =
@@ -242,11 +264,21 @@ class Listener {
   }
 
  private:
-  void Bump(bool jobs, bool tasks) {
+  void Bump(bool jobs, bool tasks, const std::vector<TaskNotice>& notices = {},
+            bool look_up_all = false) {
     {
       std::lock_guard lock(mutex_);
       if (jobs) ++count_[kJobs];
       if (tasks) ++count_[kTasks];
+      for (auto& [id, inbox] : inboxes_) {
+        inbox.look_up = inbox.look_up || look_up_all;
+        for (const TaskNotice& notice : notices) {
+          if (auto it = notice.outcomes.find(inbox.check_key); it != notice.outcomes.end())
+            inbox.outcomes.insert(inbox.outcomes.end(), it->second.begin(), it->second.end());
+          for (const std::string& key : notice.look_up)
+            if (key.empty() || key == inbox.check_key) inbox.look_up = true;
+        }
+      }
     }
     changed_.notify_all();
   }
@@ -260,7 +292,7 @@ class Listener {
         if (listening) {
           backoff_ms = 100;
           // Reconnected: whatever changed meanwhile was not told; waiters look again.
-          Bump(true, true);
+          Bump(true, true, {}, true);
           Listen(*conn);
         }
       }
@@ -279,11 +311,19 @@ class Listener {
       if (n > 0) {
         if (PQconsumeInput(conn.get()) == 0) return;
         bool jobs = false, tasks = false;
+        std::vector<TaskNotice> notices;
         while (PGnotify* note = PQnotifies(conn.get())) {
-          (std::string(note->relname) == kTaskChannel ? tasks : jobs) = true;
+          if (std::string(note->relname) == kTaskChannel) {
+            tasks = true;
+            // A task published says nothing (''); an end carries its outcomes.
+            if (note->extra != nullptr && note->extra[0] != '\0')
+              notices.push_back(DecodeTaskNotice(note->extra));
+          } else {
+            jobs = true;
+          }
           PQfreemem(note);
         }
-        if (jobs || tasks) Bump(jobs, tasks);
+        if (jobs || tasks) Bump(jobs, tasks, notices);
       }
       if (PQstatus(conn.get()) != CONNECTION_OK) return;
     }
@@ -294,6 +334,14 @@ class Listener {
   std::mutex mutex_;
   std::condition_variable changed_;
   uint64_t count_[2] = {0, 0};
+  // Outcomes carried by task notifications, for each subscription (a plan waiting for them).
+  struct Inbox {
+    std::string check_key;
+    std::vector<TaskOutcome> outcomes;
+    bool look_up = false;
+  };
+  std::map<uint64_t, Inbox> inboxes_;
+  uint64_t last_subscription_ = 0;
   std::thread thread_;
 };
 
@@ -397,6 +445,15 @@ class PostgresStore final : public Store {
     return listener_->Wait(Listener::kTasks, seen, timeout_ms);
   }
   const std::string& worker_id() const override { return options_.worker_id; }
+  uint64_t SubscribeTaskOutcomes(const std::string& check_key) override {
+    return listener_->Subscribe(check_key);
+  }
+  NotifiedOutcomes TakeTaskOutcomes(uint64_t subscription) override {
+    return listener_->Take(subscription);
+  }
+  void UnsubscribeTaskOutcomes(uint64_t subscription) override {
+    listener_->Unsubscribe(subscription);
+  }
 
   Result<void> PublishTasks(const std::vector<CheckTask>& tasks) override {
     if (tasks.empty()) return {};
@@ -444,14 +501,22 @@ class PostgresStore final : public Store {
           "UPDATE tasks t SET state = 'running', worker = $3, lease_until_ms = $4, "
           "attempts = t.attempts + 1 FROM next "
           "WHERE t.check_key = next.check_key AND t.mask = next.mask "
-          "RETURNING t.check_key, t.mask, t.job_id, t.scene_id, t.request_json, t.attempts",
+          "RETURNING t.check_key, t.mask, t.job_id, t.scene_id, t.request_json, t.attempts, t.seq",
           now, std::max(1, max), options_.worker_id, now + options_.lease_ms);
       if (!r) return tl::unexpected(r.error());
-      std::vector<CheckTask> tasks;
+      // In the order they were published (RETURNING follows the join's).
+      std::vector<std::pair<int64_t, CheckTask>> claimed;
       for (int i = 0; i < r->size(); ++i) {
-        tasks.push_back(CheckTask{r->Text(i, 0), static_cast<uint64_t>(r->Int64(i, 1)),
-                                  r->Text(i, 2), r->Text(i, 3), r->Text(i, 4), r->Int(i, 5)});
+        claimed.emplace_back(r->Int64(i, 6),
+                             CheckTask{r->Text(i, 0), static_cast<uint64_t>(r->Int64(i, 1)),
+                                       r->Text(i, 2), r->Text(i, 3), r->Text(i, 4), r->Int(i, 5)});
       }
+      std::sort(claimed.begin(), claimed.end(), [](const auto& x, const auto& y) {
+        return x.first < y.first;
+      });
+      std::vector<CheckTask> tasks;
+      for (auto& [seq, task] : claimed)
+        tasks.push_back(std::move(task));
       return tasks;
     });
   }
@@ -498,8 +563,10 @@ class PostgresStore final : public Store {
       errors.push_back(o.error);
       check_ms += o.check_ms;
     }
+    // The notifications carry the outcomes: the plans waiting for them need no query.
+    const std::vector<std::string> notices = EncodeTaskNotices(outcomes);
     // One statement for the batch (atomic, one round trip): the tasks' ends, the remembered
-    // verdicts (stable and unstable ones), the worker's totals and one notification.
+    // verdicts (stable and unstable ones), the worker's totals and the notifications.
     return Use([&](Connection& c) -> Result<void> {
       DISMANTLE_PG_TRY(c.Run(
           "WITH o AS (SELECT * FROM unnest($1::text[], $2::bigint[], $3::text[], "
@@ -515,10 +582,10 @@ class PostgresStore final : public Store {
           "tasks_done = workers.tasks_done + excluded.tasks_done, "
           "check_ms = workers.check_ms + excluded.check_ms, "
           "last_seen_ms = excluded.last_seen_ms) "
-          "SELECT pg_notify($11, '')",
+          "SELECT pg_notify($11, p) FROM unnest($12::text[]) AS p",
           TextArray{&keys}, TextArray{&masks}, TextArray{&states}, TextArray{&verdicts},
           TextArray{&statics}, TextArray{&errors}, now, options_.worker_id,
-          static_cast<int64_t>(outcomes.size()), check_ms, kTaskChannel));
+          static_cast<int64_t>(outcomes.size()), check_ms, kTaskChannel, TextArray{&notices}));
       return {};
     });
   }

@@ -361,6 +361,24 @@ class Store {
   virtual Result<TaskCounts> CountTasks() = 0;
   /// As WaitForJobChange, for tasks published or ended by any process.
   virtual bool WaitForTaskChange(uint64_t* seen, int timeout_ms) = 0;
+  /// The outcomes of `check_key`'s tasks as the notifications of their ends carry them, read
+  /// without a query: a subscription collects them from now on, TakeTaskOutcomes hands over
+  /// what arrived since the last take. `look_up` says that some end was told without its
+  /// outcome (a failed check, a reconnect): EndedTasks finds it. Stores without notifications
+  /// (SQLite) collect nothing and always ask for a look-up.
+  struct NotifiedOutcomes {
+    std::vector<TaskOutcome> outcomes;
+    bool look_up = false;
+  };
+  virtual uint64_t SubscribeTaskOutcomes(const std::string& check_key) {
+    (void)check_key;
+    return 0;
+  }
+  virtual NotifiedOutcomes TakeTaskOutcomes(uint64_t subscription) {
+    (void)subscription;
+    return NotifiedOutcomes{{}, true};
+  }
+  virtual void UnsubscribeTaskOutcomes(uint64_t subscription) { (void)subscription; }
   /// This store's worker id (StoreOptions::worker_id, or the one made for it).
   virtual const std::string& worker_id() const = 0;
 

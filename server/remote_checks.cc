@@ -19,7 +19,8 @@ RemoteChecks::RemoteChecks(db::Store& store, std::string job_id, std::string sce
       job_id_(std::move(job_id)),
       scene_id_(std::move(scene_id)),
       request_json_(std::move(request_json)),
-      check_key_(std::move(check_key)) {
+      check_key_(std::move(check_key)),
+      subscription_(store_.SubscribeTaskOutcomes(check_key_)) {
   publisher_ = std::thread([this] {
     Publish();
   });
@@ -37,6 +38,7 @@ RemoteChecks::~RemoteChecks() {
   collect_cv_.notify_all();
   publisher_.join();
   collector_.join();
+  store_.UnsubscribeTaskOutcomes(subscription_);
   if (auto deleted = store_.DeleteTasks(job_id_); !deleted) {
     spdlog::warn("job {}: deleting its check tasks failed: {}", job_id_,
                  deleted.error().ToString());
@@ -123,11 +125,14 @@ void RemoteChecks::Collect() {
       });
       if (stopping_) return;
     }
-    // Outcomes are read as soon as a task ended somewhere (a notification), and every half
-    // second in case a notification was lost (a reconnect). The awaited checks are listed after
-    // the wait, so that an outcome notified meanwhile is not missed.
-    const bool changed = store_.WaitForTaskChange(&seen, 100);
-    if (!changed && Clock::now() - last_poll < std::chrono::milliseconds(500)) continue;
+    // Outcomes arrive with the notifications of their ends (no query). The table is read
+    // when a notification did not carry one (a failed check, a reconnect), and every half
+    // second in case one was lost. The awaited checks are listed after the wait, so that an
+    // outcome told meanwhile is not missed.
+    (void)store_.WaitForTaskChange(&seen, 100);
+    db::Store::NotifiedOutcomes notified = store_.TakeTaskOutcomes(subscription_);
+    if (!notified.outcomes.empty()) Apply(notified.outcomes);
+    if (!notified.look_up && Clock::now() - last_poll < std::chrono::milliseconds(500)) continue;
     last_poll = Clock::now();
     std::vector<uint64_t> waiting;
     {
@@ -141,16 +146,20 @@ void RemoteChecks::Collect() {
       std::this_thread::sleep_for(std::chrono::milliseconds(100));
       continue;
     }
-    std::lock_guard<std::mutex> lock(mu_);
-    for (const db::TaskOutcome& o : *ended) {
-      auto it = pending_.find(o.mask);
-      if (it == pending_.end() || it->second.ended) continue;
-      it->second.ended = true;
-      --awaited_;
-      it->second.outcome = CheckOutcome{o.verdict, o.decided_by_statics};
-      it->second.error = o.error;
-      it->second.cv.notify_one();
-    }
+    Apply(*ended);
+  }
+}
+
+void RemoteChecks::Apply(const std::vector<db::TaskOutcome>& outcomes) {
+  std::lock_guard<std::mutex> lock(mu_);
+  for (const db::TaskOutcome& o : outcomes) {
+    auto it = pending_.find(o.mask);
+    if (it == pending_.end() || it->second.ended) continue;
+    it->second.ended = true;
+    --awaited_;
+    it->second.outcome = CheckOutcome{o.verdict, o.decided_by_statics};
+    it->second.error = o.error;
+    it->second.cv.notify_one();
   }
 }
 

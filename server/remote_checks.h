@@ -62,9 +62,12 @@ class RemoteChecks {
   Result<CheckOutcome> Check(uint64_t mask, const CancelToken& cancel);
   void Publish();  // the publisher thread: new checks as tasks, and again every 2 s
   void Collect();  // the collector thread: outcomes, as soon as a task ends somewhere
+  // Wakes the checks whose outcomes these are.
+  void Apply(const std::vector<db::TaskOutcome>& outcomes);
 
   db::Store& store_;
   const std::string job_id_, scene_id_, request_json_, check_key_;
+  const uint64_t subscription_;  // outcomes carried by notifications (Store::TakeTaskOutcomes)
   SpreadingRunner runner_{kInFlight};
   std::mutex mu_;
   std::condition_variable publish_cv_;  // checks to publish, or stopping

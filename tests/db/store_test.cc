@@ -908,6 +908,104 @@ TEST_F(PostgresStoreTest, JobChangesAreNotified) {
   EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(5));
 }
 
+// The task queue of one plan's checks: publishing twice keeps one task; claims take the oldest
+// first and a task once; an expired lease is claimed again by another worker, before queued
+// tasks; ends are read by the table and carried to subscribers by the notifications; given-back
+// tasks are claimed again; a plan's tasks are deleted at its end.
+TEST_F(PostgresStoreTest, CheckTasksLifecycle) {
+  std::unique_ptr<Store> other = Other();  // another worker
+  ASSERT_TRUE(other);
+  const std::string key(64, 'c');
+  auto task = [&](uint64_t mask) {
+    return CheckTask{key, mask, "job1", "s1", R"({"optimizations":"none"})", 0};
+  };
+  const uint64_t subscription = other->SubscribeTaskOutcomes(key);
+  DB_ASSERT_OK(dut_->PublishTasks({task(1), task(2), task(3)}));
+  DB_ASSERT_OK(dut_->PublishTasks({task(2), task(4)}));  // 2 is there already
+  EXPECT_EQ(Raw("SELECT count(*) FROM tasks"), "4");
+
+  Result<std::vector<CheckTask>> mine = dut_->ClaimTasks(2);
+  DB_ASSERT_OK(mine);
+  ASSERT_EQ(mine->size(), 2u);
+  EXPECT_EQ((*mine)[0].mask, 1u);
+  EXPECT_EQ((*mine)[1].mask, 2u);
+  EXPECT_EQ((*mine)[0].attempts, 1);
+  EXPECT_EQ((*mine)[0].request_json, R"({"optimizations":"none"})");
+
+  // This worker dies holding 1 and 2: after the lease, the other worker claims them first.
+  clock_ += Options().lease_ms + 1;
+  Result<std::vector<CheckTask>> theirs = other->ClaimTasks(3);
+  DB_ASSERT_OK(theirs);
+  ASSERT_EQ(theirs->size(), 3u);
+  EXPECT_EQ((*theirs)[0].mask, 1u);
+  EXPECT_EQ((*theirs)[0].attempts, 2);
+  EXPECT_EQ((*theirs)[1].mask, 2u);
+  EXPECT_EQ((*theirs)[2].mask, 3u);
+
+  TaskOutcome stable{key, 1, Verdict::kStable, true, "", 4};
+  TaskOutcome unstable{key, 2, Verdict::kUnstable, false, "", 5};
+  DB_ASSERT_OK(other->CompleteTasks({stable, unstable}));
+  Result<std::vector<TaskOutcome>> ended = dut_->EndedTasks(key, {1, 2, 3, 4});
+  DB_ASSERT_OK(ended);
+  ASSERT_EQ(ended->size(), 2u);
+  Result<std::vector<StoredVerdict>> kept = dut_->GetVerdicts(key);
+  DB_ASSERT_OK(kept);
+  EXPECT_EQ(kept->size(), 2u);
+
+  // The notification carried both outcomes to the subscriber, with no query.
+  std::vector<TaskOutcome> carried;
+  uint64_t seen = 0;
+  const auto start = std::chrono::steady_clock::now();
+  while (carried.size() < 2 && std::chrono::steady_clock::now() - start < std::chrono::seconds(5)) {
+    other->WaitForTaskChange(&seen, 200);
+    Store::NotifiedOutcomes got = other->TakeTaskOutcomes(subscription);
+    carried.insert(carried.end(), got.outcomes.begin(), got.outcomes.end());
+  }
+  ASSERT_EQ(carried.size(), 2u);
+  EXPECT_EQ(carried[0].mask, 1u);
+  EXPECT_EQ(carried[0].verdict, Verdict::kStable);
+  EXPECT_TRUE(carried[0].decided_by_statics);
+  EXPECT_EQ(carried[1].verdict, Verdict::kUnstable);
+
+  // A failed check is told without its error: the subscriber is asked to look it up.
+  TaskOutcome failed{key, 3, Verdict::kUndecided, false, "the check failed", 1};
+  DB_ASSERT_OK(other->CompleteTasks({failed}));
+  bool look_up = false;
+  while (!look_up && std::chrono::steady_clock::now() - start < std::chrono::seconds(10)) {
+    other->WaitForTaskChange(&seen, 200);
+    look_up = other->TakeTaskOutcomes(subscription).look_up;
+  }
+  EXPECT_TRUE(look_up);
+  ended = dut_->EndedTasks(key, {3});
+  DB_ASSERT_OK(ended);
+  ASSERT_EQ(ended->size(), 1u);
+  EXPECT_EQ((*ended)[0].error, "the check failed");
+  EXPECT_EQ(dut_->GetVerdicts(key)->size(), 2u);  // a failure is not remembered
+
+  // Given back (a worker that stops): claimed again without counting the attempt.
+  Result<std::vector<CheckTask>> last = other->ClaimTasks(5);
+  DB_ASSERT_OK(last);
+  ASSERT_EQ(last->size(), 1u);
+  EXPECT_EQ((*last)[0].mask, 4u);
+  DB_ASSERT_OK(other->ReleaseTasks(*last));
+  last = dut_->ClaimTasks(5);
+  DB_ASSERT_OK(last);
+  ASSERT_EQ(last->size(), 1u);
+  EXPECT_EQ((*last)[0].attempts, 1);
+
+  Result<TaskCounts> counts = dut_->CountTasks();
+  DB_ASSERT_OK(counts);
+  int64_t done = 0;
+  for (const TaskCounts::Row& row : counts->tasks)
+    if (row.state == "done") done += row.count;
+  EXPECT_EQ(done, 2);
+  // The plan ended: its tasks go, except the one a worker still runs.
+  DB_ASSERT_OK(dut_->DeleteTasks("job1"));
+  EXPECT_EQ(Raw("SELECT count(*) FROM tasks"), "1");
+  other->UnsubscribeTaskOutcomes(subscription);
+  EXPECT_TRUE(other->TakeTaskOutcomes(subscription).look_up);  // an unknown subscription
+}
+
 // Ids are 32 lower-case hex characters and do not repeat.
 TEST(NewId, RandomHex) {
   std::set<std::string> ids;
