@@ -410,6 +410,12 @@ class PostgresStore final : public Store {
           "WHERE id = ANY($1) AND state = 'running'",
           list);
       if (!requeued) return tl::unexpected(requeued.error());
+      // A job that ended here (failed or cancelled) is never run again: its check tasks go. A
+      // requeued one keeps them for its next attempt.
+      DISMANTLE_PG_TRY(
+          c.Run("DELETE FROM tasks WHERE state <> 'running' AND job_id IN "
+                "(SELECT id FROM jobs WHERE id = ANY($1) AND state IN ('failed', 'cancelled'))",
+                list));
       for (const std::string& id : ids)
         DISMANTLE_PG_TRY(Notify(c, id));
       report.cancelled = static_cast<int>(cancelled->affected());
@@ -487,22 +493,26 @@ class PostgresStore final : public Store {
     });
   }
 
-  Result<std::vector<CheckTask>> ClaimTasks(int max) override {
+  Result<std::vector<CheckTask>> ClaimTasks(int max, int leave) override {
     const int64_t now = Now();
+    max = std::max(1, max);
+    leave = std::max(0, leave);
     return Use([&](Connection& c) -> Result<std::vector<CheckTask>> {
       auto r = c.Run(
-          // Expired leases first (their workers died), then the oldest queued tasks; the second
-          // part runs only when the first found too few.
+          // Expired leases first (their workers died), then the oldest queued tasks but the last
+          // `leave` ($5; the queue is counted up to max + leave); the second part runs only when
+          // the first found too few.
           "WITH expired AS (SELECT check_key, mask FROM tasks WHERE state = 'running' AND "
           "lease_until_ms < $1 ORDER BY lease_until_ms LIMIT $2 FOR UPDATE SKIP LOCKED), "
           "queued AS (SELECT check_key, mask FROM tasks WHERE state = 'queued' ORDER BY seq "
-          "LIMIT $2 FOR UPDATE SKIP LOCKED), "
+          "LIMIT (SELECT greatest(0, least($2, count(*) - $5)) FROM (SELECT 1 FROM tasks "
+          "WHERE state = 'queued' LIMIT $2 + $5) AS depth) FOR UPDATE SKIP LOCKED), "
           "next AS (SELECT * FROM expired UNION ALL SELECT * FROM queued LIMIT $2) "
           "UPDATE tasks t SET state = 'running', worker = $3, lease_until_ms = $4, "
           "attempts = t.attempts + 1 FROM next "
           "WHERE t.check_key = next.check_key AND t.mask = next.mask "
           "RETURNING t.check_key, t.mask, t.job_id, t.scene_id, t.request_json, t.attempts, t.seq",
-          now, std::max(1, max), options_.worker_id, now + options_.lease_ms);
+          now, max, options_.worker_id, now + options_.lease_ms, leave);
       if (!r) return tl::unexpected(r.error());
       // In the order they were published (RETURNING follows the join's).
       std::vector<std::pair<int64_t, CheckTask>> claimed;

@@ -342,9 +342,11 @@ class Store {
   // SQLite answers kUnimplemented).
   /// Publishes `tasks` (queued); a task whose (check_key, mask) exists is left as it is.
   virtual Result<void> PublishTasks(const std::vector<CheckTask>& tasks) = 0;
-  /// Claims up to `max` tasks, oldest first: queued ones, and running ones whose lease ran out
-  /// (their worker died). They run under this store's worker id until lease_ms from now.
-  virtual Result<std::vector<CheckTask>> ClaimTasks(int max) = 0;
+  /// Claims up to `max` tasks, oldest first: running ones whose lease ran out (their worker
+  /// died), then queued ones, leaving the queue's last `leave` tasks to others (a worker that
+  /// claims ahead of its free threads leaves them to workers with a free thread). They run
+  /// under this store's worker id until lease_ms from now.
+  virtual Result<std::vector<CheckTask>> ClaimTasks(int max, int leave = 0) = 0;
   /// Renews the leases of tasks this store claimed and still runs.
   virtual Result<void> RenewTaskLeases(const std::vector<CheckTask>& tasks) = 0;
   /// Puts claimed tasks back in the queue (a worker that stops), not counting the attempt.

@@ -73,8 +73,8 @@ Result<CheckOutcome> RemoteChecks::Check(uint64_t mask, const CancelToken& cance
       pending_.erase(it);
       return Fail(ErrorCode::kCancelled, "plan cancelled");
     }
-    // Woken by its outcome; every 50 ms it also looks at the cancel token.
-    it->second.cv.wait_for(lock, std::chrono::milliseconds(50));
+    // Woken by its outcome; every 200 ms it also looks at the cancel token.
+    it->second.cv.wait_for(lock, std::chrono::milliseconds(200));
   }
 }
 

@@ -77,18 +77,31 @@ void TaskWorker::ClaimLoop() {
       self->done_cv_.notify_one();
     }
   } done{this};
+  // The last claim ahead of the free threads found only the queue's last tasks: they are left
+  // to a worker with a free thread, and this one claims again when a thread of its own is free
+  // (or in 5 ms: a new level may have been published).
+  bool left = false;
   while (!stopping_) {
     size_t room = 0;
+    bool for_free_thread = false;
     {
       std::unique_lock<std::mutex> lock(mu_);
-      room_cv_.wait_for(lock, std::chrono::milliseconds(100), [&] {
-        return stopping_ || ready_.size() < want;
-      });
+      if (left) {
+        room_cv_.wait_for(lock, std::chrono::milliseconds(5), [&] {
+          return stopping_ || static_cast<size_t>(idle_) > ready_.size();
+        });
+      } else {
+        room_cv_.wait_for(lock, std::chrono::milliseconds(100), [&] {
+          return stopping_ || ready_.size() < want;
+        });
+      }
       if (stopping_) return;
       room = want - std::min(want, ready_.size());
+      for_free_thread = static_cast<size_t>(idle_) > ready_.size();
     }
     if (room == 0) continue;
-    auto claimed = store_.ClaimTasks(static_cast<int>(room));
+    const int leave = for_free_thread ? 0 : std::max(0, options_.leave_for_others);
+    auto claimed = store_.ClaimTasks(static_cast<int>(room), leave);
     if (!claimed) {
       spdlog::warn("claiming check tasks failed: {}", claimed.error().ToString());
       store_.WaitForTaskChange(&seen, 1000);
@@ -102,6 +115,8 @@ void TaskWorker::ClaimLoop() {
       }
       done_cv_.notify_one();  // the outcomes found are written at once
     }
+    left = claimed->empty() && leave > 0;
+    if (left) continue;
     if (claimed->empty()) {
       store_.WaitForTaskChange(&seen, static_cast<int>(options_.idle_wait_s * 1000));
       continue;
@@ -123,9 +138,12 @@ void TaskWorker::CheckLoop() {
     db::CheckTask task;
     {
       std::unique_lock<std::mutex> lock(mu_);
+      ++idle_;
+      if (ready_.empty()) room_cv_.notify_one();  // a free thread: the claimer takes the last tasks
       ready_cv_.wait(lock, [&] {
         return stopping_ || !ready_.empty();
       });
+      --idle_;
       if (stopping_ || ready_.empty()) break;
       task = std::move(ready_.front());
       ready_.pop_front();

@@ -34,6 +34,9 @@ struct TaskWorkerOptions {
   /// together; not when the queue ran dry (a plan waits for the last checks of its level).
   double write_delay_s = 0.015;
   int write_batch = 8;
+  /// A claim ahead of the free threads leaves the queue's last tasks, this many, to workers
+  /// with a free thread (so that a level does not end waiting for tasks claimed ahead).
+  int leave_for_others = 1;
   double lease_renew_s = 10;  ///< how often the leases of claimed tasks are renewed
   int max_attempts = 3;       ///< a task claimed this often (its workers died) fails
   double idle_wait_s = 1.0;   ///< longest wait for a task notification when the queue is empty
@@ -90,6 +93,7 @@ class TaskWorker {
   std::chrono::steady_clock::time_point first_done_at_;  // when done_ last became non-empty
   bool drained_ = true;                    // the last claim found fewer tasks than it asked for
   bool claiming_ = false;                  // the claimer still runs
+  int idle_ = 0;                           // check threads waiting for a task
   int checking_ = 0;                       // check threads still running
   std::map<TaskKey, db::CheckTask> held_;  // claimed, not ended: leases renewed
   std::map<std::pair<std::string, std::string>, std::shared_ptr<const Prepared>> prepared_;

@@ -859,6 +859,29 @@ TEST_F(PostgresStoreTest, LeasesAndReclaim) {
   EXPECT_EQ(dut_->GetJob(mine->id)->state, JobState::kSucceeded);
 }
 
+// A plan whose worker died once too often fails, and the check tasks it published go with it;
+// a requeued plan keeps them.
+TEST_F(PostgresStoreTest, FailedLostJobTakesItsTasks) {
+  AddScene("s1");
+  const std::string key(64, 'e');
+  auto publish = [&](const std::string& job_id, uint64_t mask) {
+    DB_ASSERT_OK(dut_->PublishTasks({CheckTask{key, mask, job_id, "s1", "{}", 0}}));
+  };
+  JobRecord job = StartJob("s1");
+  publish(job.id, 1);
+  clock_ += Options().lease_ms + 1;
+  DB_ASSERT_OK_AND_ASSIGN(first, dut_->RecoverJobs("{}"));
+  EXPECT_EQ(first.requeued, 1);
+  EXPECT_EQ(Raw("SELECT count(*) FROM tasks"), "1");
+  DB_ASSERT_OK_AND_ASSIGN(again, dut_->ClaimNextJob());
+  ASSERT_TRUE(again);
+  publish(job.id, 2);
+  clock_ += Options().lease_ms + 1;  // attempt 2 of max_attempts 2 lost too
+  DB_ASSERT_OK_AND_ASSIGN(second, dut_->RecoverJobs("{}"));
+  EXPECT_EQ(second.failed, 1);
+  EXPECT_EQ(Raw("SELECT count(*) FROM tasks"), "0");
+}
+
 // 4 processes claim 40 jobs at once: every job is claimed exactly once.
 TEST_F(PostgresStoreTest, ConcurrentClaimsTakeEachJobOnce) {
   AddScene("s1");
@@ -1004,6 +1027,26 @@ TEST_F(PostgresStoreTest, CheckTasksLifecycle) {
   EXPECT_EQ(Raw("SELECT count(*) FROM tasks"), "1");
   other->UnsubscribeTaskOutcomes(subscription);
   EXPECT_TRUE(other->TakeTaskOutcomes(subscription).look_up);  // an unknown subscription
+}
+
+// A claim ahead of free threads leaves the queue's last tasks to others; a claim for a free
+// thread takes them.
+TEST_F(PostgresStoreTest, ClaimAheadLeavesTheLastTasks) {
+  const std::string key(64, 'd');
+  std::vector<CheckTask> tasks;
+  for (uint64_t m = 1; m <= 3; ++m)
+    tasks.push_back(CheckTask{key, m, "job1", "s1", "{}", 0});
+  DB_ASSERT_OK(dut_->PublishTasks(tasks));
+  Result<std::vector<CheckTask>> ahead = dut_->ClaimTasks(5, 1);
+  DB_ASSERT_OK(ahead);
+  EXPECT_EQ(ahead->size(), 2u);  // 3 queued, 1 left
+  ahead = dut_->ClaimTasks(5, 1);
+  DB_ASSERT_OK(ahead);
+  EXPECT_TRUE(ahead->empty());
+  Result<std::vector<CheckTask>> free_thread = dut_->ClaimTasks(5, 0);
+  DB_ASSERT_OK(free_thread);
+  ASSERT_EQ(free_thread->size(), 1u);
+  EXPECT_EQ((*free_thread)[0].mask, 3u);
 }
 
 // Ids are 32 lower-case hex characters and do not repeat.
