@@ -14,10 +14,10 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "tests/support/engines.h"
 #include "tests/support/http_client.h"
 #include "tests/support/http_testing.h"
 #include "tests/support/server_process.h"
-#include "tests/support/test_postgres.h"
 
 namespace dismantle {
 namespace {
@@ -34,22 +34,15 @@ using testing::ServerProcess;
 using testing::WaitForJob;
 
 // The session runs on either store: a SQLite file, or a new database on the tests' PostgreSQL.
-class ApiSessionTest : public ::testing::TestWithParam<std::string> {
+class ApiSessionTest : public testing::EngineTest {
  protected:
   void SetUp() override {
-    if (GetParam() == "postgresql") {
-      Result<std::string> url = testing::CreateTestDatabase();
-      ASSERT_TRUE(url) << url.error().ToString();
-      server_.UseDatabase(*url);
-    }
+    ASSERT_NO_FATAL_FAILURE(UseEngine(server_));
     ASSERT_TRUE(server_.Start()) << server_.log();
   }
   ServerProcess server_;
 };
-INSTANTIATE_TEST_SUITE_P(Engines, ApiSessionTest, ::testing::Values("sqlite", "postgresql"),
-                         [](const ::testing::TestParamInfo<std::string>& engine) {
-                           return engine.param;
-                         });
+DISMANTLE_ON_EACH_ENGINE(ApiSessionTest);
 
 // Meshes are content-addressed: the same bytes give the same id, 201 then 200.
 TEST_P(ApiSessionTest, MeshUploadIsContentAddressed) {

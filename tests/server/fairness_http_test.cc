@@ -15,6 +15,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "tests/support/engines.h"
 #include "tests/support/http_client.h"
 #include "tests/support/http_testing.h"
 #include "tests/support/sanitizers.h"
@@ -75,8 +76,17 @@ class AsClient {
   std::string auth_;
 };
 
-TEST(FairnessTest, JobsAreCountedAndClaimedPerClient) {
-  ServerProcess server;
+// On either store: the limits are counted and the fair order is kept by the store's claim (one
+// SQL statement on PostgreSQL, where several servers share them).
+class FairnessTest : public testing::EngineTest {
+ protected:
+  void SetUp() override { UseEngine(server_); }
+  ServerProcess server_;
+};
+DISMANTLE_ON_EACH_ENGINE(FairnessTest);
+
+TEST_P(FairnessTest, JobsAreCountedAndClaimedPerClient) {
+  ServerProcess& server = server_;
   const std::string file = server.dir() + "/tokens";
   ASSERT_TRUE(server.Start({"--auth-token-file", file})) << server.log();
   ASSERT_EQ(server.Stop(), 0);
@@ -109,7 +119,9 @@ TEST(FairnessTest, JobsAreCountedAndClaimedPerClient) {
   EXPECT_EQ(bob_job["state"], "succeeded") << bob_job.dump();
   const json third = alice.Wait(mine[2]);
   EXPECT_EQ(third["state"], "succeeded") << third.dump();
-  EXPECT_LT(bob_job["started_at"].get<std::string>(), third["started_at"].get<std::string>())
+  // (Alice's first two plans share their checks on PostgreSQL and may end together: then both
+  // slots free at once and the two start in the same millisecond.)
+  EXPECT_LE(bob_job["started_at"].get<std::string>(), third["started_at"].get<std::string>())
       << "Bob's job waited behind Alice's";
   // Once Alice's jobs ended, her quota is free again.
   for (const std::string& id : mine)
@@ -117,8 +129,8 @@ TEST(FairnessTest, JobsAreCountedAndClaimedPerClient) {
   EXPECT_EQ(alice.Post(plans, R"({"threads": 1})").status, 202);
 }
 
-TEST(FairnessTest, AnIdempotencyKeyBelongsToItsClientAndScene) {
-  ServerProcess server;
+TEST_P(FairnessTest, AnIdempotencyKeyBelongsToItsClientAndScene) {
+  ServerProcess& server = server_;
   const std::string file = server.dir() + "/tokens";
   ASSERT_TRUE(server.Start({"--auth-token-file", file})) << server.log();
   ASSERT_EQ(server.Stop(), 0);
@@ -150,8 +162,8 @@ TEST(FairnessTest, AnIdempotencyKeyBelongsToItsClientAndScene) {
   EXPECT_NE(Body(other_scene)["id"], Body(other_client)["id"]);
 }
 
-TEST(FairnessTest, MeshesCanBeDeletedAndGoWithTheirLastScene) {
-  ServerProcess server;
+TEST_P(FairnessTest, MeshesCanBeDeletedAndGoWithTheirLastScene) {
+  ServerProcess& server = server_;
   ASSERT_TRUE(server.Start()) << server.log();
   HttpClient http(server.port());
   const std::vector<std::string> obj = {"Content-Type: model/obj"};
@@ -184,8 +196,8 @@ TEST(FairnessTest, MeshesCanBeDeletedAndGoWithTheirLastScene) {
   EXPECT_EQ(http.Request("DELETE", "/v1/meshes/" + mesh).status, 404);
 }
 
-TEST(FairnessTest, AMotionJobHasATotalBudget) {
-  ServerProcess server;
+TEST_P(FairnessTest, AMotionJobHasATotalBudget) {
+  ServerProcess& server = server_;
   ASSERT_TRUE(server.Start()) << server.log();
   HttpClient http(server.port(), 30.0);
   const HttpReply scene = http.Post(

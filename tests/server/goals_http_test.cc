@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "tests/support/engines.h"
 #include "tests/support/http_client.h"
 #include "tests/support/http_testing.h"
 #include "tests/support/server_process.h"
@@ -24,9 +25,11 @@ using testing::HttpReply;
 using testing::ServerProcess;
 using testing::WaitForJob;
 
-class GoalsHttpTest : public ::testing::Test {
+// On either store; on PostgreSQL the server's own workers run the goals' checks as tasks.
+class GoalsHttpTest : public testing::EngineTest {
  protected:
   void SetUp() override {
+    ASSERT_NO_FATAL_FAILURE(UseEngine(server_));
     ASSERT_TRUE(server_.Start()) << server_.log();
     http_ = std::make_unique<HttpClient>(server_.port());
     // tower.json: boxes 1, 2, 3 stacked, box 4 alone on the ground beside them.
@@ -45,9 +48,10 @@ class GoalsHttpTest : public ::testing::Test {
   std::unique_ptr<HttpClient> http_;
   std::string scene_, plans_;
 };
+DISMANTLE_ON_EACH_ENGINE(GoalsHttpTest);
 
 // Each goal answers what the tower's physics says, inline, stored and linked; no graph is made.
-TEST_F(GoalsHttpTest, GoalsAnswerInlineAndAreStored) {
+TEST_P(GoalsHttpTest, GoalsAnswerInlineAndAreStored) {
   const json removable = Plan(R"({"goal": "removable"})");
   EXPECT_TRUE(removable["graph"].is_null());
   EXPECT_EQ(removable["request"]["goal"], "removable");
@@ -88,7 +92,7 @@ TEST_F(GoalsHttpTest, GoalsAnswerInlineAndAreStored) {
 
 // With motions, every removal of the sequence (and of free) comes with its motion: the tower's
 // boxes go straight up.
-TEST_F(GoalsHttpTest, SequenceAndFreeWithMotions) {
+TEST_P(GoalsHttpTest, SequenceAndFreeWithMotions) {
   const json sequence = Plan(R"({"goal": "sequence", "motions": true})");
   const json& result = sequence["result"];
   ASSERT_TRUE(result["found"].get<bool>()) << result.dump();
@@ -114,7 +118,7 @@ TEST_F(GoalsHttpTest, SequenceAndFreeWithMotions) {
 
 // A goal keeps the graph's budgets, cancel and event stream. Its checks are made slow (60 s
 // simulated, checked every millisecond: about 3 s each) so that it is still running when asked.
-TEST_F(GoalsHttpTest, CancelBudgetAndEventsEndGoalJobs) {
+TEST_P(GoalsHttpTest, CancelBudgetAndEventsEndGoalJobs) {
   const std::string slow =
       R"("threads": 1, "stability": {"simulated_time": 60, "check_interval": 0.001})";
   const std::string stack = Body(http_->Post("/v1/scenes", Example("experiment3.json")))["id"];
@@ -146,7 +150,7 @@ TEST_F(GoalsHttpTest, CancelBudgetAndEventsEndGoalJobs) {
   EXPECT_TRUE(done["summary"]["truncated"].get<bool>());
 }
 
-TEST_F(GoalsHttpTest, BadGoalRequestsNameTheirFields) {
+TEST_P(GoalsHttpTest, BadGoalRequestsNameTheirFields) {
   struct Case {
     const char* body;
     const char* pointer;

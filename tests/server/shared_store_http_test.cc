@@ -18,6 +18,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "tests/support/engines.h"
 #include "tests/support/http_client.h"
 #include "tests/support/http_testing.h"
 #include "tests/support/sanitizers.h"
@@ -334,15 +335,11 @@ TEST(WorkerTest, RefusesAStoreThatIsNotShared) {
 // Remembered verdicts, on either store: the same plan again simulates nothing (every check is
 // remembered) and gives the same graph; another optimization or goal on the same scene reuses
 // them too, and so does the same scene uploaded again.
-class RememberedVerdictsTest : public ::testing::TestWithParam<std::string> {};
+class RememberedVerdictsTest : public testing::EngineTest {};
 
 TEST_P(RememberedVerdictsTest, APlanAgainSimulatesNothingTwice) {
   ServerProcess server;
-  if (GetParam() == "postgresql") {
-    Result<std::string> url = testing::CreateTestDatabase();
-    ASSERT_TRUE(url) << url.error().ToString();
-    server.UseDatabase(*url);
-  }
+  ASSERT_NO_FATAL_FAILURE(UseEngine(server));
   ASSERT_TRUE(server.Start()) << server.log();
   HttpClient http(server.port());
   std::string scene_id;
@@ -381,10 +378,7 @@ TEST_P(RememberedVerdictsTest, APlanAgainSimulatesNothingTwice) {
   EXPECT_EQ(changed["summary"]["remembered"], 0) << changed.dump();
 }
 
-INSTANTIATE_TEST_SUITE_P(Engines, RememberedVerdictsTest, ::testing::Values("sqlite", "postgresql"),
-                         [](const ::testing::TestParamInfo<std::string>& engine) {
-                           return engine.param;
-                         });
+DISMANTLE_ON_EACH_ENGINE(RememberedVerdictsTest);
 
 }  // namespace
 }  // namespace dismantle

@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "tests/support/bad_scenes.h"
+#include "tests/support/engines.h"
 #include "tests/support/http_client.h"
 #include "tests/support/http_testing.h"
 #include "tests/support/server_process.h"
@@ -43,8 +44,13 @@ bool IsNotAJsonDocument(const std::string& what) {
 }
 
 // Every case of the table is refused with its pointer; a scene stored before is intact after.
-TEST(ValidationHttpTest, EveryBadSceneIsRefusedByPointerAndNothingStoredIsLost) {
+// On either store: a refused scene leaves nothing half-written in either.
+class ValidationHttpTest : public testing::EngineTest {};
+DISMANTLE_ON_EACH_ENGINE(ValidationHttpTest);
+
+TEST_P(ValidationHttpTest, EveryBadSceneIsRefusedByPointerAndNothingStoredIsLost) {
   ServerProcess server;
+  ASSERT_NO_FATAL_FAILURE(UseEngine(server));
   ASSERT_TRUE(server.Start({"--workers", "1"})) << server.log();
   HttpClient http(server.port());
 
