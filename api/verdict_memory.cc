@@ -39,7 +39,10 @@ Result<std::string> CheckKey(const std::string& scene_json, const PlanRequest& r
   return db::Sha256Hex(text);
 }
 
-Result<std::unique_ptr<StoredVerdicts>> StoredVerdicts::Load(db::Store& store, std::string key) {
+Result<std::unique_ptr<StoredVerdicts>> StoredVerdicts::Load(db::Store& store,
+                                                             const std::string& scene_id,
+                                                             std::string key) {
+  if (auto named = store.NameCheckKey(scene_id, key); !named) return tl::unexpected(named.error());
   auto rows = store.GetVerdicts(key);
   if (!rows) return tl::unexpected(rows.error());
   std::unique_ptr<StoredVerdicts> memory(new StoredVerdicts(store, std::move(key)));

@@ -28,8 +28,10 @@ Result<std::string> CheckKey(const std::string& scene_json, const PlanRequest& r
 /// The verdicts of one check key, loaded from the store once and written back in batches.
 class StoredVerdicts final : public CheckMemory {
  public:
-  /// Reads every verdict remembered under `key`. Errors: the store's.
-  static Result<std::unique_ptr<StoredVerdicts>> Load(db::Store& store, std::string key);
+  /// Names `key` for scene `scene_id` (its verdicts stay while a scene names it) and reads
+  /// every verdict remembered under it. Errors: the store's.
+  static Result<std::unique_ptr<StoredVerdicts>> Load(db::Store& store, const std::string& scene_id,
+                                                      std::string key);
   /// Writes what is still pending (a write that fails loses only work: it is checked again).
   ~StoredVerdicts() override;
 

@@ -151,7 +151,20 @@ CREATE INDEX tasks_ready ON tasks (seq) WHERE state = 'queued';
 CREATE INDEX tasks_leased ON tasks (lease_until_ms) WHERE state = 'running';
 )sql";
 
-constexpr std::array<const char*, 3> kMigrations = {kMigration1, kMigration2, kMigration3};
+// Which scenes have the geometry of which check key: verdicts go with the last scene that names
+// their key. The verdicts kept before are a cache nobody names: they go.
+constexpr const char* kMigration4 = R"sql(
+CREATE TABLE scene_checks (
+  scene_id TEXT NOT NULL REFERENCES scenes (id) ON DELETE CASCADE,
+  check_key TEXT NOT NULL,
+  PRIMARY KEY (scene_id, check_key)
+);
+CREATE INDEX scene_checks_by_key ON scene_checks (check_key);
+DELETE FROM verdicts;
+)sql";
+
+constexpr std::array<const char*, 4> kMigrations = {kMigration1, kMigration2, kMigration3,
+                                                    kMigration4};
 
 // Any 64-bit number the project owns: the advisory lock that serialises migrations.
 constexpr const char* kMigrationLock = "SELECT pg_advisory_xact_lock(7420190001)";

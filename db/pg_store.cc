@@ -586,6 +586,7 @@ class PostgresStore final : public Store {
           "AND t.state = 'running' RETURNING 1), "
           "kept AS (INSERT INTO verdicts (check_key, mask, verdict, statics, created_at_ms) "
           "SELECT k, m, v, s, $7 FROM o WHERE st = 'done' AND v <> 2 "
+          "AND EXISTS (SELECT 1 FROM scene_checks WHERE check_key = o.k) "
           "ON CONFLICT (check_key, mask) DO NOTHING), "
           "counted AS (INSERT INTO workers (id, tasks_done, check_ms, last_seen_ms) "
           "VALUES ($8, $9, $10, $7) ON CONFLICT (id) DO UPDATE SET "
@@ -763,7 +764,19 @@ class PostgresStore final : public Store {
       std::vector<std::string> meshes;
       for (int r = 0; r < named->size(); ++r)
         meshes.push_back(named->Text(r, 0));
+      auto checks = c.Run("SELECT check_key FROM scene_checks WHERE scene_id = $1", id);
+      if (!checks) return tl::unexpected(checks.error());
+      std::vector<std::string> keys;
+      for (int r = 0; r < checks->size(); ++r)
+        keys.push_back(checks->Text(r, 0));
       DISMANTLE_PG_TRY(c.Run("DELETE FROM scenes WHERE id = $1", id));
+      // The remembered verdicts of keys no other scene names go too.
+      if (!keys.empty()) {
+        DISMANTLE_PG_TRY(
+            c.Run("DELETE FROM verdicts WHERE check_key = ANY($1) AND NOT EXISTS "
+                  "(SELECT 1 FROM scene_checks s WHERE s.check_key = verdicts.check_key)",
+                  TextArray{&keys}));
+      }
       for (const std::string& mesh : meshes) {
         DISMANTLE_PG_TRY(
             c.Run("DELETE FROM meshes WHERE id = $1 AND NOT EXISTS "
@@ -1081,6 +1094,22 @@ class PostgresStore final : public Store {
         return tl::unexpected(r.error());
       }
       return r->affected() == 1;
+    });
+  }
+
+  Result<void> NameCheckKey(const std::string& scene_id, const std::string& check_key) override {
+    return Use([&](Connection& c) -> Result<void> {
+      auto named = c.Run(
+          "INSERT INTO scene_checks (scene_id, check_key) SELECT id, $2 FROM scenes WHERE id = $1 "
+          "ON CONFLICT DO NOTHING RETURNING 1",
+          scene_id, check_key);
+      if (!named) return tl::unexpected(named.error());
+      if (named->empty()) {
+        auto scene = c.Run("SELECT 1 FROM scenes WHERE id = $1", scene_id);
+        if (!scene) return tl::unexpected(scene.error());
+        if (scene->empty()) return Fail(ErrorCode::kNotFound, "scene " + scene_id + " not found");
+      }
+      return {};
     });
   }
 

@@ -128,8 +128,20 @@ CREATE TABLE verdicts (
 ) STRICT, WITHOUT ROWID;
 )sql";
 
-constexpr std::array<const char*, 4> kMigrations = {kMigration1, kMigration2, kMigration3,
-                                                    kMigration4};
+// Which scenes have the geometry of which check key: verdicts go with the last scene that names
+// their key. The verdicts kept before are a cache nobody names: they go.
+constexpr const char* kMigration5 = R"sql(
+CREATE TABLE scene_checks (
+  scene_id TEXT NOT NULL REFERENCES scenes (id) ON DELETE CASCADE,
+  check_key TEXT NOT NULL,
+  PRIMARY KEY (scene_id, check_key)
+) STRICT;
+CREATE INDEX scene_checks_by_key ON scene_checks (check_key);
+DELETE FROM verdicts;
+)sql";
+
+constexpr std::array<const char*, 5> kMigrations = {kMigration1, kMigration2, kMigration3,
+                                                    kMigration4, kMigration5};
 
 Result<int> UserVersion(sqlite3* db) {
   Result<Statement> stmt = Statement::Prepare(db, "PRAGMA user_version");

@@ -319,6 +319,19 @@ class SqliteStore final : public Store {
   }
   const std::string& worker_id() const override { return worker_id_; }
 
+  Result<void> NameCheckKey(const std::string& scene_id, const std::string& check_key) override {
+    return Write(Sync::kNormal, [&](sqlite3* db) -> Result<void> {
+      Result<bool> scene = Exists(db, "SELECT 1 FROM scenes WHERE id = ?", scene_id);
+      if (!scene) return tl::unexpected(scene.error());
+      if (!*scene) return Fail(ErrorCode::kNotFound, "scene " + scene_id + " not found");
+      DISMANTLE_DB_TRY(Change(db,
+                              "INSERT INTO scene_checks (scene_id, check_key) VALUES (?, ?) "
+                              "ON CONFLICT DO NOTHING",
+                              scene_id, check_key));
+      return Result<void>();
+    });
+  }
+
   Result<std::vector<StoredVerdict>> GetVerdicts(const std::string& check_key) override {
     return Read([&](sqlite3* db) -> Result<std::vector<StoredVerdict>> {
       Result<Statement> stmt =
@@ -494,27 +507,40 @@ class SqliteStore final : public Store {
                     "scene " + id + " has " + std::to_string(*live) +
                         " queued or running job(s); cancel them first");
       }
-      std::vector<std::string> meshes;
-      {
-        Result<Statement> named =
-            Query(db, "SELECT mesh_id FROM scene_meshes WHERE scene_id = ?", id);
+      auto names = [&](const char* sql) -> Result<std::vector<std::string>> {
+        Result<Statement> named = Query(db, sql, id);
         if (!named) return tl::unexpected(named.error());
+        std::vector<std::string> out;
         for (;;) {
           Result<bool> row = named->Step();
           if (!row) return tl::unexpected(row.error());
           if (!*row) break;
-          meshes.push_back(named->Text(0));
+          out.push_back(named->Text(0));
         }
-      }
+        return out;
+      };
+      Result<std::vector<std::string>> meshes =
+          names("SELECT mesh_id FROM scene_meshes WHERE scene_id = ?");
+      if (!meshes) return tl::unexpected(meshes.error());
+      Result<std::vector<std::string>> keys =
+          names("SELECT check_key FROM scene_checks WHERE scene_id = ?");
+      if (!keys) return tl::unexpected(keys.error());
       // Demonstrations, jobs, graphs and the scene's mesh names go with it (ON DELETE CASCADE).
       Result<int> deleted = Change(db, "DELETE FROM scenes WHERE id = ?", id);
       if (!deleted) return tl::unexpected(deleted.error());
-      // So do the meshes no other scene names.
-      for (const std::string& mesh : meshes) {
+      // So do the meshes and the remembered verdicts no other scene names.
+      for (const std::string& mesh : *meshes) {
         Result<int> gone = Change(db,
                                   "DELETE FROM meshes WHERE id = ? AND NOT EXISTS "
                                   "(SELECT 1 FROM scene_meshes WHERE mesh_id = ?)",
                                   mesh, mesh);
+        if (!gone) return tl::unexpected(gone.error());
+      }
+      for (const std::string& key : *keys) {
+        Result<int> gone = Change(db,
+                                  "DELETE FROM verdicts WHERE check_key = ? AND NOT EXISTS "
+                                  "(SELECT 1 FROM scene_checks WHERE check_key = ?)",
+                                  key, key);
         if (!gone) return tl::unexpected(gone.error());
       }
       return true;

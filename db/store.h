@@ -331,6 +331,10 @@ class Store {
 
   // Remembered stability checks, by `check_key` (what decides a check: the scene's geometry,
   // the geometry and stability options; api/ makes the key).
+  // They are kept while a scene names their key and go with the last one (DeleteScene).
+  /// Records that scene `scene_id` has the geometry of `check_key` (idempotent); a plan names its
+  /// key before it reads or writes verdicts. Errors: kNotFound without the scene.
+  virtual Result<void> NameCheckKey(const std::string& scene_id, const std::string& check_key) = 0;
   /// Every verdict remembered under `check_key`.
   virtual Result<std::vector<StoredVerdict>> GetVerdicts(const std::string& check_key) = 0;
   /// Remembers `verdicts` under `check_key` (a mask already there keeps its first verdict;
@@ -351,8 +355,8 @@ class Store {
   virtual Result<void> RenewTaskLeases(const std::vector<CheckTask>& tasks) = 0;
   /// Puts claimed tasks back in the queue (a worker that stops), not counting the attempt.
   virtual Result<void> ReleaseTasks(const std::vector<CheckTask>& tasks) = 0;
-  /// Ends claimed tasks with their outcomes (verdicts are also remembered, as PutVerdicts), and
-  /// adds them to this worker's totals.
+  /// Ends claimed tasks with their outcomes (verdicts are also remembered, as PutVerdicts, for
+  /// keys a scene still names), and adds them to this worker's totals.
   virtual Result<void> CompleteTasks(const std::vector<TaskOutcome>& outcomes) = 0;
   /// The outcomes of the ended tasks among `masks` of `check_key`.
   virtual Result<std::vector<TaskOutcome>> EndedTasks(const std::string& check_key,

@@ -316,7 +316,7 @@ void JobRunner::RunJob(const db::JobRecord& job) {
   auto remembered = [&](const PlanRequest& request) -> std::unique_ptr<api::StoredVerdicts> {
     auto key = api::CheckKey(scene_json, request);
     if (!key) return nullptr;
-    auto memory = api::StoredVerdicts::Load(store_, *key);
+    auto memory = api::StoredVerdicts::Load(store_, job.scene_id, *key);
     if (!memory) {
       spdlog::warn("job {}: remembered verdicts unavailable: {}", job.id,
                    memory.error().ToString());

@@ -60,7 +60,9 @@ TEST(StoredVerdictsTest, RememberFlushAndLoadAgain) {
   db::testing::TempDir dir;
   auto store = db::Store::Open(dir.File("d.db"));
   ASSERT_TRUE(store) << store.error().ToString();
-  auto memory = StoredVerdicts::Load(**store, "k");
+  ASSERT_TRUE((*store)->PutScene(db::SceneRecord{"s1", "scene", 1, "{}", 0, {}}));
+  EXPECT_EQ(StoredVerdicts::Load(**store, "nope", "k").error().code, ErrorCode::kNotFound);
+  auto memory = StoredVerdicts::Load(**store, "s1", "k");
   ASSERT_TRUE(memory);
   EXPECT_FALSE((*memory)->Recall(3).has_value());
   (*memory)->Remember(3, CheckOutcome{Verdict::kStable, false});
@@ -73,11 +75,11 @@ TEST(StoredVerdictsTest, RememberFlushAndLoadAgain) {
   EXPECT_EQ((*store)->GetVerdicts("k")->size(), 0u);  // not written yet: batched
   ASSERT_TRUE((*memory)->Flush());
   EXPECT_EQ((*store)->GetVerdicts("k")->size(), 2u);
-  auto again = StoredVerdicts::Load(**store, "k");
+  auto again = StoredVerdicts::Load(**store, "s1", "k");
   ASSERT_TRUE(again);
   EXPECT_EQ((*again)->size(), 2u);
   EXPECT_EQ((*again)->Recall(3)->verdict, Verdict::kStable);
-  auto other = StoredVerdicts::Load(**store, "other");
+  auto other = StoredVerdicts::Load(**store, "s1", "other");
   EXPECT_EQ((*other)->size(), 0u);
 }
 

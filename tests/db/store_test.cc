@@ -131,11 +131,11 @@ using SqliteStoreTest = StoreFixture;
 // Open creates the folder, enables WAL and applies migrations 1 to 3 (scene_geometry,
 // scene_meshes and job owners); reopening keeps the version.
 TEST_F(SqliteStoreTest, OpenAppliesSchemaAndWal) {
-  EXPECT_EQ(dut_->schema_version(), 4);
+  EXPECT_EQ(dut_->schema_version(), 5);
   EXPECT_EQ(RawQuery(path(), "PRAGMA journal_mode"), "wal");
-  EXPECT_EQ(RawQuery(path(), "PRAGMA user_version"), "4");
+  EXPECT_EQ(RawQuery(path(), "PRAGMA user_version"), "5");
   Reopen();
-  EXPECT_EQ(dut_->schema_version(), 4);
+  EXPECT_EQ(dut_->schema_version(), 5);
   DB_ASSERT_OK_AND_ASSIGN(check, dut_->IntegrityCheck());
   EXPECT_EQ(check, "ok");
   DB_ASSERT_OK_AND_ASSIGN(checkpointed, dut_->CheckpointWal());
@@ -143,13 +143,14 @@ TEST_F(SqliteStoreTest, OpenAppliesSchemaAndWal) {
 }
 
 // A database of schema 1 (before scene_geometry) keeps its scenes and gains the table.
-// Turns the database back into schema 2 (no scene_meshes, no jobs.owner), or 1 (no
-// scene_geometry either), as an older binary left it.
+// Turns the database back into schema 2 (no scene_meshes, no jobs.owner, no verdicts or
+// scene_checks), or 1 (no scene_geometry either), as an older binary left it.
 void Downgrade(const std::string& path, int version) {
   sqlite3* db = nullptr;
   ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
   std::string sql =
-      "DROP TABLE verdicts; DROP TABLE scene_meshes; DROP INDEX jobs_by_owner; "
+      "DROP TABLE scene_checks; DROP TABLE verdicts; DROP TABLE scene_meshes; "
+      "DROP INDEX jobs_by_owner; "
       "ALTER TABLE jobs DROP COLUMN owner;";
   if (version == 1) sql += "DROP TABLE scene_geometry;";
   sql += "PRAGMA user_version = " + std::to_string(version);
@@ -165,7 +166,7 @@ TEST_F(SqliteStoreTest, SchemaOneMigratesToTheLatest) {
   dut_.reset();
   Downgrade(path(), 1);
   Reopen();
-  EXPECT_EQ(dut_->schema_version(), 4);
+  EXPECT_EQ(dut_->schema_version(), 5);
   DB_ASSERT_OK(dut_->GetScene("s1"));
   DB_ASSERT_OK_AND_ASSIGN(put, dut_->PutSceneGeometry("s1", "k", StoredGeometry{1, "bytes"}));
   EXPECT_TRUE(put);
@@ -182,7 +183,7 @@ TEST_F(SqliteStoreTest, SchemaTwoLearnsWhichScenesNameWhichMeshes) {
   dut_.reset();
   Downgrade(path(), 2);
   Reopen();
-  EXPECT_EQ(dut_->schema_version(), 4);
+  EXPECT_EQ(dut_->schema_version(), 5);
   EXPECT_EQ(RawQuery(path(), "SELECT count(*) FROM scene_meshes WHERE scene_id = 's1'"), "1");
   EXPECT_EQ(dut_->DeleteMesh(mesh_id).error().code, ErrorCode::kFailedPrecondition);
   DB_ASSERT_OK(dut_->DeleteScene("s1"));
@@ -763,6 +764,25 @@ TEST_P(StoreTest, VerdictsByCheckKey) {
   EXPECT_EQ(dut_->GetVerdicts("k2")->size(), 1u);
 }
 
+// Verdicts stay while a scene names their key and go with the last one; another key's stay.
+TEST_P(StoreTest, VerdictsGoWithTheLastSceneOfTheirKey) {
+  AddScene("s1");
+  AddScene("s2");
+  EXPECT_EQ(dut_->NameCheckKey("none", "k1").error().code, ErrorCode::kNotFound);
+  DB_ASSERT_OK(dut_->NameCheckKey("s1", "k1"));
+  DB_ASSERT_OK(dut_->NameCheckKey("s1", "k1"));  // again: nothing changes
+  DB_ASSERT_OK(dut_->NameCheckKey("s2", "k1"));
+  DB_ASSERT_OK(dut_->NameCheckKey("s2", "k2"));
+  DB_ASSERT_OK(dut_->PutVerdicts("k1", {{3, Verdict::kStable, false}}));
+  DB_ASSERT_OK(dut_->PutVerdicts("k2", {{5, Verdict::kUnstable, false}}));
+  DB_ASSERT_OK(dut_->DeleteScene("s1"));
+  EXPECT_EQ(dut_->GetVerdicts("k1")->size(), 1u);  // s2 still names it
+  DB_ASSERT_OK(dut_->DeleteScene("s2"));
+  EXPECT_EQ(dut_->GetVerdicts("k1")->size(), 0u);
+  EXPECT_EQ(dut_->GetVerdicts("k2")->size(), 0u);
+  EXPECT_EQ(Raw("SELECT count(*) FROM scene_checks"), "0");
+}
+
 // Readiness and the engine's name.
 TEST_P(StoreTest, PingAndEngine) {
   DB_ASSERT_OK(dut_->Ping());
@@ -790,7 +810,7 @@ TEST_F(PostgresStoreTest, SeveralProcessesShareOneDatabase) {
   for (int i = 0; i < 3; ++i)
     others.push_back(Other());
   ASSERT_TRUE(others.back());
-  EXPECT_EQ(dut_->schema_version(), 3);  // tasks and workers; tasks unlogged
+  EXPECT_EQ(dut_->schema_version(), 4);  // tasks and workers; tasks unlogged; scene_checks
   EXPECT_EQ(Raw("SELECT relpersistence FROM pg_class WHERE relname = 'tasks'"), "u");
   EXPECT_EQ(Raw("SELECT count(*) FROM schema_version"), "1");
   DB_ASSERT_OK(dut_->PutScene(MakeScene("s1")));
@@ -943,6 +963,8 @@ TEST_F(PostgresStoreTest, CheckTasksLifecycle) {
     return CheckTask{key, mask, "job1", "s1", R"({"optimizations":"none"})", 0};
   };
   const uint64_t subscription = other->SubscribeTaskOutcomes(key);
+  AddScene("s1");
+  DB_ASSERT_OK(dut_->NameCheckKey("s1", key));
   DB_ASSERT_OK(dut_->PublishTasks({task(1), task(2), task(3)}));
   DB_ASSERT_OK(dut_->PublishTasks({task(2), task(4)}));  // 2 is there already
   EXPECT_EQ(Raw("SELECT count(*) FROM tasks"), "4");

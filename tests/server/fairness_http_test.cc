@@ -35,8 +35,13 @@ using testing::WaitForJob;
 
 using Clock = std::chrono::steady_clock;
 
-// About 4 s of simulation on one thread: running while the test looks.
-constexpr const char* kSlowPlan = R"({"optimizations": [], "threads": 1})";
+// About 4 s of simulation on one thread: running while the test looks. Plan `i` has stability
+// options of its own, so that no two plans share their checks (remembered verdicts, and tasks on
+// PostgreSQL, would make them end together).
+std::string SlowPlan(int i) {
+  return R"({"optimizations": [], "threads": 1, "stability": {"simulated_time": )" +
+         std::to_string(1.5 - 0.01 * i) + "}}";
+}
 
 // Creates a write token named `name` in `file`; returns its Authorization header.
 std::string CreateToken(ServerProcess& server, const std::string& file, const std::string& name) {
@@ -103,25 +108,23 @@ TEST_P(FairnessTest, JobsAreCountedAndClaimedPerClient) {
   // Alice's quota: three live jobs; the fourth is refused, naming the limit.
   std::vector<std::string> mine;
   for (int i = 0; i < 3; ++i) {
-    const HttpReply r = alice.Post(plans, kSlowPlan);
+    const HttpReply r = alice.Post(plans, SlowPlan(i));
     ASSERT_EQ(r.status, 202) << r.body;
     mine.push_back(Body(r)["id"]);
   }
-  const HttpReply over = alice.Post(plans, kSlowPlan);
+  const HttpReply over = alice.Post(plans, SlowPlan(3));
   EXPECT_EQ(over.status, 429) << over.body;
   EXPECT_NE(over.body.find("per client"), std::string::npos) << over.body;
   // Bob is another client: his plan is accepted, and it runs before Alice's third, older one,
   // as soon as a worker is free (Alice has one running then, Bob none).
-  const HttpReply theirs = bob.Post(plans, kSlowPlan);
+  const HttpReply theirs = bob.Post(plans, SlowPlan(4));
   ASSERT_EQ(theirs.status, 202) << theirs.body;
   const std::string bobs = Body(theirs)["id"];
   const json bob_job = bob.Wait(bobs);
   EXPECT_EQ(bob_job["state"], "succeeded") << bob_job.dump();
   const json third = alice.Wait(mine[2]);
   EXPECT_EQ(third["state"], "succeeded") << third.dump();
-  // (Alice's first two plans share their checks on PostgreSQL and may end together: then both
-  // slots free at once and the two start in the same millisecond.)
-  EXPECT_LE(bob_job["started_at"].get<std::string>(), third["started_at"].get<std::string>())
+  EXPECT_LT(bob_job["started_at"].get<std::string>(), third["started_at"].get<std::string>())
       << "Bob's job waited behind Alice's";
   // Once Alice's jobs ended, her quota is free again.
   for (const std::string& id : mine)
