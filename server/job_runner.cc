@@ -457,8 +457,13 @@ void JobRunner::RunJob(const db::JobRecord& job) {
     // (server/remote_checks.h, server/task_worker.h); the plan waits for them here.
     std::unique_ptr<RemoteChecks> remote;
     if (store_.shared() && options_.spread_checks && memory) {
+      // A graph plan needs every check of a level: they all go out. A goal search checks
+      // batches of `threads` candidates and stops at the first answer: a larger batch would
+      // only simulate configurations it does not need.
+      const int in_flight = request->goal == PlanGoal::kGraph ? RemoteChecks::kInFlight
+                                                              : PlanThreads(request->threads);
       remote = std::make_unique<RemoteChecks>(store_, job.id, job.scene_id, job.request_json,
-                                              memory->key());
+                                              memory->key(), in_flight);
     }
     TaskRunner& plan_runner = remote ? remote->runner() : static_cast<TaskRunner&>(runner);
     CheckServices services;

@@ -14,13 +14,14 @@ constexpr auto kRepublish = std::chrono::seconds(2);
 }  // namespace
 
 RemoteChecks::RemoteChecks(db::Store& store, std::string job_id, std::string scene_id,
-                           std::string request_json, std::string check_key)
+                           std::string request_json, std::string check_key, int in_flight)
     : store_(store),
       job_id_(std::move(job_id)),
       scene_id_(std::move(scene_id)),
       request_json_(std::move(request_json)),
       check_key_(std::move(check_key)),
-      subscription_(store_.SubscribeTaskOutcomes(check_key_)) {
+      subscription_(store_.SubscribeTaskOutcomes(check_key_)),
+      runner_(in_flight) {
   publisher_ = std::thread([this] {
     Publish();
   });

@@ -38,9 +38,10 @@ class RemoteChecks {
   static constexpr int kInFlight = 64;
 
   /// The checks of plan `job_id` (request `request_json`) on scene `scene_id`, keyed by
-  /// `check_key` (api::CheckKey). Starts the thread that publishes and collects.
+  /// `check_key` (api::CheckKey), up to `in_flight` at once. Starts the threads that publish
+  /// and collect.
   RemoteChecks(db::Store& store, std::string job_id, std::string scene_id, std::string request_json,
-               std::string check_key);
+               std::string check_key, int in_flight = kInFlight);
   /// Stops that thread and deletes the plan's tasks that nobody runs.
   ~RemoteChecks();
   RemoteChecks(const RemoteChecks&) = delete;
@@ -48,7 +49,7 @@ class RemoteChecks {
 
   /// For CheckServices::remote.
   RemoteCheckFn Fn();
-  /// The runner for the plan: up to kInFlight checks at once, each mostly waiting.
+  /// The runner for the plan: up to `in_flight` checks at once, each mostly waiting.
   TaskRunner& runner() { return runner_; }
 
  private:
@@ -68,7 +69,7 @@ class RemoteChecks {
   db::Store& store_;
   const std::string job_id_, scene_id_, request_json_, check_key_;
   const uint64_t subscription_;  // outcomes carried by notifications (Store::TakeTaskOutcomes)
-  SpreadingRunner runner_{kInFlight};
+  SpreadingRunner runner_;
   std::mutex mu_;
   std::condition_variable publish_cv_;  // checks to publish, or stopping
   std::condition_variable collect_cv_;  // checks awaited, or stopping
