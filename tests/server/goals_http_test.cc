@@ -90,6 +90,29 @@ TEST_P(GoalsHttpTest, GoalsAnswerInlineAndAreStored) {
   EXPECT_EQ(graph["request"]["goal"], "graph");
 }
 
+// A goal checks on workers what it checks in one process: its batches are its threads, not
+// every check a worker could wait for (64 at once simulated 66 configurations where 11 do).
+TEST_P(GoalsHttpTest, AGoalChecksWhatItChecksInOneProcess) {
+  const std::string request = R"({"goal": "sequence", "optimizations": "none", "threads": 1})";
+  auto run = [&](HttpClient& http) {
+    const HttpReply scene = http.Post("/v1/scenes", Example("experiment1.json"));
+    EXPECT_EQ(scene.status, 201) << scene.body;
+    const HttpReply accepted =
+        http.Post("/v1/scenes/" + Body(scene)["id"].get<std::string>() + "/plans", request);
+    EXPECT_EQ(accepted.status, 202) << accepted.body;
+    return WaitForJob(http, Body(accepted)["id"], 120);
+  };
+  const json here = run(*http_);
+  ServerProcess alone;  // one process on SQLite
+  ASSERT_TRUE(alone.Start()) << alone.log();
+  HttpClient local(alone.port());
+  const json there = run(local);
+  ASSERT_EQ(here["state"], "succeeded") << here.dump();
+  ASSERT_EQ(there["state"], "succeeded") << there.dump();
+  EXPECT_EQ(here["result"]["sequence"], there["result"]["sequence"]);
+  EXPECT_EQ(here["summary"]["attempts"], there["summary"]["attempts"]) << here.dump();
+}
+
 // With motions, every removal of the sequence (and of free) comes with its motion: the tower's
 // boxes go straight up.
 TEST_P(GoalsHttpTest, SequenceAndFreeWithMotions) {
