@@ -206,11 +206,13 @@ TEST(StabilityTest, ParallelChecksMatchSerial) {
   }
 }
 
-// A cancelled token stops a long check within a fraction of a second.
+// A cancelled token stops a long check within a fraction of a second. The check must last well
+// beyond the cancel: a five-course wall of 16 bricks over 60 s takes about 0.8 s here (the
+// harmonic stack used before now ends in 35 ms, and raced the cancel at 30 ms).
 TEST(StabilityTest, CancelStopsPromptly) {
   StabilityOptions options;
-  options.simulated_time = 30.0;
-  const Case c = testing::HarmonicStack(0.9);
+  options.simulated_time = 60.0;
+  const Case c = testing::BrickWall(16, testing::WallRemoval::kNone, 5);
   CancelToken cancel;
   std::thread canceller([cancel] {
     std::this_thread::sleep_for(std::chrono::milliseconds(30));
@@ -223,7 +225,7 @@ TEST(StabilityTest, CancelStopsPromptly) {
   canceller.join();
   ASSERT_FALSE(report.has_value());
   EXPECT_EQ(report.error().code, ErrorCode::kCancelled);
-  EXPECT_LT(seconds, 1.0);
+  EXPECT_LT(seconds, 0.5);
 }
 
 // A check over its wall-time budget is undecided, not unstable, and says why; the fallbacks
