@@ -46,6 +46,21 @@ RemoteChecks::~RemoteChecks() {
   }
 }
 
+void RemoteChecks::PublishChildrenOfStable(CheckMemory* memory) {
+  std::lock_guard<std::mutex> lock(mu_);
+  children_ = true;
+  memory_ = memory;
+}
+
+bool RemoteChecks::Add(uint64_t mask) {
+  if (!pending_.try_emplace(mask).second) return false;
+  to_publish_.push_back(mask);
+  ++awaited_;
+  publish_cv_.notify_one();
+  collect_cv_.notify_one();
+  return true;
+}
+
 RemoteCheckFn RemoteChecks::Fn() {
   return [this](uint64_t mask, const CancelToken& cancel) {
     return Check(mask, cancel);
@@ -54,12 +69,7 @@ RemoteCheckFn RemoteChecks::Fn() {
 
 Result<CheckOutcome> RemoteChecks::Check(uint64_t mask, const CancelToken& cancel) {
   std::unique_lock<std::mutex> lock(mu_);
-  if (pending_.try_emplace(mask).second) {
-    to_publish_.push_back(mask);
-    ++awaited_;
-    publish_cv_.notify_one();
-    collect_cv_.notify_one();
-  }
+  Add(mask);  // or published already: by another thread, or as the child of a stable one
   for (;;) {
     auto it = pending_.find(mask);
     if (it->second.ended) {
@@ -152,16 +162,39 @@ void RemoteChecks::Collect() {
 }
 
 void RemoteChecks::Apply(const std::vector<db::TaskOutcome>& outcomes) {
-  std::lock_guard<std::mutex> lock(mu_);
-  for (const db::TaskOutcome& o : outcomes) {
-    auto it = pending_.find(o.mask);
-    if (it == pending_.end() || it->second.ended) continue;
-    it->second.ended = true;
-    --awaited_;
-    it->second.outcome = CheckOutcome{o.verdict, o.decided_by_statics};
-    it->second.error = o.error;
-    it->second.cv.notify_one();
+  std::vector<uint64_t> stable;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    for (const db::TaskOutcome& o : outcomes) {
+      auto it = pending_.find(o.mask);
+      if (it == pending_.end() || it->second.ended) continue;
+      it->second.ended = true;
+      --awaited_;
+      it->second.outcome = CheckOutcome{o.verdict, o.decided_by_statics};
+      it->second.error = o.error;
+      it->second.cv.notify_one();
+      // A single body is a leaf of the graph: it has no children to check.
+      if (children_ && o.error.empty() && o.verdict == Verdict::kStable &&
+          (o.mask & (o.mask - 1)) != 0) {
+        stable.push_back(o.mask);
+      }
+    }
   }
+  if (stable.empty()) return;
+  // Recalled outside mu_ (the memory has its own lock). A child already checked, or asked for
+  // (its slot is pending), is not published again.
+  std::vector<uint64_t> children;
+  for (uint64_t parent : stable) {
+    for (uint64_t rest = parent; rest != 0; rest &= rest - 1) {
+      const uint64_t child = parent & ~(rest & -rest);
+      if (memory_ != nullptr && memory_->Recall(child)) continue;
+      children.push_back(child);
+    }
+  }
+  std::lock_guard<std::mutex> lock(mu_);
+  if (stopping_) return;
+  for (uint64_t child : children)
+    Add(child);
 }
 
 }  // namespace dismantle

@@ -42,6 +42,13 @@ class RemoteChecks {
   /// and collect.
   RemoteChecks(db::Store& store, std::string job_id, std::string scene_id, std::string request_json,
                std::string check_key, int in_flight = kInFlight);
+
+  /// For a graph plan without optimizations A, B and C: the next level checks every child of
+  /// each stable configuration (Algorithm 1), so a child is published as soon as its parent is
+  /// found stable, unless `memory` remembers it. A level's last checks then no longer leave
+  /// the other workers idle: they run checks of the next levels meanwhile. Call before the
+  /// first check.
+  void PublishChildrenOfStable(CheckMemory* memory);
   /// Stops that thread and deletes the plan's tasks that nobody runs.
   ~RemoteChecks();
   RemoteChecks(const RemoteChecks&) = delete;
@@ -63,8 +70,10 @@ class RemoteChecks {
   Result<CheckOutcome> Check(uint64_t mask, const CancelToken& cancel);
   void Publish();  // the publisher thread: new checks as tasks, and again every 2 s
   void Collect();  // the collector thread: outcomes, as soon as a task ends somewhere
-  // Wakes the checks whose outcomes these are.
+  // Wakes the checks whose outcomes these are (and publishes the children of stable ones).
   void Apply(const std::vector<db::TaskOutcome>& outcomes);
+  // Publishes `mask` (mu_ held) unless it is pending already; true if it was new.
+  bool Add(uint64_t mask);
 
   db::Store& store_;
   const std::string job_id_, scene_id_, request_json_, check_key_;
@@ -76,6 +85,8 @@ class RemoteChecks {
   std::map<uint64_t, Slot> pending_;
   size_t awaited_ = 0;  // slots of pending_ without an outcome
   std::vector<uint64_t> to_publish_;
+  bool children_ = false;          // PublishChildrenOfStable
+  CheckMemory* memory_ = nullptr;  // its remembered outcomes are not published
   bool stopping_ = false;
   std::thread publisher_, collector_;
 };

@@ -162,6 +162,34 @@ TEST_F(SharedStoreTest, AKilledWorkersPlanIsClaimedAgain) {
             SingleProcessGraph(Example("experiment3.json"), kSlowPlan));
 }
 
+// A plan without optimizations publishes the children of each stable configuration as soon as
+// it is found (the next level checks them all): two workers check exactly the plan's
+// configurations, none twice and none it does not need, and the graph is the single-process one.
+TEST_F(SharedStoreTest, ChildrenOfStableConfigurationsAreCheckedAheadAndOnlyOnce) {
+  ServerProcess server;
+  StartServer(server, "0");
+  WorkerProcess a, b;
+  StartWorker(a);
+  StartWorker(b);
+  HttpClient http(server.port());
+  const std::string job_id = PostPlan(http, Example("experiment3.json"), kSlowPlan);
+  const json job = WaitForJob(http, job_id, 180 * testing::kSanitizerFactor);
+  ASSERT_EQ(job["state"], "succeeded") << job.dump();
+  const int attempts = job["summary"]["attempts"].get<int>();
+  EXPECT_EQ(job["summary"]["remembered"], 0);
+  // Tasks done by every worker, from /metrics.
+  const std::string metrics = http.Get("/metrics").body;
+  int done = 0;
+  for (size_t at = metrics.find("\ndismantle_worker_tasks_done_total{"); at != std::string::npos;
+       at = metrics.find("\ndismantle_worker_tasks_done_total{", at + 1)) {
+    const size_t space = metrics.find(' ', metrics.find('}', at));
+    done += std::stoi(metrics.substr(space + 1));
+  }
+  EXPECT_EQ(done, attempts) << metrics;
+  EXPECT_EQ(GraphNodes(http, job["graph"]),
+            SingleProcessGraph(Example("experiment3.json"), kSlowPlan));
+}
+
 // kill -9 of a worker that only runs checks of another worker's plan: the checks it had
 // claimed are claimed again when their lease runs out, and the graph is the undisturbed one.
 TEST_F(SharedStoreTest, AKilledWorkersChecksAreClaimedAgain) {
