@@ -529,20 +529,20 @@ class SqliteStore final : public Store {
       Result<int> deleted = Change(db, "DELETE FROM scenes WHERE id = ?", id);
       if (!deleted) return tl::unexpected(deleted.error());
       // So do the meshes and the remembered verdicts no other scene names.
-      for (const std::string& mesh : *meshes) {
-        Result<int> gone = Change(db,
-                                  "DELETE FROM meshes WHERE id = ? AND NOT EXISTS "
-                                  "(SELECT 1 FROM scene_meshes WHERE mesh_id = ?)",
-                                  mesh, mesh);
-        if (!gone) return tl::unexpected(gone.error());
-      }
-      for (const std::string& key : *keys) {
-        Result<int> gone = Change(db,
-                                  "DELETE FROM verdicts WHERE check_key = ? AND NOT EXISTS "
-                                  "(SELECT 1 FROM scene_checks WHERE check_key = ?)",
-                                  key, key);
-        if (!gone) return tl::unexpected(gone.error());
-      }
+      auto drop_unnamed = [&](const std::vector<std::string>& ids,
+                              const char* sql) -> Result<void> {
+        for (const std::string& name : ids) {
+          Result<int> gone = Change(db, sql, name, name);
+          if (!gone) return tl::unexpected(gone.error());
+        }
+        return {};
+      };
+      DISMANTLE_DB_TRY(drop_unnamed(*meshes,
+                                    "DELETE FROM meshes WHERE id = ? AND NOT EXISTS "
+                                    "(SELECT 1 FROM scene_meshes WHERE mesh_id = ?)"));
+      DISMANTLE_DB_TRY(drop_unnamed(*keys,
+                                    "DELETE FROM verdicts WHERE check_key = ? AND NOT EXISTS "
+                                    "(SELECT 1 FROM scene_checks WHERE check_key = ?)"));
       return true;
     });
   }
