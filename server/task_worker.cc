@@ -108,19 +108,7 @@ void TaskWorker::ClaimLoop() {
       continue;
     }
     const bool drained = claimed->size() < room;
-    if (drained) {
-      {
-        std::lock_guard<std::mutex> lock(mu_);
-        drained_ = true;
-      }
-      done_cv_.notify_one();  // the outcomes found are written at once
-    }
-    left = claimed->empty() && leave > 0;
-    if (left) continue;
-    if (claimed->empty()) {
-      store_.WaitForTaskChange(&seen, static_cast<int>(options_.idle_wait_s * 1000));
-      continue;
-    }
+    const bool none = claimed->empty();
     {
       std::lock_guard<std::mutex> lock(mu_);
       drained_ = drained;
@@ -129,7 +117,12 @@ void TaskWorker::ClaimLoop() {
         ready_.push_back(std::move(t));
       }
     }
-    ready_cv_.notify_all();
+    if (drained) done_cv_.notify_one();  // the outcomes found are written at once
+    if (!none) ready_cv_.notify_all();
+    left = none && leave > 0;
+    if (none && !left) {
+      store_.WaitForTaskChange(&seen, static_cast<int>(options_.idle_wait_s * 1000));
+    }
   }
 }
 
