@@ -44,6 +44,8 @@ using pg::TextOrNull;
 // limits count, then insert).
 constexpr const char* kJobChannel = "dismantle_jobs";
 constexpr const char* kTaskChannel = "dismantle_tasks";
+// A worker with a free check thread found no task (Store::TellHungry).
+constexpr const char* kHungerChannel = "dismantle_hunger";
 constexpr int64_t kEnqueueLock = 7420190002;
 
 constexpr const char* kJobColumns =
@@ -221,7 +223,8 @@ class Pool {
 // them for WaitForJobChange.
 class Listener {
  public:
-  explicit Listener(std::string url) : url_(std::move(url)) {
+  Listener(std::string url, std::string worker_id)
+      : url_(std::move(url)), worker_id_(std::move(worker_id)) {
     thread_ = std::thread([this] {
       Loop();
     });
@@ -231,7 +234,7 @@ class Listener {
     thread_.join();
   }
 
-  enum Channel { kJobs = 0, kTasks = 1 };
+  enum Channel { kJobs = 0, kTasks = 1, kHunger = 2 };
 
   uint64_t Subscribe(const std::string& check_key) {
     std::lock_guard lock(mutex_);
@@ -265,11 +268,12 @@ class Listener {
 
  private:
   void Bump(bool jobs, bool tasks, const std::vector<TaskNotice>& notices = {},
-            bool look_up_all = false) {
+            bool look_up_all = false, bool hunger = false) {
     {
       std::lock_guard lock(mutex_);
       if (jobs) ++count_[kJobs];
       if (tasks) ++count_[kTasks];
+      if (hunger) ++count_[kHunger];
       for (auto& [id, inbox] : inboxes_) {
         inbox.look_up = inbox.look_up || look_up_all;
         for (const TaskNotice& notice : notices) {
@@ -288,7 +292,8 @@ class Listener {
     while (!stopping_) {
       auto conn = Connection::Connect(url_);
       if (conn) {
-        auto listening = conn->ExecScript("LISTEN dismantle_jobs; LISTEN dismantle_tasks");
+        auto listening = conn->ExecScript(
+            "LISTEN dismantle_jobs; LISTEN dismantle_tasks; LISTEN dismantle_hunger");
         if (listening) {
           backoff_ms = 100;
           // Reconnected: whatever changed meanwhile was not told; waiters look again.
@@ -310,10 +315,14 @@ class Listener {
       if (n < 0) continue;
       if (n > 0) {
         if (PQconsumeInput(conn.get()) == 0) return;
-        bool jobs = false, tasks = false;
+        bool jobs = false, tasks = false, hunger = false;
         std::vector<TaskNotice> notices;
         while (PGnotify* note = PQnotifies(conn.get())) {
-          if (std::string(note->relname) == kTaskChannel) {
+          const std::string channel = note->relname;
+          if (channel == kHungerChannel) {
+            // Another worker's hunger (the payload names the worker).
+            hunger = hunger || note->extra == nullptr || worker_id_ != note->extra;
+          } else if (channel == kTaskChannel) {
             tasks = true;
             // A task published says nothing (''); an end carries its outcomes.
             if (note->extra != nullptr && note->extra[0] != '\0')
@@ -323,17 +332,18 @@ class Listener {
           }
           PQfreemem(note);
         }
-        if (jobs || tasks) Bump(jobs, tasks, notices);
+        if (jobs || tasks || hunger) Bump(jobs, tasks, notices, false, hunger);
       }
       if (PQstatus(conn.get()) != CONNECTION_OK) return;
     }
   }
 
   const std::string url_;
+  const std::string worker_id_;
   std::atomic<bool> stopping_{false};
   std::mutex mutex_;
   std::condition_variable changed_;
-  uint64_t count_[2] = {0, 0};
+  uint64_t count_[3] = {0, 0, 0};
   // Outcomes carried by task notifications, for each subscription (a plan waiting for them).
   struct Inbox {
     std::string check_key;
@@ -353,7 +363,7 @@ class PostgresStore final : public Store {
   }
 
   void AddConnection(Connection conn) { pool_.Add(std::move(conn)); }
-  void StartListening() { listener_ = std::make_unique<Listener>(url_); }
+  void StartListening() { listener_ = std::make_unique<Listener>(url_, options_.worker_id); }
 
   int schema_version() const override { return schema_version_; }
   const char* engine() const override { return "postgresql"; }
@@ -451,6 +461,16 @@ class PostgresStore final : public Store {
     return listener_->Wait(Listener::kTasks, seen, timeout_ms);
   }
   const std::string& worker_id() const override { return options_.worker_id; }
+  Result<void> TellHungry() override {
+    return Use([&](Connection& c) -> Result<void> {
+      DISMANTLE_PG_TRY(c.Run("SELECT pg_notify($1, $2)", kHungerChannel, options_.worker_id));
+      return {};
+    });
+  }
+  bool WaitForHunger(uint64_t* seen, int timeout_ms) override {
+    return listener_->Wait(Listener::kHunger, seen, timeout_ms);
+  }
+
   uint64_t SubscribeTaskOutcomes(const std::string& check_key) override {
     return listener_->Subscribe(check_key);
   }
@@ -493,26 +513,28 @@ class PostgresStore final : public Store {
     });
   }
 
-  Result<std::vector<CheckTask>> ClaimTasks(int max, int leave) override {
+  Result<std::vector<CheckTask>> ClaimTasks(int max, int leave, int at_least) override {
     const int64_t now = Now();
     max = std::max(1, max);
     leave = std::max(0, leave);
+    at_least = std::clamp(at_least, 0, max);
     return Use([&](Connection& c) -> Result<std::vector<CheckTask>> {
       auto r = c.Run(
           // Expired leases first (their workers died), then the oldest queued tasks but the last
-          // `leave` ($5; the queue is counted up to max + leave); the second part runs only when
-          // the first found too few.
+          // `leave` ($5; the queue is counted up to max + leave), or at least $6 of them; the
+          // second part runs only when the first found too few.
           "WITH expired AS (SELECT check_key, mask FROM tasks WHERE state = 'running' AND "
           "lease_until_ms < $1 ORDER BY lease_until_ms LIMIT $2 FOR UPDATE SKIP LOCKED), "
           "queued AS (SELECT check_key, mask FROM tasks WHERE state = 'queued' ORDER BY seq "
-          "LIMIT (SELECT greatest(0, least($2, count(*) - $5)) FROM (SELECT 1 FROM tasks "
+          "LIMIT (SELECT greatest(least($6, count(*)), least($2, count(*) - $5)) FROM (SELECT 1 "
+          "FROM tasks "
           "WHERE state = 'queued' LIMIT $2 + $5) AS depth) FOR UPDATE SKIP LOCKED), "
           "next AS (SELECT * FROM expired UNION ALL SELECT * FROM queued LIMIT $2) "
           "UPDATE tasks t SET state = 'running', worker = $3, lease_until_ms = $4, "
           "attempts = t.attempts + 1 FROM next "
           "WHERE t.check_key = next.check_key AND t.mask = next.mask "
           "RETURNING t.check_key, t.mask, t.job_id, t.scene_id, t.request_json, t.attempts, t.seq",
-          now, max, options_.worker_id, now + options_.lease_ms, leave);
+          now, max, options_.worker_id, now + options_.lease_ms, leave, at_least);
       if (!r) return tl::unexpected(r.error());
       // In the order they were published (RETURNING follows the join's).
       std::vector<std::pair<int64_t, CheckTask>> claimed;

@@ -304,7 +304,7 @@ class SqliteStore final : public Store {
 
   // One process: its plans run their checks on its own threads; no task table.
   Result<void> PublishTasks(const std::vector<CheckTask>&) override { return NoTasks(); }
-  Result<std::vector<CheckTask>> ClaimTasks(int, int) override { return NoTasks(); }
+  Result<std::vector<CheckTask>> ClaimTasks(int, int, int) override { return NoTasks(); }
   Result<void> RenewTaskLeases(const std::vector<CheckTask>&) override { return NoTasks(); }
   Result<void> ReleaseTasks(const std::vector<CheckTask>&) override { return NoTasks(); }
   Result<void> CompleteTasks(const std::vector<TaskOutcome>&) override { return NoTasks(); }

@@ -348,9 +348,10 @@ class Store {
   virtual Result<void> PublishTasks(const std::vector<CheckTask>& tasks) = 0;
   /// Claims up to `max` tasks, oldest first: running ones whose lease ran out (their worker
   /// died), then queued ones, leaving the queue's last `leave` tasks to others (a worker that
-  /// claims ahead of its free threads leaves them to workers with a free thread). They run
-  /// under this store's worker id until lease_ms from now.
-  virtual Result<std::vector<CheckTask>> ClaimTasks(int max, int leave = 0) = 0;
+  /// claims ahead of its free threads leaves them to workers with a free thread), but at least
+  /// `at_least` of them when there are (the tasks of its free threads). They run under this
+  /// store's worker id until lease_ms from now.
+  virtual Result<std::vector<CheckTask>> ClaimTasks(int max, int leave = 0, int at_least = 0) = 0;
   /// Renews the leases of tasks this store claimed and still runs.
   virtual Result<void> RenewTaskLeases(const std::vector<CheckTask>& tasks) = 0;
   /// Puts claimed tasks back in the queue (a worker that stops), not counting the attempt.
@@ -367,6 +368,17 @@ class Store {
   virtual Result<TaskCounts> CountTasks() = 0;
   /// As WaitForJobChange, for tasks published or ended by any process.
   virtual bool WaitForTaskChange(uint64_t* seen, int timeout_ms) = 0;
+  /// Tells the other workers that this one has a free check thread and found no task: they
+  /// write the outcomes they hold back at once (a plan waits for them to go on) and give back
+  /// the tasks they claimed ahead. Shared stores only.
+  virtual Result<void> TellHungry() { return {}; }
+  /// As WaitForTaskChange, for TellHungry by another worker (another worker id). Stores without
+  /// notifications return false at once.
+  virtual bool WaitForHunger(uint64_t* seen, int timeout_ms) {
+    (void)seen;
+    (void)timeout_ms;
+    return false;
+  }
   /// The outcomes of `check_key`'s tasks as the notifications of their ends carry them, read
   /// without a query: a subscription collects them from now on, TakeTaskOutcomes hands over
   /// what arrived since the last take. `look_up` says that some end was told without its

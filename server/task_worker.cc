@@ -1,6 +1,8 @@
 #include "server/task_worker.h"
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 
 #include <spdlog/spdlog.h>
 
@@ -39,6 +41,11 @@ void TaskWorker::Start() {
   keeper_ = std::thread([this] {
     KeepLeases();
   });
+  if (store_.shared()) {
+    hunger_ = std::thread([this] {
+      WatchHunger();
+    });
+  }
 }
 
 void TaskWorker::Stop() {
@@ -54,6 +61,7 @@ void TaskWorker::Stop() {
   done_cv_.notify_all();
   writer_.join();  // it writes the outcomes found and gives the rest back
   keeper_.join();
+  if (hunger_.joinable()) hunger_.join();
 }
 
 void TaskWorker::Forget(const std::vector<TaskKey>& keys) {
@@ -62,9 +70,19 @@ void TaskWorker::Forget(const std::vector<TaskKey>& keys) {
     held_.erase(k);
 }
 
+size_t TaskWorker::ReadyWanted() const {
+  const size_t threads = static_cast<size_t>(std::max(1, options_.threads));
+  const double most = std::max(1, options_.ready_per_thread);
+  double per_thread = most;
+  if (check_ms_mean_ > 0)
+    per_thread = std::clamp(std::ceil(options_.ready_ms / check_ms_mean_), 1.0, most);
+  return threads * static_cast<size_t>(per_thread);
+}
+
 void TaskWorker::ClaimLoop() {
-  const size_t want =
-      static_cast<size_t>(std::max(1, options_.threads * options_.ready_per_thread));
+  using Clock = std::chrono::steady_clock;
+  const size_t threads = static_cast<size_t>(std::max(1, options_.threads));
+  const int leave = std::max(0, options_.leave_for_others);
   uint64_t seen = 0;
   // The writer's last sweep gives back what is still ready: only after the last claim.
   struct Done {
@@ -78,30 +96,40 @@ void TaskWorker::ClaimLoop() {
     }
   } done{this};
   // The last claim ahead of the free threads found only the queue's last tasks: they are left
-  // to a worker with a free thread, and this one claims again when a thread of its own is free
-  // (or in 5 ms: a new level may have been published).
+  // to a worker with a free thread, and this one claims again when a thread of its own is free,
+  // or after left_wait_ms (a new level may have been published): 5 ms, doubled up to 100 ms
+  // while the queue keeps only those (long checks everywhere).
   bool left = false;
+  int left_wait_ms = 5;
+  bool told_hungry = false;
   while (!stopping_) {
     size_t room = 0;
-    bool for_free_thread = false;
+    size_t free_threads = 0;
     {
       std::unique_lock<std::mutex> lock(mu_);
-      if (left) {
-        room_cv_.wait_for(lock, std::chrono::milliseconds(5), [&] {
-          return stopping_ || static_cast<size_t>(idle_) > ready_.size();
-        });
-      } else {
-        room_cv_.wait_for(lock, std::chrono::milliseconds(100), [&] {
-          return stopping_ || ready_.size() < want;
-        });
-      }
+      // Claims ahead of the free threads take `claim_batch` tasks or more at once (one when no
+      // task is kept ahead), and wait a moment after tasks were given back to a hungry worker.
+      const auto ahead = [&] {
+        const size_t want = ReadyWanted();
+        const size_t batch = std::clamp(static_cast<size_t>(std::max(1, options_.claim_batch)),
+                                        size_t{1}, std::max(size_t{1}, want - threads));
+        return ready_.size() + batch <= want && Clock::now() >= no_ahead_until_;
+      };
+      const auto free_thread = [&] {
+        return static_cast<size_t>(idle_) > ready_.size();
+      };
+      room_cv_.wait_for(lock, std::chrono::milliseconds(left ? left_wait_ms : 100), [&] {
+        return stopping_ || free_thread() || (!left && ahead());
+      });
       if (stopping_) return;
-      room = want - std::min(want, ready_.size());
-      for_free_thread = static_cast<size_t>(idle_) > ready_.size();
+      if (free_thread()) free_threads = static_cast<size_t>(idle_) - ready_.size();
+      if (free_threads > 0 || ahead())
+        room = ReadyWanted() - std::min(ReadyWanted(), ready_.size());
     }
     if (room == 0) continue;
-    const int leave = for_free_thread ? 0 : std::max(0, options_.leave_for_others);
-    auto claimed = store_.ClaimTasks(static_cast<int>(room), leave);
+    // The free threads get their tasks whatever is left in the queue; the rest of the claim
+    // leaves the queue's last `leave` tasks to the other workers.
+    auto claimed = store_.ClaimTasks(static_cast<int>(room), leave, static_cast<int>(free_threads));
     if (!claimed) {
       spdlog::warn("claiming check tasks failed: {}", claimed.error().ToString());
       store_.WaitForTaskChange(&seen, 1000);
@@ -119,7 +147,17 @@ void TaskWorker::ClaimLoop() {
     }
     if (drained) done_cv_.notify_one();  // the outcomes found are written at once
     if (!none) ready_cv_.notify_all();
-    left = none && leave > 0;
+    const bool was_left = left;
+    left = none && free_threads == 0 && leave > 0;
+    left_wait_ms = !left ? 5 : was_left ? std::min(2 * left_wait_ms, 100) : left_wait_ms;
+    // A free thread found no task: the outcomes other workers hold may be what the plans wait
+    // for to publish more, and the tasks they claimed ahead may be the last ones. Told once
+    // until tasks are found again.
+    if (!none) told_hungry = false;
+    if (claimed->size() < free_threads && !told_hungry) {
+      told_hungry = true;
+      (void)store_.TellHungry();
+    }
     if (none && !left) {
       store_.WaitForTaskChange(&seen, static_cast<int>(options_.idle_wait_s * 1000));
     }
@@ -142,11 +180,16 @@ void TaskWorker::CheckLoop() {
       ready_.pop_front();
     }
     room_cv_.notify_one();
+    const auto started = std::chrono::steady_clock::now();
     std::optional<db::TaskOutcome> outcome = Run(task);
+    const double ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - started)
+            .count();
     {
       std::lock_guard<std::mutex> lock(mu_);
       // Stopped before or in the middle: not an outcome, the task goes back.
       if (outcome) {
+        check_ms_mean_ = check_ms_mean_ > 0 ? 0.9 * check_ms_mean_ + 0.1 * ms : std::max(ms, 0.1);
         if (done_.empty()) first_done_at_ = std::chrono::steady_clock::now();
         done_.push_back(std::move(*outcome));
       } else {
@@ -179,9 +222,10 @@ void TaskWorker::WriteLoop() {
           first_done_at_ + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
                                std::chrono::duration<double>(options_.write_delay_s));
       done_cv_.wait_until(lock, write_by, [&] {
-        return drained_ || stopping_ || !give_back_.empty() ||
+        return drained_ || hungry_ || stopping_ || !give_back_.empty() ||
                done_.size() >= static_cast<size_t>(std::max(1, options_.write_batch));
       });
+      if (!done_.empty()) hungry_ = false;
       outcomes.swap(done_);
       back.swap(give_back_);
       // The checks and the claims have ended: what was claimed and never started goes back.
@@ -239,6 +283,42 @@ void TaskWorker::KeepLeases() {
     if (auto renewed = store_.RenewTaskLeases(held); !renewed) {
       spdlog::warn("renewing task leases failed: {}", renewed.error().ToString());
     }
+  }
+}
+
+void TaskWorker::WatchHunger() {
+  const size_t threads = static_cast<size_t>(std::max(1, options_.threads));
+  uint64_t seen = 0;
+  (void)store_.WaitForHunger(&seen, 0);  // from now on
+  while (!stopping_) {
+    if (!store_.WaitForHunger(&seen, 200)) continue;
+    // Another worker has a free thread and no task: the outcomes held here are written now,
+    // and the tasks claimed ahead beyond one per thread go back for it (the newest ones; no
+    // claim ahead for a moment, so that they are not claimed back).
+    std::vector<db::CheckTask> surplus;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      hungry_ = true;
+      while (ready_.size() > threads) {
+        surplus.push_back(std::move(ready_.back()));
+        ready_.pop_back();
+      }
+      if (!surplus.empty()) {
+        no_ahead_until_ = std::chrono::steady_clock::now() + std::chrono::milliseconds(20);
+      }
+    }
+    done_cv_.notify_one();
+    if (surplus.empty()) continue;
+    if (auto released = store_.ReleaseTasks(surplus); !released) {
+      // Their leases run out and they are claimed again.
+      spdlog::warn("giving back {} check tasks failed: {}", surplus.size(),
+                   released.error().ToString());
+      continue;
+    }
+    std::vector<TaskKey> keys;
+    for (const db::CheckTask& t : surplus)
+      keys.emplace_back(t.check_key, t.mask);
+    Forget(keys);
   }
 }
 

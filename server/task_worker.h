@@ -28,15 +28,24 @@
 namespace dismantle {
 
 struct TaskWorkerOptions {
-  int threads = 1;           ///< checks run at once
-  int ready_per_thread = 1;  ///< claimed tasks kept waiting for each check thread
+  int threads = 1;  ///< checks run at once
+  /// Claimed tasks kept waiting for each check thread: enough for about `ready_ms` of checks
+  /// (by the mean check time so far), at least 1 and at most `ready_per_thread`. They hide a
+  /// claim's round trip behind the checks, and a worker that another one tells it is hungry
+  /// (Store::TellHungry) gives back all but one per thread.
+  int ready_per_thread = 4;
+  double ready_ms = 20;
+  /// A claim ahead of the free threads waits until it can take this many tasks: a statement
+  /// costs the database more than the rows it claims.
+  int claim_batch = 2;
   /// Outcomes wait up to this long, or until `write_batch` of them are found, to be written
-  /// together; not when the queue ran dry (a plan waits for the last checks of its level).
-  double write_delay_s = 0.015;
-  int write_batch = 8;
+  /// together; not when the queue ran dry here or a worker told it found no task (a plan waits
+  /// for the last checks of its level). Each statement costs the database ~0.3 ms.
+  double write_delay_s = 0.05;
+  int write_batch = 32;
   /// A claim ahead of the free threads leaves the queue's last tasks, this many, to workers
   /// with a free thread (so that a level does not end waiting for tasks claimed ahead).
-  int leave_for_others = 1;
+  int leave_for_others = 2;
   double lease_renew_s = 10;  ///< how often the leases of claimed tasks are renewed
   int max_attempts = 3;       ///< a task claimed this often (its workers died) fails
   double idle_wait_s = 1.0;   ///< longest wait for a task notification when the queue is empty
@@ -68,6 +77,8 @@ class TaskWorker {
   void CheckLoop();
   void WriteLoop();
   void KeepLeases();
+  void WatchHunger();          // another worker is hungry: the outcomes held are written at once
+  size_t ReadyWanted() const;  // tasks to keep claimed ahead (mu_ held)
   // The outcome of `task`, or nullopt when the worker stopped in the middle (it goes back).
   std::optional<db::TaskOutcome> Run(const db::CheckTask& task);
   Result<std::shared_ptr<const Prepared>> Prepare(const db::CheckTask& task);
@@ -81,7 +92,7 @@ class TaskWorker {
   CancelToken stop_;
   std::atomic<bool> stopping_{false};
   std::vector<std::thread> checkers_;
-  std::thread claimer_, writer_, keeper_;
+  std::thread claimer_, writer_, keeper_, hunger_;
 
   std::mutex mu_;
   std::condition_variable ready_cv_;  // a task is ready, or stopping
@@ -91,9 +102,12 @@ class TaskWorker {
   std::vector<db::TaskOutcome> done_;
   std::vector<db::CheckTask> give_back_;
   std::chrono::steady_clock::time_point first_done_at_;  // when done_ last became non-empty
-  bool drained_ = true;                    // the last claim found fewer tasks than it asked for
-  bool claiming_ = false;                  // the claimer still runs
-  int idle_ = 0;                           // check threads waiting for a task
+  bool drained_ = true;  // the last claim found fewer tasks than it asked for
+  bool hungry_ = false;  // some worker found no task for a free thread
+  std::chrono::steady_clock::time_point no_ahead_until_;  // tasks were given back to the hungry
+  bool claiming_ = false;                                 // the claimer still runs
+  int idle_ = 0;                                          // check threads waiting for a task
+  double check_ms_mean_ = 0;               // of the checks run so far (moving), 0 before any
   int checking_ = 0;                       // check threads still running
   std::map<TaskKey, db::CheckTask> held_;  // claimed, not ended: leases renewed
   std::map<std::pair<std::string, std::string>, std::shared_ptr<const Prepared>> prepared_;

@@ -1071,6 +1071,48 @@ TEST_F(PostgresStoreTest, ClaimAheadLeavesTheLastTasks) {
   EXPECT_EQ((*free_thread)[0].mask, 3u);
 }
 
+// A claim for free threads and ahead of them at once: the free threads get `at_least` tasks
+// whatever is left, the claim ahead only what the queue holds beyond `leave`.
+TEST_F(PostgresStoreTest, FreeThreadsGetTheirTasksBeyondTheLeftOnes) {
+  const std::string key(64, 'e');
+  std::vector<CheckTask> tasks;
+  for (uint64_t m = 1; m <= 6; ++m)
+    tasks.push_back(CheckTask{key, m, "job1", "s1", "{}", 0});
+  DB_ASSERT_OK(dut_->PublishTasks(tasks));
+  Result<std::vector<CheckTask>> claimed = dut_->ClaimTasks(4, 2, 1);
+  DB_ASSERT_OK(claimed);
+  EXPECT_EQ(claimed->size(), 4u);  // 6 queued, 2 left: the ahead part covers the free thread
+  claimed = dut_->ClaimTasks(4, 2, 0);
+  DB_ASSERT_OK(claimed);
+  EXPECT_TRUE(claimed->empty());  // only the 2 left
+  claimed = dut_->ClaimTasks(4, 2, 1);
+  DB_ASSERT_OK(claimed);
+  ASSERT_EQ(claimed->size(), 1u);  // a free thread takes one of them
+  EXPECT_EQ((*claimed)[0].mask, 5u);
+  claimed = dut_->ClaimTasks(4, 2, 3);
+  DB_ASSERT_OK(claimed);
+  ASSERT_EQ(claimed->size(), 1u);  // three free threads, one task
+  EXPECT_EQ((*claimed)[0].mask, 6u);
+}
+
+// A worker that tells it is hungry wakes the other workers' WaitForHunger, not its own.
+TEST_F(PostgresStoreTest, HungerIsToldToTheOtherWorkers) {
+  std::unique_ptr<Store> other = Other();
+  ASSERT_TRUE(other);
+  ASSERT_NE(other->worker_id(), dut_->worker_id());
+  uint64_t jobs = 0;
+  (void)other->WaitForJobChange(&jobs, 2000);  // settle: its listener is connected
+  uint64_t mine = 0, theirs = 0;
+  (void)dut_->WaitForHunger(&mine, 0);
+  (void)other->WaitForHunger(&theirs, 0);
+  DB_ASSERT_OK(other->TellHungry());
+  EXPECT_TRUE(dut_->WaitForHunger(&mine, 5000));
+  EXPECT_FALSE(other->WaitForHunger(&theirs, 300));  // its own
+  DB_ASSERT_OK(dut_->TellHungry());
+  EXPECT_TRUE(other->WaitForHunger(&theirs, 5000));
+  EXPECT_FALSE(dut_->WaitForHunger(&mine, 300));
+}
+
 // Ids are 32 lower-case hex characters and do not repeat.
 TEST(NewId, RandomHex) {
   std::set<std::string> ids;
