@@ -11,7 +11,10 @@
 //   2 workers           2 worker processes
 //   2 workers, again    the same plan once more on a new upload of the scene: every verdict
 //                       is remembered
-// and prints checks per second, the speed-up over 1 worker, the overhead per task: the
+// and, for the machine itself, the same plan as `dismantle plan` (one process, no store) alone
+// and twice at once: two independent processes on this machine's two cores are not twice as
+// fast as one when its host shares them (the ceiling of any 2-worker speed-up here).
+// It prints checks per second, the speed-up over 1 worker, the overhead per task: the
 // check-thread time a task costs beyond the local run's, (T(1 worker) - T(local)) / checks,
 // and the processor time of the plan: in the dismantle processes (server and workers) and in
 // PostgreSQL (its server processes), from /proc, with what a task costs beyond a local check.
@@ -19,6 +22,8 @@
 //   cluster_bench [--scene examples/experiment1.json] [--optimizations none] [--repeat 3]
 // Exit code 0 when every plan succeeded with the same graph; 1 otherwise; 2 for a failed setup.
 
+#include <fcntl.h>
+#include <spawn.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -35,6 +40,7 @@
 #include <vector>
 
 #include <nlohmann/json.hpp>
+#include <sys/wait.h>
 
 #include "tests/support/http_client.h"
 #include "tests/support/server_process.h"
@@ -160,6 +166,35 @@ Run Plan(const std::string& name, int port, const std::string& scene, const std:
   return run;
 }
 
+// Runs `count` `dismantle plan` processes of `scene_path` at once, one check thread each;
+// returns the wall seconds until the last ended, or -1 when one failed.
+double PlanProcesses(int count, const std::string& scene_path, const std::string& optimizations) {
+  const auto start = std::chrono::steady_clock::now();
+  std::vector<pid_t> pids;
+  posix_spawn_file_actions_t quiet;
+  posix_spawn_file_actions_init(&quiet);
+  posix_spawn_file_actions_addopen(&quiet, 1, "/dev/null", O_WRONLY, 0);
+  for (int i = 0; i < count; ++i) {
+    std::vector<std::string> args = {DISMANTLE_BINARY, "plan",      scene_path, "--opt",
+                                     optimizations,    "--threads", "1"};
+    std::vector<char*> argv;
+    for (std::string& a : args)
+      argv.push_back(a.data());
+    argv.push_back(nullptr);
+    pid_t pid = -1;
+    if (posix_spawn(&pid, DISMANTLE_BINARY, &quiet, nullptr, argv.data(), environ) == 0)
+      pids.push_back(pid);
+  }
+  posix_spawn_file_actions_destroy(&quiet);
+  bool ok = static_cast<int>(pids.size()) == count;
+  for (pid_t pid : pids) {
+    int status = 0;
+    ok = ::waitpid(pid, &status, 0) == pid && WIFEXITED(status) && WEXITSTATUS(status) == 0 && ok;
+  }
+  if (!ok) return -1;
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -245,10 +280,13 @@ int main(int argc, char** argv) {
     samples[workers].push_back(Plan(name, server.port(), scene, request, cpu));
     if (again) samples[3].push_back(Plan(name + ", again", server.port(), scene, request, cpu));
   };
+  std::vector<double> alone, pair;  // `dismantle plan` once, and twice at once
   for (int r = 0; r < repeat; ++r) {
     samples[0].push_back(local_plan());
     on_workers(1, false);
     on_workers(2, true);
+    alone.push_back(PlanProcesses(1, scene_path, optimizations));
+    pair.push_back(PlanProcesses(2, scene_path, optimizations));
   }
   std::vector<Run> runs;
   for (std::vector<Run>& row : samples) {
@@ -296,6 +334,22 @@ int main(int argc, char** argv) {
     }
     std::printf("2 workers against 1: %.2fx; remembered against first: %.1fx faster\n",
                 runs[1].seconds / runs[2].seconds, runs[2].seconds / runs[3].seconds);
+  }
+  // The machine's own ceiling, side by side: two processes each doing the whole plan, against
+  // one (the same work per process, so 2 x T(alone) / T(pair) is their speed-up).
+  const auto median = [](std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v.empty() ? -1.0 : v[v.size() / 2];
+  };
+  const double t1 = median(alone), t2 = median(pair);
+  ok = ok && *std::min_element(alone.begin(), alone.end()) > 0 &&
+       *std::min_element(pair.begin(), pair.end()) > 0;
+  if (t1 > 0 && t2 > 0 && runs.size() == 4) {
+    const double ceiling = 2 * t1 / t2;
+    std::printf(
+        "this machine: `dismantle plan` alone %.2f s, two at once %.2f s: two processes do "
+        "%.2fx the work of one (the ceiling here); 2 workers reach %.0f %% of it\n",
+        t1, t2, ceiling, 100.0 * (runs[1].seconds / runs[2].seconds) / ceiling);
   }
   std::printf("graphs agree: %s\n", ok ? "yes" : "NO");
   return ok ? 0 : 1;

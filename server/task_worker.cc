@@ -79,9 +79,15 @@ size_t TaskWorker::ReadyWanted() const {
   return threads * static_cast<size_t>(per_thread);
 }
 
-void TaskWorker::ClaimLoop() {
-  using Clock = std::chrono::steady_clock;
+bool TaskWorker::AheadDue() const {
   const size_t threads = static_cast<size_t>(std::max(1, options_.threads));
+  const size_t want = ReadyWanted();
+  const size_t batch = std::clamp(static_cast<size_t>(std::max(1, options_.claim_batch)), size_t{1},
+                                  std::max(size_t{1}, want - threads));
+  return ready_.size() + batch <= want && std::chrono::steady_clock::now() >= no_ahead_until_;
+}
+
+void TaskWorker::ClaimLoop() {
   const int leave = std::max(0, options_.leave_for_others);
   uint64_t seen = 0;
   // The writer's last sweep gives back what is still ready: only after the last claim.
@@ -107,13 +113,8 @@ void TaskWorker::ClaimLoop() {
     size_t free_threads = 0;
     {
       std::unique_lock<std::mutex> lock(mu_);
-      // Claims ahead of the free threads take `claim_batch` tasks or more at once (one when no
-      // task is kept ahead), and wait a moment after tasks were given back to a hungry worker.
       const auto ahead = [&] {
-        const size_t want = ReadyWanted();
-        const size_t batch = std::clamp(static_cast<size_t>(std::max(1, options_.claim_batch)),
-                                        size_t{1}, std::max(size_t{1}, want - threads));
-        return ready_.size() + batch <= want && Clock::now() >= no_ahead_until_;
+        return AheadDue();
       };
       const auto free_thread = [&] {
         return static_cast<size_t>(idle_) > ready_.size();
@@ -178,13 +179,16 @@ void TaskWorker::CheckLoop() {
       if (stopping_ || ready_.empty()) break;
       task = std::move(ready_.front());
       ready_.pop_front();
+      // Threads woken for nothing take the processor from the checks: the claimer only when it
+      // has a claim to make.
+      if (AheadDue()) room_cv_.notify_one();
     }
-    room_cv_.notify_one();
     const auto started = std::chrono::steady_clock::now();
     std::optional<db::TaskOutcome> outcome = Run(task);
     const double ms =
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - started)
             .count();
+    bool wake_writer = true;
     {
       std::lock_guard<std::mutex> lock(mu_);
       // Stopped before or in the middle: not an outcome, the task goes back.
@@ -192,11 +196,15 @@ void TaskWorker::CheckLoop() {
         check_ms_mean_ = check_ms_mean_ > 0 ? 0.9 * check_ms_mean_ + 0.1 * ms : std::max(ms, 0.1);
         if (done_.empty()) first_done_at_ = std::chrono::steady_clock::now();
         done_.push_back(std::move(*outcome));
+        // The writer waits for its first outcome, then until its batch is full, its delay is
+        // over or it must write at once.
+        wake_writer = done_.size() == 1 || drained_ || hungry_ ||
+                      done_.size() >= static_cast<size_t>(std::max(1, options_.write_batch));
       } else {
         give_back_.push_back(std::move(task));
       }
     }
-    done_cv_.notify_one();
+    if (wake_writer) done_cv_.notify_one();
   }
   std::lock_guard<std::mutex> lock(mu_);
   --checking_;

@@ -79,6 +79,7 @@ class TaskWorker {
   void KeepLeases();
   void WatchHunger();          // another worker is hungry: the outcomes held are written at once
   size_t ReadyWanted() const;  // tasks to keep claimed ahead (mu_ held)
+  bool AheadDue() const;       // a claim ahead of the free threads is due (mu_ held)
   // The outcome of `task`, or nullopt when the worker stopped in the middle (it goes back).
   std::optional<db::TaskOutcome> Run(const db::CheckTask& task);
   Result<std::shared_ptr<const Prepared>> Prepare(const db::CheckTask& task);
