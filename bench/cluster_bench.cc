@@ -288,6 +288,18 @@ int main(int argc, char** argv) {
     alone.push_back(PlanProcesses(1, scene_path, optimizations));
     pair.push_back(PlanProcesses(2, scene_path, optimizations));
   }
+  // Each round's own ratio (its 1-worker and 2-worker plans ran one after the other, so a slow
+  // phase of the host falls on both), and the best of each row against each other.
+  std::vector<double> round_ratios, round_ceilings;
+  double best1 = 1e300, best2 = 1e300;
+  for (size_t r = 0; r < samples[1].size() && r < samples[2].size(); ++r) {
+    if (samples[1][r].seconds > 0 && samples[2][r].seconds > 0)
+      round_ratios.push_back(samples[1][r].seconds / samples[2][r].seconds);
+    if (r < alone.size() && r < pair.size() && alone[r] > 0 && pair[r] > 0)
+      round_ceilings.push_back(2 * alone[r] / pair[r]);
+    if (samples[1][r].seconds > 0) best1 = std::min(best1, samples[1][r].seconds);
+    if (samples[2][r].seconds > 0) best2 = std::min(best2, samples[2][r].seconds);
+  }
   std::vector<Run> runs;
   for (std::vector<Run>& row : samples) {
     if (row.empty()) continue;
@@ -341,6 +353,23 @@ int main(int argc, char** argv) {
     std::sort(v.begin(), v.end());
     return v.empty() ? -1.0 : v[v.size() / 2];
   };
+  const auto range = [](std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    std::string out;
+    for (double x : v)
+      out += (out.empty() ? "" : " ") + std::to_string(x).substr(0, 4);
+    return out;
+  };
+  if (!round_ratios.empty()) {
+    std::printf(
+        "2 workers against 1, round by round: median %.2fx (%s); best plan against best plan: "
+        "%.2fx\n",
+        median(round_ratios), range(round_ratios).c_str(), best1 / best2);
+  }
+  if (!round_ceilings.empty()) {
+    std::printf("two processes against one, round by round: median %.2fx (%s)\n",
+                median(round_ceilings), range(round_ceilings).c_str());
+  }
   const double t1 = median(alone), t2 = median(pair);
   ok = ok && *std::min_element(alone.begin(), alone.end()) > 0 &&
        *std::min_element(pair.begin(), pair.end()) > 0;
