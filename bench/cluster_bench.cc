@@ -33,6 +33,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <memory>
 #include <sstream>
 #include <string>
@@ -92,6 +93,27 @@ std::vector<pid_t> Children(pid_t parent) {
   return out;
 }
 
+// Processor seconds of each thread of process `pid`, by thread id.
+std::map<pid_t, double> ThreadSeconds(pid_t pid) {
+  std::map<pid_t, double> out;
+  std::error_code ec;
+  for (const auto& entry :
+       std::filesystem::directory_iterator("/proc/" + std::to_string(pid) + "/task", ec)) {
+    const pid_t tid = static_cast<pid_t>(std::atol(entry.path().filename().c_str()));
+    std::ifstream in(entry.path() / "stat");
+    std::string stat((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const size_t paren = stat.rfind(')');
+    if (paren == std::string::npos) continue;
+    std::istringstream fields(stat.substr(paren + 2));
+    std::string f;
+    double ticks = 0;
+    for (int i = 3; i <= 15 && fields >> f; ++i)
+      if (i >= 14) ticks += std::atof(f.c_str());
+    out[tid] = ticks / static_cast<double>(::sysconf(_SC_CLK_TCK));
+  }
+  return out;
+}
+
 // Processor time of a set of processes: the dismantle ones and PostgreSQL's (its postmaster
 // and the server processes it forked; the connections are pooled, so they live through a plan).
 struct Cpu {
@@ -102,6 +124,27 @@ struct Cpu {
     for (pid_t p : dismantle)
       s += CpuSeconds(p);
     return s;
+  }
+  // The threads of the workers (every process but the first, the server), for CheckSeconds.
+  std::vector<std::map<pid_t, double>> WorkerThreads() const {
+    std::vector<std::map<pid_t, double>> out;
+    for (size_t i = 1; i < dismantle.size(); ++i)
+      out.push_back(ThreadSeconds(dismantle[i]));
+    return out;
+  }
+  // The processor time of the busiest thread of each worker since `before` (its one check
+  // thread), summed.
+  double CheckSeconds(const std::vector<std::map<pid_t, double>>& before) const {
+    double sum = 0;
+    for (size_t i = 1; i < dismantle.size() && i - 1 < before.size(); ++i) {
+      double most = 0;
+      for (const auto& [tid, s] : ThreadSeconds(dismantle[i])) {
+        auto it = before[i - 1].find(tid);
+        most = std::max(most, s - (it == before[i - 1].end() ? 0.0 : it->second));
+      }
+      sum += most;
+    }
+    return sum;
   }
   double PostgresSeconds() const {
     if (postmaster <= 0) return 0;
@@ -117,7 +160,8 @@ struct Run {
   bool ok = false;
   double cpu_dismantle = 0;  // processor seconds during the plan
   double cpu_postgres = 0;
-  double seconds = 0;  // the plan's wall_seconds
+  double seconds = 0;      // the plan's wall_seconds
+  double check_share = 0;  // the workers' check threads' processor time / (workers x wall)
   int64_t attempts = 0;
   int64_t remembered = 0;
   int64_t stable = 0;
@@ -133,6 +177,7 @@ Run Plan(const std::string& name, int port, const std::string& scene, const std:
   HttpClient http(port, 600);
   const double dismantle_before = cpu.DismantleSeconds();
   const double postgres_before = cpu.PostgresSeconds();
+  const auto threads_before = cpu.WorkerThreads();
   HttpReply created = http.Post("/v1/scenes", scene);
   const std::string scene_id = json::parse(created.body, nullptr, false).value("id", "");
   HttpReply accepted = http.Post("/v1/scenes/" + scene_id + "/plans", request);
@@ -152,6 +197,7 @@ Run Plan(const std::string& name, int port, const std::string& scene, const std:
   }
   run.cpu_dismantle = cpu.DismantleSeconds() - dismantle_before;
   run.cpu_postgres = cpu.PostgresSeconds() - postgres_before;
+  const double check_seconds = cpu.CheckSeconds(threads_before);
   if (job.value("state", "") != "succeeded") {
     std::fprintf(stderr, "%s: %s\n", name.c_str(), job.dump().c_str());
     return run;
@@ -159,6 +205,10 @@ Run Plan(const std::string& name, int port, const std::string& scene, const std:
   const json& s = job["summary"];
   run.ok = true;
   run.seconds = s.value("wall_seconds", 0.0);
+  // Check threads work only in the plan: their time over the plan's wall time.
+  if (cpu.dismantle.size() > 1 && run.seconds > 0) {
+    run.check_share = check_seconds / (static_cast<double>(cpu.dismantle.size() - 1) * run.seconds);
+  }
   run.attempts = s.value("attempts", int64_t{0});
   run.remembered = s.value("remembered", int64_t{0});
   run.stable = s.value("stable_configurations", int64_t{0});
@@ -379,6 +429,12 @@ int main(int argc, char** argv) {
         "this machine: `dismantle plan` alone %.2f s, two at once %.2f s: two processes do "
         "%.2fx the work of one (the ceiling here); 2 workers reach %.0f %% of it\n",
         t1, t2, ceiling, 100.0 * (runs[1].seconds / runs[2].seconds) / ceiling);
+  }
+  if (runs.size() == 4) {
+    std::printf(
+        "check threads busy (their processor time over the plan's wall time, per worker): "
+        "1 worker %.0f %%, 2 workers %.0f %%\n",
+        100 * runs[1].check_share, 100 * runs[2].check_share);
   }
   std::printf("graphs agree: %s\n", ok ? "yes" : "NO");
   return ok ? 0 : 1;
