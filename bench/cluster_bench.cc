@@ -93,23 +93,23 @@ std::vector<pid_t> Children(pid_t parent) {
   return out;
 }
 
-// Processor seconds of each thread of process `pid`, by thread id.
-std::map<pid_t, double> ThreadSeconds(pid_t pid) {
-  std::map<pid_t, double> out;
+// What one thread did, from /proc/PID/task/TID/schedstat: seconds on a processor, and seconds
+// runnable but waiting for one (in the run queue).
+struct ThreadTime {
+  double run = 0;
+  double wait = 0;
+};
+
+// Each thread of process `pid`, by thread id.
+std::map<pid_t, ThreadTime> ThreadTimes(pid_t pid) {
+  std::map<pid_t, ThreadTime> out;
   std::error_code ec;
   for (const auto& entry :
        std::filesystem::directory_iterator("/proc/" + std::to_string(pid) + "/task", ec)) {
     const pid_t tid = static_cast<pid_t>(std::atol(entry.path().filename().c_str()));
-    std::ifstream in(entry.path() / "stat");
-    std::string stat((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    const size_t paren = stat.rfind(')');
-    if (paren == std::string::npos) continue;
-    std::istringstream fields(stat.substr(paren + 2));
-    std::string f;
-    double ticks = 0;
-    for (int i = 3; i <= 15 && fields >> f; ++i)
-      if (i >= 14) ticks += std::atof(f.c_str());
-    out[tid] = ticks / static_cast<double>(::sysconf(_SC_CLK_TCK));
+    std::ifstream in(entry.path() / "schedstat");
+    double run_ns = 0, wait_ns = 0;
+    if (in >> run_ns >> wait_ns) out[tid] = ThreadTime{run_ns / 1e9, wait_ns / 1e9};
   }
   return out;
 }
@@ -125,24 +125,26 @@ struct Cpu {
       s += CpuSeconds(p);
     return s;
   }
-  // The threads of the workers (every process but the first, the server), for CheckSeconds.
-  std::vector<std::map<pid_t, double>> WorkerThreads() const {
-    std::vector<std::map<pid_t, double>> out;
+  // The threads of the workers (every process but the first, the server), for CheckThreads.
+  std::vector<std::map<pid_t, ThreadTime>> WorkerThreads() const {
+    std::vector<std::map<pid_t, ThreadTime>> out;
     for (size_t i = 1; i < dismantle.size(); ++i)
-      out.push_back(ThreadSeconds(dismantle[i]));
+      out.push_back(ThreadTimes(dismantle[i]));
     return out;
   }
-  // The processor time of the busiest thread of each worker since `before` (its one check
-  // thread), summed.
-  double CheckSeconds(const std::vector<std::map<pid_t, double>>& before) const {
-    double sum = 0;
+  // What the busiest thread of each worker (its one check thread) did since `before`, summed
+  // over the workers.
+  ThreadTime CheckThreads(const std::vector<std::map<pid_t, ThreadTime>>& before) const {
+    ThreadTime sum;
     for (size_t i = 1; i < dismantle.size() && i - 1 < before.size(); ++i) {
-      double most = 0;
-      for (const auto& [tid, s] : ThreadSeconds(dismantle[i])) {
+      ThreadTime most;
+      for (const auto& [tid, t] : ThreadTimes(dismantle[i])) {
         auto it = before[i - 1].find(tid);
-        most = std::max(most, s - (it == before[i - 1].end() ? 0.0 : it->second));
+        const ThreadTime was = it == before[i - 1].end() ? ThreadTime{} : it->second;
+        if (t.run - was.run > most.run) most = ThreadTime{t.run - was.run, t.wait - was.wait};
       }
-      sum += most;
+      sum.run += most.run;
+      sum.wait += most.wait;
     }
     return sum;
   }
@@ -162,6 +164,7 @@ struct Run {
   double cpu_postgres = 0;
   double seconds = 0;      // the plan's wall_seconds
   double check_share = 0;  // the workers' check threads' processor time / (workers x wall)
+  double wait_share = 0;   // their time runnable but without a processor / (workers x wall)
   int64_t attempts = 0;
   int64_t remembered = 0;
   int64_t stable = 0;
@@ -197,7 +200,7 @@ Run Plan(const std::string& name, int port, const std::string& scene, const std:
   }
   run.cpu_dismantle = cpu.DismantleSeconds() - dismantle_before;
   run.cpu_postgres = cpu.PostgresSeconds() - postgres_before;
-  const double check_seconds = cpu.CheckSeconds(threads_before);
+  const ThreadTime check = cpu.CheckThreads(threads_before);
   if (job.value("state", "") != "succeeded") {
     std::fprintf(stderr, "%s: %s\n", name.c_str(), job.dump().c_str());
     return run;
@@ -207,7 +210,9 @@ Run Plan(const std::string& name, int port, const std::string& scene, const std:
   run.seconds = s.value("wall_seconds", 0.0);
   // Check threads work only in the plan: their time over the plan's wall time.
   if (cpu.dismantle.size() > 1 && run.seconds > 0) {
-    run.check_share = check_seconds / (static_cast<double>(cpu.dismantle.size() - 1) * run.seconds);
+    const double capacity = static_cast<double>(cpu.dismantle.size() - 1) * run.seconds;
+    run.check_share = check.run / capacity;
+    run.wait_share = check.wait / capacity;
   }
   run.attempts = s.value("attempts", int64_t{0});
   run.remembered = s.value("remembered", int64_t{0});
@@ -432,9 +437,11 @@ int main(int argc, char** argv) {
   }
   if (runs.size() == 4) {
     std::printf(
-        "check threads busy (their processor time over the plan's wall time, per worker): "
-        "1 worker %.0f %%, 2 workers %.0f %%\n",
-        100 * runs[1].check_share, 100 * runs[2].check_share);
+        "check threads (time over the plan's wall time, per worker): 1 worker busy %.0f %%, "
+        "waiting for a processor %.0f %%; 2 workers busy %.0f %%, waiting for a processor "
+        "%.0f %% (the rest: waiting for a task)\n",
+        100 * runs[1].check_share, 100 * runs[1].wait_share, 100 * runs[2].check_share,
+        100 * runs[2].wait_share);
   }
   std::printf("graphs agree: %s\n", ok ? "yes" : "NO");
   return ok ? 0 : 1;
