@@ -46,6 +46,15 @@ constexpr const char* kJobChannel = "dismantle_jobs";
 constexpr const char* kTaskChannel = "dismantle_tasks";
 // A worker with a free check thread found no task (Store::TellHungry).
 constexpr const char* kHungerChannel = "dismantle_hunger";
+
+// The keys and masks of `tasks`, as text arrays (for unnest).
+void KeysAndMasks(const std::vector<CheckTask>& tasks, std::vector<std::string>* keys,
+                  std::vector<std::string>* masks) {
+  for (const CheckTask& t : tasks) {
+    keys->push_back(t.check_key);
+    masks->push_back(std::to_string(static_cast<int64_t>(t.mask)));
+  }
+}
 constexpr int64_t kEnqueueLock = 7420190002;
 
 constexpr const char* kJobColumns =
@@ -556,27 +565,31 @@ class PostgresStore final : public Store {
   Result<void> RenewTaskLeases(const std::vector<CheckTask>& tasks) override {
     if (tasks.empty()) return {};
     const int64_t now = Now();
-    return Tx([&](Connection& c) -> Result<void> {
-      for (const CheckTask& t : tasks) {
-        DISMANTLE_PG_TRY(
-            c.Run("UPDATE tasks SET lease_until_ms = $1 WHERE check_key = $2 AND mask = $3 "
-                  "AND state = 'running' AND worker = $4",
-                  now + options_.lease_ms, t.check_key, t.mask, options_.worker_id));
-      }
+    std::vector<std::string> keys, masks;
+    KeysAndMasks(tasks, &keys, &masks);
+    return Use([&](Connection& c) -> Result<void> {
+      DISMANTLE_PG_TRY(
+          c.Run("UPDATE tasks t SET lease_until_ms = $1 FROM unnest($2::text[], $3::bigint[]) "
+                "AS h (k, m) WHERE t.check_key = h.k AND t.mask = h.m AND t.state = 'running' "
+                "AND t.worker = $4",
+                now + options_.lease_ms, TextArray{&keys}, TextArray{&masks}, options_.worker_id));
       return {};
     });
   }
 
   Result<void> ReleaseTasks(const std::vector<CheckTask>& tasks) override {
     if (tasks.empty()) return {};
-    return Tx([&](Connection& c) -> Result<void> {
-      for (const CheckTask& t : tasks) {
-        DISMANTLE_PG_TRY(c.Run(
-            "UPDATE tasks SET state = 'queued', worker = '', attempts = greatest(attempts - 1, 0) "
-            "WHERE check_key = $1 AND mask = $2 AND state = 'running' AND worker = $3",
-            t.check_key, t.mask, options_.worker_id));
-      }
-      DISMANTLE_PG_TRY(c.Run("SELECT pg_notify($1, '')", kTaskChannel));
+    std::vector<std::string> keys, masks;
+    KeysAndMasks(tasks, &keys, &masks);
+    // One statement: the tasks back in the queue, and a notification for the claimers.
+    return Use([&](Connection& c) -> Result<void> {
+      DISMANTLE_PG_TRY(c.Run(
+          "WITH back AS (UPDATE tasks t SET state = 'queued', worker = '', "
+          "attempts = greatest(t.attempts - 1, 0) FROM unnest($1::text[], $2::bigint[]) "
+          "AS h (k, m) WHERE t.check_key = h.k AND t.mask = h.m AND t.state = 'running' "
+          "AND t.worker = $3 RETURNING 1) "
+          "SELECT pg_notify($4, '') WHERE EXISTS (SELECT 1 FROM back)",
+          TextArray{&keys}, TextArray{&masks}, options_.worker_id, kTaskChannel));
       return {};
     });
   }

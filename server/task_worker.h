@@ -33,11 +33,12 @@ struct TaskWorkerOptions {
   /// (by the mean check time so far), at least 1 and at most `ready_per_thread`. They hide a
   /// claim's round trip behind the checks, and a worker that another one tells it is hungry
   /// (Store::TellHungry) gives back all but one per thread.
-  int ready_per_thread = 4;
-  double ready_ms = 20;
+  int ready_per_thread = 16;
+  double ready_ms = 60;
   /// A claim ahead of the free threads waits until it can take this many tasks: a statement
-  /// costs the database more than the rows it claims.
-  int claim_batch = 2;
+  /// costs the database more than the rows it claims (about 0.6 ms of its processor time on
+  /// this 2-core VM, whatever the rows).
+  int claim_batch = 8;
   /// Outcomes wait up to this long, or until `write_batch` of them are found, to be written
   /// together; not when the queue ran dry here or a worker told it found no task (a plan waits
   /// for the last checks of its level). Each statement costs the database ~0.3 ms.

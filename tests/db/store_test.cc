@@ -1095,6 +1095,31 @@ TEST_F(PostgresStoreTest, FreeThreadsGetTheirTasksBeyondTheLeftOnes) {
   EXPECT_EQ((*claimed)[0].mask, 6u);
 }
 
+// Renewed leases keep a worker's tasks from being claimed as expired; only the renewing
+// worker's own tasks are renewed.
+TEST_F(PostgresStoreTest, RenewedLeasesKeepTheTasks) {
+  std::unique_ptr<Store> other = Other();
+  ASSERT_TRUE(other);
+  const std::string key(64, 'g');
+  std::vector<CheckTask> tasks;
+  for (uint64_t m = 1; m <= 3; ++m)
+    tasks.push_back(CheckTask{key, m, "job1", "s1", "{}", 0});
+  DB_ASSERT_OK(dut_->PublishTasks(tasks));
+  Result<std::vector<CheckTask>> mine = dut_->ClaimTasks(2);
+  DB_ASSERT_OK(mine);
+  ASSERT_EQ(mine->size(), 2u);
+  clock_ += Options().lease_ms / 2;
+  DB_ASSERT_OK(other->RenewTaskLeases(*mine));  // not its tasks: nothing changes
+  DB_ASSERT_OK(dut_->RenewTaskLeases({(*mine)[0]}));
+  clock_ += Options().lease_ms / 2 + 1;  // the first lease is over, the renewed one is not
+  Result<std::vector<CheckTask>> theirs = other->ClaimTasks(5);
+  DB_ASSERT_OK(theirs);
+  ASSERT_EQ(theirs->size(), 2u);
+  EXPECT_EQ((*theirs)[0].mask, 2u);  // expired first
+  EXPECT_EQ((*theirs)[1].mask, 3u);
+  EXPECT_EQ(Raw("SELECT worker FROM tasks WHERE mask = 1"), dut_->worker_id());
+}
+
 // A worker that tells it is hungry wakes the other workers' WaitForHunger, not its own.
 TEST_F(PostgresStoreTest, HungerIsToldToTheOtherWorkers) {
   std::unique_ptr<Store> other = Other();
