@@ -583,13 +583,13 @@ class PostgresStore final : public Store {
     KeysAndMasks(tasks, &keys, &masks);
     // One statement: the tasks back in the queue, and a notification for the claimers.
     return Use([&](Connection& c) -> Result<void> {
-      DISMANTLE_PG_TRY(c.Run(
-          "WITH back AS (UPDATE tasks t SET state = 'queued', worker = '', "
-          "attempts = greatest(t.attempts - 1, 0) FROM unnest($1::text[], $2::bigint[]) "
-          "AS h (k, m) WHERE t.check_key = h.k AND t.mask = h.m AND t.state = 'running' "
-          "AND t.worker = $3 RETURNING 1) "
-          "SELECT pg_notify($4, '') WHERE EXISTS (SELECT 1 FROM back)",
-          TextArray{&keys}, TextArray{&masks}, options_.worker_id, kTaskChannel));
+      DISMANTLE_PG_TRY(
+          c.Run("WITH back AS (UPDATE tasks t SET state = 'queued', worker = '', "
+                "attempts = greatest(t.attempts - 1, 0) FROM unnest($1::text[], $2::bigint[]) "
+                "AS h (k, m) WHERE t.check_key = h.k AND t.mask = h.m AND t.state = 'running' "
+                "AND t.worker = $3 RETURNING 1) "
+                "SELECT pg_notify($4, '') WHERE EXISTS (SELECT 1 FROM back)",
+                TextArray{&keys}, TextArray{&masks}, options_.worker_id, kTaskChannel));
       return {};
     });
   }
