@@ -243,7 +243,8 @@ class Listener {
     thread_.join();
   }
 
-  enum Channel { kJobs = 0, kTasks = 1, kHunger = 2 };
+  // kNewTasks counts the task notifications without outcomes (tasks published or given back).
+  enum Channel { kJobs = 0, kTasks = 1, kHunger = 2, kNewTasks = 3 };
 
   uint64_t Subscribe(const std::string& check_key) {
     std::lock_guard lock(mutex_);
@@ -277,12 +278,13 @@ class Listener {
 
  private:
   void Bump(bool jobs, bool tasks, const std::vector<TaskNotice>& notices = {},
-            bool look_up_all = false, bool hunger = false) {
+            bool look_up_all = false, bool hunger = false, bool new_tasks = false) {
     {
       std::lock_guard lock(mutex_);
       if (jobs) ++count_[kJobs];
       if (tasks) ++count_[kTasks];
       if (hunger) ++count_[kHunger];
+      if (new_tasks) ++count_[kNewTasks];
       for (auto& [id, inbox] : inboxes_) {
         inbox.look_up = inbox.look_up || look_up_all;
         for (const TaskNotice& notice : notices) {
@@ -306,7 +308,7 @@ class Listener {
         if (listening) {
           backoff_ms = 100;
           // Reconnected: whatever changed meanwhile was not told; waiters look again.
-          Bump(true, true, {}, true);
+          Bump(true, true, {}, true, false, true);
           Listen(*conn);
         }
       }
@@ -324,7 +326,7 @@ class Listener {
       if (n < 0) continue;
       if (n > 0) {
         if (PQconsumeInput(conn.get()) == 0) return;
-        bool jobs = false, tasks = false, hunger = false;
+        bool jobs = false, tasks = false, hunger = false, new_tasks = false;
         std::vector<TaskNotice> notices;
         while (PGnotify* note = PQnotifies(conn.get())) {
           const std::string channel = note->relname;
@@ -334,14 +336,17 @@ class Listener {
           } else if (channel == kTaskChannel) {
             tasks = true;
             // A task published says nothing (''); an end carries its outcomes.
-            if (note->extra != nullptr && note->extra[0] != '\0')
+            if (note->extra != nullptr && note->extra[0] != '\0') {
               notices.push_back(DecodeTaskNotice(note->extra));
+            } else {
+              new_tasks = true;
+            }
           } else {
             jobs = true;
           }
           PQfreemem(note);
         }
-        if (jobs || tasks || hunger) Bump(jobs, tasks, notices, false, hunger);
+        if (jobs || tasks || hunger) Bump(jobs, tasks, notices, false, hunger, new_tasks);
       }
       if (PQstatus(conn.get()) != CONNECTION_OK) return;
     }
@@ -352,7 +357,7 @@ class Listener {
   std::atomic<bool> stopping_{false};
   std::mutex mutex_;
   std::condition_variable changed_;
-  uint64_t count_[3] = {0, 0, 0};
+  uint64_t count_[4] = {0, 0, 0, 0};
   // Outcomes carried by task notifications, for each subscription (a plan waiting for them).
   struct Inbox {
     std::string check_key;
@@ -468,6 +473,9 @@ class PostgresStore final : public Store {
   }
   bool WaitForTaskChange(uint64_t* seen, int timeout_ms) override {
     return listener_->Wait(Listener::kTasks, seen, timeout_ms);
+  }
+  bool WaitForNewTasks(uint64_t* seen, int timeout_ms) override {
+    return listener_->Wait(Listener::kNewTasks, seen, timeout_ms);
   }
   const std::string& worker_id() const override { return options_.worker_id; }
   Result<void> TellHungry() override {

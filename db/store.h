@@ -372,6 +372,11 @@ class Store {
   /// write the outcomes they hold back at once (a plan waits for them to go on) and give back
   /// the tasks they claimed ahead. Shared stores only.
   virtual Result<void> TellHungry() { return {}; }
+  /// As WaitForTaskChange, for tasks published or given back only (not ends): what a worker
+  /// that found no task waits for. Defaults to WaitForTaskChange.
+  virtual bool WaitForNewTasks(uint64_t* seen, int timeout_ms) {
+    return WaitForTaskChange(seen, timeout_ms);
+  }
   /// As WaitForTaskChange, for TellHungry by another worker (another worker id). Stores without
   /// notifications return false at once.
   virtual bool WaitForHunger(uint64_t* seen, int timeout_ms) {

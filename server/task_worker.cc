@@ -133,20 +133,20 @@ void TaskWorker::ClaimLoop() {
     auto claimed = store_.ClaimTasks(static_cast<int>(room), leave, static_cast<int>(free_threads));
     if (!claimed) {
       spdlog::warn("claiming check tasks failed: {}", claimed.error().ToString());
-      store_.WaitForTaskChange(&seen, 1000);
+      store_.WaitForNewTasks(&seen, 1000);
       continue;
     }
-    const bool drained = claimed->size() < room;
     const bool none = claimed->empty();
+    bool dry = false;
     {
       std::lock_guard<std::mutex> lock(mu_);
-      drained_ = drained;
       for (db::CheckTask& t : *claimed) {
         held_[TaskKey(t.check_key, t.mask)] = t;
         ready_.push_back(std::move(t));
       }
+      dry = ready_.empty();
     }
-    if (drained) done_cv_.notify_one();  // the outcomes found are written at once
+    if (dry) done_cv_.notify_one();  // nothing to run here: the outcomes found go at once
     if (!none) ready_cv_.notify_all();
     const bool was_left = left;
     left = none && free_threads == 0 && leave > 0;
@@ -160,7 +160,8 @@ void TaskWorker::ClaimLoop() {
       (void)store_.TellHungry();
     }
     if (none && !left) {
-      store_.WaitForTaskChange(&seen, static_cast<int>(options_.idle_wait_s * 1000));
+      // Woken by tasks published or given back, not by other workers' outcomes.
+      store_.WaitForNewTasks(&seen, static_cast<int>(options_.idle_wait_s * 1000));
     }
   }
 }
@@ -198,7 +199,7 @@ void TaskWorker::CheckLoop() {
         done_.push_back(std::move(*outcome));
         // The writer waits for its first outcome, then until its batch is full, its delay is
         // over or it must write at once.
-        wake_writer = done_.size() == 1 || drained_ || hungry_ ||
+        wake_writer = done_.size() == 1 || ready_.empty() || hungry_ ||
                       done_.size() >= static_cast<size_t>(std::max(1, options_.write_batch));
       } else {
         give_back_.push_back(std::move(task));
@@ -230,7 +231,7 @@ void TaskWorker::WriteLoop() {
           first_done_at_ + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
                                std::chrono::duration<double>(options_.write_delay_s));
       done_cv_.wait_until(lock, write_by, [&] {
-        return drained_ || hungry_ || stopping_ || !give_back_.empty() ||
+        return ready_.empty() || hungry_ || stopping_ || !give_back_.empty() ||
                done_.size() >= static_cast<size_t>(std::max(1, options_.write_batch));
       });
       if (!done_.empty()) hungry_ = false;

@@ -40,8 +40,8 @@ struct TaskWorkerOptions {
   /// this 2-core VM, whatever the rows).
   int claim_batch = 8;
   /// Outcomes wait up to this long, or until `write_batch` of them are found, to be written
-  /// together; not when the queue ran dry here or a worker told it found no task (a plan waits
-  /// for the last checks of its level). Each statement costs the database ~0.3 ms.
+  /// together; not when no claimed task is left to run here or a worker told it found no task
+  /// (a plan waits for the last checks of its level).
   double write_delay_s = 0.05;
   int write_batch = 32;
   /// A claim ahead of the free threads leaves the queue's last tasks, this many, to workers
@@ -104,7 +104,6 @@ class TaskWorker {
   std::vector<db::TaskOutcome> done_;
   std::vector<db::CheckTask> give_back_;
   std::chrono::steady_clock::time_point first_done_at_;  // when done_ last became non-empty
-  bool drained_ = true;  // the last claim found fewer tasks than it asked for
   bool hungry_ = false;  // some worker found no task for a free thread
   std::chrono::steady_clock::time_point no_ahead_until_;  // tasks were given back to the hungry
   bool claiming_ = false;                                 // the claimer still runs

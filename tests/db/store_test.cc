@@ -1120,6 +1120,29 @@ TEST_F(PostgresStoreTest, RenewedLeasesKeepTheTasks) {
   EXPECT_EQ(Raw("SELECT worker FROM tasks WHERE mask = 1"), dut_->worker_id());
 }
 
+// A worker that found no task waits for tasks published or given back; other workers' ends
+// (which plans wait for) do not wake it.
+TEST_F(PostgresStoreTest, NewTasksWakeTheClaimersAndEndsDoNot) {
+  std::unique_ptr<Store> other = Other();
+  ASSERT_TRUE(other);
+  const std::string key(64, 'h');
+  uint64_t fresh = 0, changed = 0;
+  other->WaitForNewTasks(&fresh, 200);  // settle: the listener is connected
+  other->WaitForTaskChange(&changed, 0);
+  DB_ASSERT_OK(dut_->PublishTasks({CheckTask{key, 1, "job1", "s1", "{}", 0}}));
+  EXPECT_TRUE(other->WaitForNewTasks(&fresh, 5000));
+  EXPECT_TRUE(other->WaitForTaskChange(&changed, 5000));
+  Result<std::vector<CheckTask>> claimed = dut_->ClaimTasks(1);
+  DB_ASSERT_OK(claimed);
+  ASSERT_EQ(claimed->size(), 1u);
+  DB_ASSERT_OK(dut_->CompleteTasks({TaskOutcome{key, 1, Verdict::kStable, false, "", 1}}));
+  EXPECT_TRUE(other->WaitForTaskChange(&changed, 5000));  // the end is told
+  EXPECT_FALSE(other->WaitForNewTasks(&fresh, 300));      // but brings no task
+  claimed = dut_->ClaimTasks(1);  // nothing left
+  DB_ASSERT_OK(claimed);
+  EXPECT_TRUE(claimed->empty());
+}
+
 // A worker that tells it is hungry wakes the other workers' WaitForHunger, not its own.
 TEST_F(PostgresStoreTest, HungerIsToldToTheOtherWorkers) {
   std::unique_ptr<Store> other = Other();
