@@ -1138,7 +1138,7 @@ TEST_F(PostgresStoreTest, NewTasksWakeTheClaimersAndEndsDoNot) {
   DB_ASSERT_OK(dut_->CompleteTasks({TaskOutcome{key, 1, Verdict::kStable, false, "", 1}}));
   EXPECT_TRUE(other->WaitForTaskChange(&changed, 5000));  // the end is told
   EXPECT_FALSE(other->WaitForNewTasks(&fresh, 300));      // but brings no task
-  claimed = dut_->ClaimTasks(1);  // nothing left
+  claimed = dut_->ClaimTasks(1);                          // nothing left
   DB_ASSERT_OK(claimed);
   EXPECT_TRUE(claimed->empty());
 }
