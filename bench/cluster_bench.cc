@@ -18,6 +18,9 @@
 // check-thread time a task costs beyond the local run's, (T(1 worker) - T(local)) / checks,
 // and the processor time of the plan: in the dismantle processes (server and workers) and in
 // PostgreSQL (its server processes), from /proc, with what a task costs beyond a local check.
+// It also prints the statements PostgreSQL ran for each plan (pg_stat_statements: claims,
+// outcome writes, publications) and how each check thread spent the plan (busy, waiting for a
+// processor, waiting for a task; /proc/PID/task/TID/schedstat).
 // Each row is the median of --repeat plans (3), the rows taken in turn.
 //   cluster_bench [--scene examples/experiment1.json] [--optimizations none] [--repeat 3]
 // Exit code 0 when every plan succeeded with the same graph; 1 otherwise; 2 for a failed setup.
@@ -169,7 +172,22 @@ struct Run {
   int64_t remembered = 0;
   int64_t stable = 0;
   std::string sequences;
+  std::string statements;  // PostgreSQL's statements during the plan, by kind (pg_stat_statements)
 };
+
+// What PostgreSQL ran on the database at `url` since its last pg_stat_statements_reset(): all
+// statements, and the task claims, outcome writes and task publications among them.
+std::string StatementsOf(const std::string& url) {
+  auto counted = dismantle::testing::PostgresQuery(
+      url,
+      "SELECT format('%s (claims %s, outcome writes %s, publications %s)', sum(calls), "
+      "sum(calls) FILTER (WHERE query LIKE 'WITH expired AS%'), "
+      "sum(calls) FILTER (WHERE query LIKE 'WITH o AS%'), "
+      "sum(calls) FILTER (WHERE query LIKE 'WITH added AS%')) FROM pg_stat_statements "
+      "WHERE dbid = (SELECT oid FROM pg_database WHERE datname = current_database()) "
+      "AND query NOT LIKE '%pg_stat_statements%'");
+  return counted ? *counted : "unknown (" + counted.error().ToString() + ")";
+}
 
 // Posts the scene and the plan to `port`, waits for the end and reads its summary and the
 // processor time `cpu` used meanwhile.
@@ -282,6 +300,8 @@ int main(int argc, char** argv) {
   const char* state = ::mkdtemp(dir_template);
   if (state == nullptr) return 2;
   const std::string script = std::string(DISMANTLE_SOURCE_DIR) + "/scripts/pg-test-server.sh";
+  // pg_stat_statements counts the statements of each plan (unless other options are given).
+  ::setenv("DISMANTLE_PG_OPTIONS", "-c shared_preload_libraries=pg_stat_statements", 0);
   if (std::system((script + " start " + state + " >/dev/null").c_str()) != 0) {
     std::fprintf(stderr, "cannot start PostgreSQL (%s)\n", script.c_str());
     return 2;
@@ -314,6 +334,7 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "%s\n", url.error().ToString().c_str());
       return;
     }
+    (void)dismantle::testing::PostgresQuery(*url, "CREATE EXTENSION pg_stat_statements");
     ServerProcess server;
     server.UseDatabase(*url);
     if (!server.Start({"--workers", "0"})) {
@@ -332,8 +353,14 @@ int main(int argc, char** argv) {
     for (const auto& w : procs)
       cpu.dismantle.push_back(w->pid());
     const std::string name = std::to_string(workers) + (workers == 1 ? " worker" : " workers");
-    samples[workers].push_back(Plan(name, server.port(), scene, request, cpu));
-    if (again) samples[3].push_back(Plan(name + ", again", server.port(), scene, request, cpu));
+    const auto counted_plan = [&](const std::string& row) {
+      (void)dismantle::testing::PostgresQuery(*url, "SELECT pg_stat_statements_reset()");
+      Run run = Plan(row, server.port(), scene, request, cpu);
+      run.statements = StatementsOf(*url);
+      return run;
+    };
+    samples[workers].push_back(counted_plan(name));
+    if (again) samples[3].push_back(counted_plan(name + ", again"));
   };
   std::vector<double> alone, pair;  // `dismantle plan` once, and twice at once
   for (int r = 0; r < repeat; ++r) {
@@ -399,6 +426,9 @@ int main(int argc, char** argv) {
               static_cast<double>(runs[0].attempts),
           runs[i].cpu_postgres * 1000.0 / static_cast<double>(runs[0].attempts));
     }
+    for (size_t i = 1; i < 3; ++i)
+      std::printf("statements per plan, %s: %s\n", runs[i].name.c_str(),
+                  runs[i].statements.c_str());
     std::printf("2 workers against 1: %.2fx; remembered against first: %.1fx faster\n",
                 runs[1].seconds / runs[2].seconds, runs[2].seconds / runs[3].seconds);
   }

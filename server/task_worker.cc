@@ -64,10 +64,11 @@ void TaskWorker::Stop() {
   if (hunger_.joinable()) hunger_.join();
 }
 
-void TaskWorker::Forget(const std::vector<TaskKey>& keys) {
+template <class Items>
+void TaskWorker::Forget(const Items& items) {
   std::lock_guard<std::mutex> lock(mu_);
-  for (const TaskKey& k : keys)
-    held_.erase(k);
+  for (const auto& item : items)
+    held_.erase(TaskKey(item.check_key, item.mask));
 }
 
 size_t TaskWorker::ReadyWanted() const {
@@ -124,8 +125,10 @@ void TaskWorker::ClaimLoop() {
       });
       if (stopping_) return;
       if (free_thread()) free_threads = static_cast<size_t>(idle_) - ready_.size();
-      if (free_threads > 0 || ahead())
-        room = ReadyWanted() - std::min(ReadyWanted(), ready_.size());
+      if (free_threads > 0 || ahead()) {
+        const size_t want = ReadyWanted();
+        room = want - std::min(want, ready_.size());
+      }
     }
     if (room == 0) continue;
     // The free threads get their tasks whatever is left in the queue; the rest of the claim
@@ -258,17 +261,11 @@ void TaskWorker::WriteLoop() {
       } else {
         metrics_.AddSimulations(static_cast<int64_t>(outcomes.size()));
       }
-      std::vector<TaskKey> keys;
-      for (const db::TaskOutcome& o : outcomes)
-        keys.emplace_back(o.check_key, o.mask);
-      Forget(keys);
+      Forget(outcomes);
     }
     if (!back.empty()) {
       (void)store_.ReleaseTasks(back);
-      std::vector<TaskKey> keys;
-      for (const db::CheckTask& t : back)
-        keys.emplace_back(t.check_key, t.mask);
-      Forget(keys);
+      Forget(back);
     }
     if (last) return;
   }
@@ -324,10 +321,7 @@ void TaskWorker::WatchHunger() {
                    released.error().ToString());
       continue;
     }
-    std::vector<TaskKey> keys;
-    for (const db::CheckTask& t : surplus)
-      keys.emplace_back(t.check_key, t.mask);
-    Forget(keys);
+    Forget(surplus);
   }
 }
 

@@ -84,8 +84,10 @@ class TaskWorker {
   // The outcome of `task`, or nullopt when the worker stopped in the middle (it goes back).
   std::optional<db::TaskOutcome> Run(const db::CheckTask& task);
   Result<std::shared_ptr<const Prepared>> Prepare(const db::CheckTask& task);
-  // Forgets claimed tasks (ended or given back): their leases are no longer renewed.
-  void Forget(const std::vector<TaskKey>& keys);
+  // Forgets claimed tasks (ended or given back: db::TaskOutcome or db::CheckTask, each names
+  // its check key and mask): their leases are no longer renewed.
+  template <class Items>
+  void Forget(const Items& items);
 
   db::Store& store_;
   api::GeometryCache& geometry_;

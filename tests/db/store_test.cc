@@ -795,6 +795,14 @@ class PostgresStoreTest : public StoreFixture {
  protected:
   void SetUp() override { SetUpOn("postgresql"); }
 
+  // Publishes tasks 1 to `count` of `key` (of plan job1 on scene s1).
+  void PublishMasks(const std::string& key, uint64_t count) {
+    std::vector<CheckTask> tasks;
+    for (uint64_t m = 1; m <= count; ++m)
+      tasks.push_back(CheckTask{key, m, "job1", "s1", "{}", 0});
+    DB_ASSERT_OK(dut_->PublishTasks(tasks));
+  }
+
   // A second process on the same database (its own worker id and leases).
   std::unique_ptr<Store> Other() {
     Result<std::unique_ptr<Store>> store = Store::Open(location_, Options());
@@ -1055,10 +1063,7 @@ TEST_F(PostgresStoreTest, CheckTasksLifecycle) {
 // thread takes them.
 TEST_F(PostgresStoreTest, ClaimAheadLeavesTheLastTasks) {
   const std::string key(64, 'd');
-  std::vector<CheckTask> tasks;
-  for (uint64_t m = 1; m <= 3; ++m)
-    tasks.push_back(CheckTask{key, m, "job1", "s1", "{}", 0});
-  DB_ASSERT_OK(dut_->PublishTasks(tasks));
+  PublishMasks(key, 3);
   Result<std::vector<CheckTask>> ahead = dut_->ClaimTasks(5, 1);
   DB_ASSERT_OK(ahead);
   EXPECT_EQ(ahead->size(), 2u);  // 3 queued, 1 left
@@ -1075,10 +1080,7 @@ TEST_F(PostgresStoreTest, ClaimAheadLeavesTheLastTasks) {
 // whatever is left, the claim ahead only what the queue holds beyond `leave`.
 TEST_F(PostgresStoreTest, FreeThreadsGetTheirTasksBeyondTheLeftOnes) {
   const std::string key(64, 'e');
-  std::vector<CheckTask> tasks;
-  for (uint64_t m = 1; m <= 6; ++m)
-    tasks.push_back(CheckTask{key, m, "job1", "s1", "{}", 0});
-  DB_ASSERT_OK(dut_->PublishTasks(tasks));
+  PublishMasks(key, 6);
   Result<std::vector<CheckTask>> claimed = dut_->ClaimTasks(4, 2, 1);
   DB_ASSERT_OK(claimed);
   EXPECT_EQ(claimed->size(), 4u);  // 6 queued, 2 left: the ahead part covers the free thread
@@ -1101,10 +1103,7 @@ TEST_F(PostgresStoreTest, RenewedLeasesKeepTheTasks) {
   std::unique_ptr<Store> other = Other();
   ASSERT_TRUE(other);
   const std::string key(64, 'g');
-  std::vector<CheckTask> tasks;
-  for (uint64_t m = 1; m <= 3; ++m)
-    tasks.push_back(CheckTask{key, m, "job1", "s1", "{}", 0});
-  DB_ASSERT_OK(dut_->PublishTasks(tasks));
+  PublishMasks(key, 3);
   Result<std::vector<CheckTask>> mine = dut_->ClaimTasks(2);
   DB_ASSERT_OK(mine);
   ASSERT_EQ(mine->size(), 2u);
