@@ -116,10 +116,14 @@ TEST_P(FairnessTest, JobsAreCountedAndClaimedPerClient) {
   EXPECT_EQ(over.status, 429) << over.body;
   EXPECT_NE(over.body.find("per client"), std::string::npos) << over.body;
   // Bob is another client: his plan is accepted, and it runs before Alice's third, older one,
-  // as soon as a worker is free (Alice has one running then, Bob none).
+  // as soon as a worker is free (Alice has one running then, Bob none). Alice cancels her second
+  // plan to free one: plans that end by themselves may end together (on PostgreSQL their checks
+  // share one task queue), and two workers free at once start both in either order.
   const HttpReply theirs = bob.Post(plans, SlowPlan(4));
   ASSERT_EQ(theirs.status, 202) << theirs.body;
   const std::string bobs = Body(theirs)["id"];
+  const HttpReply cancel = alice.Post("/v1/jobs/" + mine[1] + ":cancel", "");
+  EXPECT_TRUE(cancel.status == 202 || cancel.status == 200) << cancel.status << cancel.body;
   const json bob_job = bob.Wait(bobs);
   EXPECT_EQ(bob_job["state"], "succeeded") << bob_job.dump();
   const json third = alice.Wait(mine[2]);
