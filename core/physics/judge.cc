@@ -48,11 +48,12 @@ std::optional<Violation> Judge::Check(CheckPhase phase, const std::vector<BodyMo
   const StabilityOptions& o = options_;
   double worst = 0.0;
   std::optional<Violation> found;
-  // Keeps the largest ratio above 1 (the first body wins a tie).
-  auto note = [&](size_t k, double ratio, std::string why) {
+  // Keeps the largest ratio above 1 (the first body wins a tie). Its reason is written only
+  // then: most checks of most steps find nothing, and formatting took ~3 % of a check.
+  auto note = [&](size_t k, double ratio, const char* what, double value, const char* unit) {
     if (ratio > 1.0 && ratio > worst) {
       worst = ratio;
-      found = Violation{k, std::move(why)};
+      found = Violation{k, what + ShortNumber(value) + unit};
     }
   };
   driven_ = false;
@@ -68,9 +69,9 @@ std::optional<Violation> Judge::Check(CheckPhase phase, const std::vector<BodyMo
     const double drift = (m.com - com0).head<2>().norm();
     const double angle = RotationAngle(b.X_WB0.q, m.R);
     note(k, drift / (o.drift_tolerance * scale),
-         "drifted " + ShortNumber(drift * 1e3) + " mm horizontally");
+         "drifted ", drift * 1e3, " mm horizontally");
     note(k, angle / rotation_tolerance_rad_,
-         "rotated " + ShortNumber(angle * 180.0 / kPi) + " deg");
+         "rotated ", angle * 180.0 / kPi, " deg");
     if (phase == CheckPhase::kSettle) {
       // The damper stops a free rotation within 1 / settle_angular_damping s, and contact
       // rocking decays from check to check; an angular velocity that holds for three checks
@@ -80,17 +81,17 @@ std::optional<Violation> Judge::Check(CheckPhase phase, const std::vector<BodyMo
       driven_ = driven_ || (h[2] >= drive_w_ && h[1] >= kHeld * h[2] && h[0] >= kHeld * h[1]);
       const double dz = std::abs(m.com.z() - com0.z());
       note(k, dz / (o.settle_vertical_tolerance * scale),
-           "moved " + ShortNumber(dz * 1e3) + " mm vertically while settling");
+           "moved ", dz * 1e3, " mm vertically while settling");
       continue;
     }
     const double dz = std::abs(m.com.z() - z_run_[k]);
     note(k, dz / (o.vertical_tolerance * scale),
-         "moved " + ShortNumber(dz * 1e3) + " mm vertically");
-    note(k, v / (o.lin_vel_threshold * scale), "linear speed " + ShortNumber(v) + " m/s");
-    note(k, w / o.ang_vel_threshold, "angular speed " + ShortNumber(w) + " rad/s");
+         "moved ", dz * 1e3, " mm vertically");
+    note(k, v / (o.lin_vel_threshold * scale), "linear speed ", v, " m/s");
+    note(k, w / o.ang_vel_threshold, "angular speed ", w, " rad/s");
     if (phase == CheckPhase::kEnd) {
-      note(k, v / (o.rest_lin_vel * scale), "not at rest: " + ShortNumber(v) + " m/s");
-      note(k, w / o.rest_ang_vel, "not at rest: " + ShortNumber(w) + " rad/s");
+      note(k, v / (o.rest_lin_vel * scale), "not at rest: ", v, " m/s");
+      note(k, w / o.rest_ang_vel, "not at rest: ", w, " rad/s");
     }
   }
   return found;
