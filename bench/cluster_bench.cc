@@ -18,11 +18,15 @@
 // check-thread time a task costs beyond the local run's, (T(1 worker) - T(local)) / checks,
 // and the processor time of the plan: in the dismantle processes (server and workers) and in
 // PostgreSQL (its server processes), from /proc, with what a task costs beyond a local check.
-// It also prints the statements PostgreSQL ran for each plan (pg_stat_statements: claims,
-// outcome writes, publications) and how each check thread spent the plan (busy, waiting for a
-// processor, waiting for a task; /proc/PID/task/TID/schedstat).
-// Each row is the median of --repeat plans (3), the rows taken in turn.
+// It also prints how each check thread spent the plan (busy, waiting for a processor, waiting
+// for a task; /proc/PID/task/TID/schedstat), and with --statements the statements PostgreSQL
+// ran for each plan (claims, outcome writes, publications).
+// Each row is the median of --repeat plans (3), the rows taken in turn; each setup of processes
+// first runs a warm-up plan (unless --cold), as a deployment's processes are warm.
 //   cluster_bench [--scene examples/experiment1.json] [--optimizations none] [--repeat 3]
+//                 [--statements]   (counts each plan's statements, and lists those of the
+//                                   median 2-worker plan: pg_stat_statements, which slows them)
+//                 [--cold]         (no warm-up plan: new processes run the measured plan)
 // Exit code 0 when every plan succeeded with the same graph; 1 otherwise; 2 for a failed setup.
 
 #include <fcntl.h>
@@ -151,6 +155,20 @@ struct Cpu {
     }
     return sum;
   }
+  // Each PostgreSQL process's seconds, by pid, with its title ("postgres: walwriter", ...).
+  std::map<pid_t, std::pair<std::string, double>> PostgresProcesses() const {
+    std::map<pid_t, std::pair<std::string, double>> out;
+    if (postmaster <= 0) return out;
+    for (pid_t p : Children(postmaster)) {
+      std::string title = ReadFile("/proc/" + std::to_string(p) + "/cmdline");
+      title = title.substr(0, title.find('\0'));
+      std::ifstream in("/proc/" + std::to_string(p) + "/schedstat");
+      double ns = 0;
+      in >> ns;
+      out[p] = {title.substr(0, 60), ns / 1e9};
+    }
+    return out;
+  }
   double PostgresSeconds() const {
     if (postmaster <= 0) return 0;
     double s = CpuSeconds(postmaster);
@@ -173,6 +191,10 @@ struct Run {
   int64_t stable = 0;
   std::string sequences;
   std::string statements;  // PostgreSQL's statements during the plan, by kind (pg_stat_statements)
+  std::string statement_list;  // every statement kind (--statements)
+  std::string scene_id;
+  std::string cpu_by_process;  // PostgreSQL's processor time by process during the plan
+  std::string postgres_processes;  // the connections' last statements (--statements)
 };
 
 // What PostgreSQL ran on the database at `url` since its last pg_stat_statements_reset(): all
@@ -189,6 +211,19 @@ std::string StatementsOf(const std::string& url) {
   return counted ? *counted : "unknown (" + counted.error().ToString() + ")";
 }
 
+// Every statement kind since the last reset, most called first: calls, mean and total time in
+// PostgreSQL, and the statement's start.
+std::string StatementListOf(const std::string& url) {
+  auto listed = dismantle::testing::PostgresQuery(
+      url,
+      "SELECT string_agg(format('| %s | %s | %s | %s |', calls, round(mean_exec_time::numeric, "
+      "3), round(total_exec_time::numeric, 1), replace(left(regexp_replace(query, '[[:space:]]+', ' ', "
+      "'g'), 90), '|', '/')), E'\n' ORDER BY calls DESC) FROM pg_stat_statements "
+      "WHERE dbid = (SELECT oid FROM pg_database WHERE datname = current_database()) "
+      "AND query NOT LIKE '%pg_stat_statements%'");
+  return listed ? *listed : "unknown (" + listed.error().ToString() + ")";
+}
+
 // Posts the scene and the plan to `port`, waits for the end and reads its summary and the
 // processor time `cpu` used meanwhile.
 Run Plan(const std::string& name, int port, const std::string& scene, const std::string& request,
@@ -199,8 +234,10 @@ Run Plan(const std::string& name, int port, const std::string& scene, const std:
   const double dismantle_before = cpu.DismantleSeconds();
   const double postgres_before = cpu.PostgresSeconds();
   const auto threads_before = cpu.WorkerThreads();
+  const auto processes_before = cpu.PostgresProcesses();
   HttpReply created = http.Post("/v1/scenes", scene);
   const std::string scene_id = json::parse(created.body, nullptr, false).value("id", "");
+  run.scene_id = scene_id;
   HttpReply accepted = http.Post("/v1/scenes/" + scene_id + "/plans", request);
   const std::string job_id = json::parse(accepted.body, nullptr, false).value("id", "");
   if (job_id.empty()) {
@@ -214,11 +251,23 @@ Run Plan(const std::string& name, int port, const std::string& scene, const std:
     job = json::parse(http.Get("/v1/jobs/" + job_id).body, nullptr, false);
     const std::string state = job.value("state", "");
     if (state != "queued" && state != "running") break;
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    // The plan's own clock gives its time: a slow poll costs it nothing, a fast one would take
+    // processor time from it (a request and a statement each time).
+    std::this_thread::sleep_for(std::chrono::milliseconds(250));
   }
   run.cpu_dismantle = cpu.DismantleSeconds() - dismantle_before;
   run.cpu_postgres = cpu.PostgresSeconds() - postgres_before;
   const ThreadTime check = cpu.CheckThreads(threads_before);
+  for (const auto& [pid, now] : cpu.PostgresProcesses()) {
+    auto it = processes_before.find(pid);
+    const double used = now.second - (it == processes_before.end() ? 0 : it->second.second);
+    if (used > 0) {
+      char line[128];
+      std::snprintf(line, sizeof line, "| %.3f | %d | %s |\n", used, static_cast<int>(pid),
+                    now.first.c_str());
+      run.cpu_by_process += line;
+    }
+  }
   if (job.value("state", "") != "succeeded") {
     std::fprintf(stderr, "%s: %s\n", name.c_str(), job.dump().c_str());
     return run;
@@ -237,6 +286,16 @@ Run Plan(const std::string& name, int port, const std::string& scene, const std:
   run.stable = s.value("stable_configurations", int64_t{0});
   run.sequences = s.value("sequences", "");
   return run;
+}
+
+// One plan of `scene` on `port` whose scene is deleted afterwards, and its remembered verdicts
+// with it: the processes, their connections and PostgreSQL's server processes are warm for the
+// measured plan, as in a deployment, which runs one plan after another.
+bool WarmUp(int port, const std::string& scene, const std::string& request, const Cpu& cpu) {
+  const Run run = Plan("warm-up", port, scene, request, cpu);
+  if (!run.ok) return false;
+  HttpClient http(port, 60);
+  return http.Request("DELETE", "/v1/scenes/" + run.scene_id).status == 204;
 }
 
 // Runs `count` `dismantle plan` processes of `scene_path` at once, one check thread each;
@@ -274,6 +333,8 @@ int main(int argc, char** argv) {
   std::string scene_path = std::string(DISMANTLE_SOURCE_DIR) + "/examples/experiment1.json";
   std::string optimizations = "none";
   int repeat = 3;
+  bool list_statements = false;
+  bool cold = false;
   for (int i = 1; i < argc; ++i) {
     if (std::strcmp(argv[i], "--scene") == 0 && i + 1 < argc) {
       scene_path = argv[++i];
@@ -281,9 +342,14 @@ int main(int argc, char** argv) {
       optimizations = argv[++i];
     } else if (std::strcmp(argv[i], "--repeat") == 0 && i + 1 < argc) {
       repeat = std::max(1, std::atoi(argv[++i]));
+    } else if (std::strcmp(argv[i], "--statements") == 0) {
+      list_statements = true;
+    } else if (std::strcmp(argv[i], "--cold") == 0) {
+      cold = true;
     } else {
       std::fprintf(stderr,
-                   "usage: cluster_bench [--scene FILE] [--optimizations LETTERS] [--repeat N]\n");
+                   "usage: cluster_bench [--scene FILE] [--optimizations LETTERS] [--repeat N] "
+                   "[--statements] [--cold]\n");
       return 2;
     }
   }
@@ -300,8 +366,11 @@ int main(int argc, char** argv) {
   const char* state = ::mkdtemp(dir_template);
   if (state == nullptr) return 2;
   const std::string script = std::string(DISMANTLE_SOURCE_DIR) + "/scripts/pg-test-server.sh";
-  // pg_stat_statements counts the statements of each plan (unless other options are given).
-  ::setenv("DISMANTLE_PG_OPTIONS", "-c shared_preload_libraries=pg_stat_statements", 0);
+  // With --statements, pg_stat_statements counts the statements of each plan (unless other
+  // options are given). Only then: it costs PostgreSQL ~15 % more processor time per statement,
+  // and the 2-worker plan ~2 % of its time.
+  if (list_statements)
+    ::setenv("DISMANTLE_PG_OPTIONS", "-c shared_preload_libraries=pg_stat_statements", 0);
   if (std::system((script + " start " + state + " >/dev/null").c_str()) != 0) {
     std::fprintf(stderr, "cannot start PostgreSQL (%s)\n", script.c_str());
     return 2;
@@ -326,6 +395,7 @@ int main(int argc, char** argv) {
   auto local_plan = [&]() {
     ServerProcess local;
     if (!local.Start({"--workers", "1"})) return Run{};
+    if (!cold && !WarmUp(local.port(), scene, request, Cpu{{local.pid()}})) return Run{};
     return Plan("local, 1 thread (SQLite)", local.port(), scene, request, Cpu{{local.pid()}});
   };
   auto on_workers = [&](int workers, bool again) {
@@ -334,7 +404,8 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "%s\n", url.error().ToString().c_str());
       return;
     }
-    (void)dismantle::testing::PostgresQuery(*url, "CREATE EXTENSION pg_stat_statements");
+    if (list_statements)
+      (void)dismantle::testing::PostgresQuery(*url, "CREATE EXTENSION pg_stat_statements");
     ServerProcess server;
     server.UseDatabase(*url);
     if (!server.Start({"--workers", "0"})) {
@@ -353,10 +424,22 @@ int main(int argc, char** argv) {
     for (const auto& w : procs)
       cpu.dismantle.push_back(w->pid());
     const std::string name = std::to_string(workers) + (workers == 1 ? " worker" : " workers");
+    if (!cold && !WarmUp(server.port(), scene, request, cpu)) {
+      std::fprintf(stderr, "%s: the warm-up plan failed\n", name.c_str());
+      return;
+    }
     const auto counted_plan = [&](const std::string& row) {
-      (void)dismantle::testing::PostgresQuery(*url, "SELECT pg_stat_statements_reset()");
+      if (list_statements)
+        (void)dismantle::testing::PostgresQuery(*url, "SELECT pg_stat_statements_reset()");
       Run run = Plan(row, server.port(), scene, request, cpu);
-      run.statements = StatementsOf(*url);
+      if (list_statements) {
+        run.statements = StatementsOf(*url);
+        run.statement_list = StatementListOf(*url);
+        auto activity = dismantle::testing::PostgresQuery(
+            *url, "SELECT string_agg(format('| %s | %s |', pid, left(query, 60)), E'\\n') FROM "
+                  "pg_stat_activity WHERE datname = current_database()");
+        if (activity) run.postgres_processes = "| pid | last statement |\n|---:|---|\n" + *activity;
+      }
       return run;
     };
     samples[workers].push_back(counted_plan(name));
@@ -426,9 +509,19 @@ int main(int argc, char** argv) {
               static_cast<double>(runs[0].attempts),
           runs[i].cpu_postgres * 1000.0 / static_cast<double>(runs[0].attempts));
     }
-    for (size_t i = 1; i < 3; ++i)
+    for (size_t i = 1; i < 3 && list_statements; ++i)
       std::printf("statements per plan, %s: %s\n", runs[i].name.c_str(),
                   runs[i].statements.c_str());
+    if (list_statements) {
+      std::printf("\nstatements of the median 2-worker plan:\n| calls | mean ms | total ms | "
+                  "statement |\n|---:|---:|---:|---|\n%s\n\n",
+                  runs[2].statement_list.c_str());
+      std::printf("PostgreSQL's processes in that plan:\n| CPU s | pid | process |\n|---:|---:|---|"
+                  "\n%s\n",
+                  runs[2].cpu_by_process.c_str());
+      std::printf("%s\n\n", runs[2].postgres_processes.c_str());
+
+    }
     std::printf("2 workers against 1: %.2fx; remembered against first: %.1fx faster\n",
                 runs[1].seconds / runs[2].seconds, runs[2].seconds / runs[3].seconds);
   }

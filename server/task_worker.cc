@@ -102,12 +102,12 @@ void TaskWorker::ClaimLoop() {
       self->done_cv_.notify_one();
     }
   } done{this};
-  // The last claim ahead of the free threads found only the queue's last tasks: they are left
-  // to a worker with a free thread, and this one claims again when a thread of its own is free,
-  // or after left_wait_ms (a new level may have been published): 5 ms, doubled up to 100 ms
-  // while the queue keeps only those (long checks everywhere).
+  // The last claim found fewer tasks than it asked for: the queue holds at most the last ones,
+  // left to workers with a free thread. This one claims again when a thread of its own is free,
+  // or once tasks were published or given back since (looked at every 5 ms: a claim that would
+  // find the same left tasks costs PostgreSQL a statement), or after idle_wait_s.
   bool left = false;
-  int left_wait_ms = 5;
+  auto left_since = std::chrono::steady_clock::now();
   bool told_hungry = false;
   while (!stopping_) {
     size_t room = 0;
@@ -120,7 +120,7 @@ void TaskWorker::ClaimLoop() {
       const auto free_thread = [&] {
         return static_cast<size_t>(idle_) > ready_.size();
       };
-      room_cv_.wait_for(lock, std::chrono::milliseconds(left ? left_wait_ms : 100), [&] {
+      room_cv_.wait_for(lock, std::chrono::milliseconds(left ? 5 : 100), [&] {
         return stopping_ || free_thread() || (!left && ahead());
       });
       if (stopping_) return;
@@ -131,6 +131,12 @@ void TaskWorker::ClaimLoop() {
       }
     }
     if (room == 0) continue;
+    if (left && free_threads == 0 && !store_.WaitForNewTasks(&seen, 0) &&
+        std::chrono::steady_clock::now() - left_since <
+            std::chrono::duration<double>(options_.idle_wait_s)) {
+      continue;
+    }
+    (void)store_.WaitForNewTasks(&seen, 0);  // from now on: what this claim cannot have seen
     // The free threads get their tasks whatever is left in the queue; the rest of the claim
     // leaves the queue's last `leave` tasks to the other workers.
     auto claimed = store_.ClaimTasks(static_cast<int>(room), leave, static_cast<int>(free_threads));
@@ -151,9 +157,12 @@ void TaskWorker::ClaimLoop() {
     }
     if (dry) done_cv_.notify_one();  // nothing to run here: the outcomes found go at once
     if (!none) ready_cv_.notify_all();
-    const bool was_left = left;
-    left = none && free_threads == 0 && leave > 0;
-    left_wait_ms = !left ? 5 : was_left ? std::min(2 * left_wait_ms, 100) : left_wait_ms;
+    // A claim that found fewer tasks than it asked for drained the queue (but what it leaves to
+    // others): the next claim ahead waits for new tasks. One that found none for a free thread
+    // waits below.
+    const bool idle = none && (free_threads > 0 || leave == 0);
+    left = claimed->size() < room && !idle;
+    if (left) left_since = std::chrono::steady_clock::now();
     // A free thread found no task: the outcomes other workers hold may be what the plans wait
     // for to publish more, and the tasks they claimed ahead may be the last ones. Told once
     // until tasks are found again.
@@ -162,7 +171,7 @@ void TaskWorker::ClaimLoop() {
       told_hungry = true;
       (void)store_.TellHungry();
     }
-    if (none && !left) {
+    if (idle) {
       // Woken by tasks published or given back, not by other workers' outcomes.
       store_.WaitForNewTasks(&seen, static_cast<int>(options_.idle_wait_s * 1000));
     }

@@ -107,5 +107,79 @@ TEST(TaskWorkerTest, HungryWorkerGetsTheTasksClaimedAhead) {
   EXPECT_EQ(Count(**mine, "running", me), 0);  // what it had not ended went back
 }
 
+// A claim that drains the queue (but the tasks it leaves to others) is the last one until new
+// tasks come: a claim ahead into a drained queue would find nothing and cost the database a
+// statement (before: one every 5 to 100 ms while the check thread ran).
+TEST(TaskWorkerTest, NoClaimIntoADrainedQueueUntilNewTasksCome) {
+  Result<std::string> url = testing::CreateTestDatabase();
+  ASSERT_TRUE(url) << url.error().ToString();
+  auto mine = db::Store::Open(*url, db::StoreOptions{});
+  ASSERT_TRUE(mine) << mine.error().ToString();
+  // Every UPDATE statement on tasks but outcome writes counted: claims (even one that finds
+  // nothing) and renewals.
+  ASSERT_TRUE(testing::PostgresQuery(
+      *url,
+      "CREATE TABLE updates (n bigint); INSERT INTO updates VALUES (0); "
+      "CREATE FUNCTION count_update() RETURNS trigger LANGUAGE plpgsql AS "
+      "$$ BEGIN IF NOT EXISTS (SELECT 1 FROM changed WHERE state <> 'running') THEN "
+      "UPDATE updates SET n = n + 1; END IF; RETURN NULL; END $$; "
+      "CREATE TRIGGER counted AFTER UPDATE ON tasks REFERENCING NEW TABLE AS changed "
+      "FOR EACH STATEMENT EXECUTE FUNCTION count_update()"));
+  const auto updates = [&] {
+    auto n = testing::PostgresQuery(*url, "SELECT n FROM updates");
+    return n ? std::stoll(*n) : -1;
+  };
+
+  const testing::Case wall = testing::BrickWall(10, testing::WallRemoval::kNone, 5);
+  db::SceneRecord scene;
+  scene.id = "wall";
+  scene.name = "wall";
+  scene.bodies = static_cast<int>(wall.scene.bodies.size());
+  scene.json = SceneToJson(wall.scene);
+  ASSERT_TRUE((*mine)->PutScene(scene));
+  // A minute simulated and judged every 0.1 ms, no statics certificate: checks of a minute or
+  // more, so that the thread is busy while the test looks.
+  const std::string request =
+      R"({"optimizations": "none", "threads": 1, )"
+      R"("stability": {"simulated_time": 60, "check_interval": 1e-4, "statics_certificate": 0}})";
+  const auto publish = [&](char from, char to) {
+    std::vector<db::CheckTask> tasks;
+    for (char k = from; k < to; ++k)
+      tasks.push_back(db::CheckTask{std::string(64, k), wall.mask, "job1", "wall", request, 0});
+    return static_cast<bool>((*mine)->PublishTasks(tasks));
+  };
+  ASSERT_TRUE(publish('a', 'f'));
+
+  // Up to 4 kept ahead of one thread, the last 2 left to others: the first claim takes 3 and
+  // drains the queue; the thread runs one, two wait, room for two more.
+  api::GeometryCache geometry({}, mine->get());
+  api::Metrics metrics;
+  TaskWorkerOptions options;
+  options.threads = 1;
+  options.ready_per_thread = 4;
+  options.claim_batch = 2;
+  options.leave_for_others = 2;
+  options.lease_renew_s = 600;  // no renewal while counting
+  options.idle_wait_s = 30;     // nor a claim for want of news
+  TaskWorker worker(**mine, geometry, metrics, options);
+  worker.Start();
+  const std::string me = (*mine)->worker_id();
+  ASSERT_TRUE(Eventually([&] {
+    return Count(**mine, "running", me) == 3;
+  }));
+  const int64_t before = updates();
+  std::this_thread::sleep_for(std::chrono::milliseconds(600));
+  EXPECT_EQ(updates(), before) << "claims into the drained queue";
+  EXPECT_EQ(Count(**mine, "queued", ""), 2);
+
+  // New tasks: the claim ahead comes at once and takes two (of the queue's five, three left).
+  ASSERT_TRUE(publish('f', 'i'));
+  EXPECT_TRUE(Eventually([&] {
+    return Count(**mine, "running", me) == 5;
+  })) << Count(**mine, "running", me);
+  EXPECT_EQ(Count(**mine, "queued", ""), 3);
+  worker.Stop();
+}
+
 }  // namespace
 }  // namespace dismantle
