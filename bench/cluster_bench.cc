@@ -216,7 +216,7 @@ std::string StatementsOf(const std::string& url) {
 std::string StatementListOf(const std::string& url) {
   auto listed = dismantle::testing::PostgresQuery(
       url,
-      "SELECT string_agg(format('| %s | %s | %s | %s |', calls, round(mean_exec_time::numeric, "
+      "SELECT string_agg(format('| %s | %s | %s | %s | %s |', calls, plans, round(mean_exec_time::numeric, "
       "3), round(total_exec_time::numeric, 1), replace(left(regexp_replace(query, '[[:space:]]+', ' ', "
       "'g'), 90), '|', '/')), E'\n' ORDER BY calls DESC) FROM pg_stat_statements "
       "WHERE dbid = (SELECT oid FROM pg_database WHERE datname = current_database()) "
@@ -514,7 +514,7 @@ int main(int argc, char** argv) {
                   runs[i].statements.c_str());
     if (list_statements) {
       std::printf("\nstatements of the median 2-worker plan:\n| calls | mean ms | total ms | "
-                  "statement |\n|---:|---:|---:|---|\n%s\n\n",
+                  "statement |\n|---:|---:|---:|---:|---|\n%s\n\n",
                   runs[2].statement_list.c_str());
       std::printf("PostgreSQL's processes in that plan:\n| CPU s | pid | process |\n|---:|---:|---|"
                   "\n%s\n",
