@@ -605,7 +605,7 @@ class PostgresStore final : public Store {
   Result<void> CompleteTasks(const std::vector<TaskOutcome>& outcomes) override {
     if (outcomes.empty()) return {};
     const int64_t now = Now();
-    std::vector<std::string> keys, masks, states, verdicts, statics, errors;
+    std::vector<std::string> keys, masks, states, verdicts, statics, errors, children;
     int64_t check_ms = 0;
     for (const TaskOutcome& o : outcomes) {
       keys.push_back(o.check_key);
@@ -614,19 +614,31 @@ class PostgresStore final : public Store {
       verdicts.push_back(std::to_string(EncodeVerdict(o.verdict)));
       statics.push_back(o.decided_by_statics ? "t" : "f");
       errors.push_back(o.error);
+      children.push_back(o.with_children && o.error.empty() && o.verdict == Verdict::kStable ? "t"
+                                                                                             : "f");
       check_ms += o.check_ms;
     }
     // The notifications carry the outcomes: the plans waiting for them need no query.
     const std::vector<std::string> notices = EncodeTaskNotices(outcomes);
-    // One statement for the batch (atomic, one round trip): the tasks' ends, the remembered
-    // verdicts (stable and unstable ones), the worker's totals and the notifications.
+    // One statement for the batch (atomic, one round trip): the tasks' ends, the children of
+    // stable ones that asked for them (published in the plan's order: by parent, then by the
+    // body left out, lowest first), the remembered verdicts (stable and unstable ones), the
+    // worker's totals and the notifications (one more when a child was new).
     return Use([&](Connection& c) -> Result<void> {
       DISMANTLE_PG_TRY(c.Run(
           "WITH o AS (SELECT * FROM unnest($1::text[], $2::bigint[], $3::text[], "
-          "$4::smallint[], $5::boolean[], $6::text[]) AS o (k, m, st, v, s, e)), "
+          "$4::smallint[], $5::boolean[], $6::text[], $13::boolean[]) AS o (k, m, st, v, s, e, c)), "
           "ended AS (UPDATE tasks t SET state = o.st, verdict = o.v, statics = o.s, error = o.e, "
           "lease_until_ms = 0 FROM o WHERE t.check_key = o.k AND t.mask = o.m "
-          "AND t.state = 'running' RETURNING 1), "
+          "AND t.state = 'running' RETURNING t.check_key, t.mask, t.seq, t.job_id, t.scene_id, "
+          "t.request_json, o.c), "
+          "kids AS (SELECT p.check_key AS k, p.mask & ~(1::bigint << b) AS m, p.job_id, "
+          "p.scene_id, p.request_json, p.seq, b FROM ended p, generate_series(0, 63) AS b "
+          "WHERE p.c AND p.mask & (1::bigint << b) <> 0 AND p.mask & ~(1::bigint << b) <> 0), "
+          "added AS (INSERT INTO tasks (check_key, mask, job_id, scene_id, request_json, "
+          "created_at_ms) SELECT k, m, job_id, scene_id, request_json, $7 FROM kids "
+          "WHERE NOT EXISTS (SELECT 1 FROM verdicts WHERE check_key = kids.k AND mask = kids.m) "
+          "ORDER BY seq, b ON CONFLICT (check_key, mask) DO NOTHING RETURNING 1), "
           "kept AS (INSERT INTO verdicts (check_key, mask, verdict, statics, created_at_ms) "
           "SELECT k, m, v, s, $7 FROM o WHERE st = 'done' AND v <> 2 "
           "AND EXISTS (SELECT 1 FROM scene_checks WHERE check_key = o.k) "
@@ -636,10 +648,12 @@ class PostgresStore final : public Store {
           "tasks_done = workers.tasks_done + excluded.tasks_done, "
           "check_ms = workers.check_ms + excluded.check_ms, "
           "last_seen_ms = excluded.last_seen_ms) "
-          "SELECT pg_notify($11, p) FROM unnest($12::text[]) AS p",
+          "SELECT pg_notify($11, p) FROM unnest($12::text[]) AS p "
+          "UNION ALL SELECT pg_notify($11, '') WHERE EXISTS (SELECT 1 FROM added)",
           TextArray{&keys}, TextArray{&masks}, TextArray{&states}, TextArray{&verdicts},
           TextArray{&statics}, TextArray{&errors}, now, options_.worker_id,
-          static_cast<int64_t>(outcomes.size()), check_ms, kTaskChannel, TextArray{&notices}));
+          static_cast<int64_t>(outcomes.size()), check_ms, kTaskChannel, TextArray{&notices},
+          TextArray{&children}));
       return {};
     });
   }

@@ -148,6 +148,11 @@ struct TaskOutcome {
   bool decided_by_statics = false;
   std::string error;     ///< "" when the check gave a verdict
   int64_t check_ms = 0;  ///< how long the check took, for the worker's counters
+  /// A stable configuration of a plan that checks every child of a stable one (a graph plan
+  /// without optimizations A, B and C): to CompleteTasks, its children (the mask without one
+  /// of its bodies each) go out as tasks of the same plan in the same statement, but those
+  /// with a task or a remembered verdict. From a notification: they did.
+  bool with_children = false;
 };
 
 /// Tasks by state and worker ("" for queued ones), and each worker's totals (/metrics).

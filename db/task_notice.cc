@@ -13,10 +13,11 @@ std::string EncodeOutcome(const TaskOutcome& o) {
   if (!o.error.empty()) return s + 'e';
   s += static_cast<char>('0' + EncodeVerdict(o.verdict));
   s += o.decided_by_statics ? '1' : '0';
+  if (o.with_children && o.verdict == Verdict::kStable) s += 'c';
   return s;
 }
 
-// Parses one "<mask>.<verdict><statics>" or "<mask>.e" into `out` (error set for "e").
+// Parses one "<mask>.<verdict><statics>[c]" or "<mask>.e" into `out` (error set for "e").
 bool DecodeOutcome(std::string_view text, TaskOutcome* out) {
   const size_t dot = text.find('.');
   if (dot == std::string_view::npos || dot == 0) return false;
@@ -29,11 +30,15 @@ bool DecodeOutcome(std::string_view text, TaskOutcome* out) {
     out->error = "see the table";
     return true;
   }
-  if (rest.size() != 2 || (rest[1] != '0' && rest[1] != '1')) return false;
+  if ((rest.size() != 2 && (rest.size() != 3 || rest[2] != 'c')) ||
+      (rest[1] != '0' && rest[1] != '1')) {
+    return false;
+  }
   auto verdict = DecodeVerdict(rest[0] - '0');
   if (!verdict) return false;
   out->verdict = *verdict;
   out->decided_by_statics = rest[1] == '1';
+  out->with_children = rest.size() == 3 && *verdict == Verdict::kStable;
   return true;
 }
 

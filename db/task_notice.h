@@ -4,7 +4,8 @@
 // instead of querying the tasks table after every batch. Internal to db/.
 //
 // Format: segments "<check key>:<outcome>,<outcome>..." joined by ';', an outcome being
-// "<mask>.<verdict><statics>" (EncodeVerdict digit, 0 or 1) or "<mask>.e" for a failed check
+// "<mask>.<verdict><statics>" (EncodeVerdict digit, 0 or 1; then "c" for a stable one whose
+// children went out with it, TaskOutcome::with_children) or "<mask>.e" for a failed check
 // (its error is read from the table). An empty payload tells only that tasks changed.
 
 #include <cstddef>

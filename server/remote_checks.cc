@@ -8,8 +8,11 @@ namespace dismantle {
 namespace {
 
 // How often every pending check is published again: a task deleted by another plan that
-// ended (plans share tasks) comes back.
+// ended (plans share tasks) comes back, and so does a child its parent's worker did not
+// publish after all (a verdict this plan's memory did not have).
 constexpr auto kRepublish = std::chrono::seconds(2);
+// Outcomes kept before their slots at most (RemoteChecks::early_).
+constexpr size_t kMaxEarly = 4096;
 
 }  // namespace
 
@@ -52,13 +55,29 @@ void RemoteChecks::PublishChildrenOfStable(CheckMemory* memory) {
   memory_ = memory;
 }
 
-bool RemoteChecks::Add(uint64_t mask) {
-  if (!pending_.try_emplace(mask).second) return false;
-  to_publish_.push_back(mask);
+bool RemoteChecks::Add(uint64_t mask, bool published) {
+  auto [it, added] = pending_.try_emplace(mask);
+  if (!added) return false;
   ++awaited_;
-  publish_cv_.notify_one();
+  if (auto early = early_.find(mask); early != early_.end()) {
+    End(it->second, early->second);
+    early_.erase(early);
+    return true;
+  }
+  if (!published) {
+    to_publish_.push_back(mask);
+    publish_cv_.notify_one();
+  }
   collect_cv_.notify_one();
   return true;
+}
+
+void RemoteChecks::End(Slot& slot, const db::TaskOutcome& o) {
+  slot.ended = true;
+  --awaited_;
+  slot.outcome = CheckOutcome{o.verdict, o.decided_by_statics};
+  slot.error = o.error;
+  slot.cv.notify_one();
 }
 
 RemoteCheckFn RemoteChecks::Fn() {
@@ -162,39 +181,44 @@ void RemoteChecks::Collect() {
 }
 
 void RemoteChecks::Apply(const std::vector<db::TaskOutcome>& outcomes) {
-  std::vector<uint64_t> stable;
+  // Each stable parent, and whether its worker published its children with it.
+  std::vector<std::pair<uint64_t, bool>> stable;
   {
     std::lock_guard<std::mutex> lock(mu_);
     for (const db::TaskOutcome& o : outcomes) {
       auto it = pending_.find(o.mask);
-      if (it == pending_.end() || it->second.ended) continue;
-      it->second.ended = true;
-      --awaited_;
-      it->second.outcome = CheckOutcome{o.verdict, o.decided_by_statics};
-      it->second.error = o.error;
-      it->second.cv.notify_one();
+      if (it == pending_.end()) {
+        // Kept for its slot, if one comes (bounded: a plan sharing the key may end others).
+        if (children_ && o.error.empty()) {
+          if (early_.size() >= kMaxEarly) early_.clear();
+          early_.emplace(o.mask, o);
+        }
+        continue;
+      }
+      if (it->second.ended) continue;
+      End(it->second, o);
       // A single body is a leaf of the graph: it has no children to check.
       if (children_ && o.error.empty() && o.verdict == Verdict::kStable &&
           (o.mask & (o.mask - 1)) != 0) {
-        stable.push_back(o.mask);
+        stable.emplace_back(o.mask, o.with_children);
       }
     }
   }
   if (stable.empty()) return;
   // Recalled outside mu_ (the memory has its own lock). A child already checked, or asked for
-  // (its slot is pending), is not published again.
-  std::vector<uint64_t> children;
-  for (uint64_t parent : stable) {
+  // (its slot is pending), is not published again; nor one its parent's worker published.
+  std::vector<std::pair<uint64_t, bool>> children;
+  for (const auto& [parent, published] : stable) {
     for (uint64_t rest = parent; rest != 0; rest &= rest - 1) {
       const uint64_t child = parent & ~(rest & -rest);
       if (memory_ != nullptr && memory_->Recall(child)) continue;
-      children.push_back(child);
+      children.emplace_back(child, published);
     }
   }
   std::lock_guard<std::mutex> lock(mu_);
   if (stopping_) return;
-  for (uint64_t child : children)
-    Add(child);
+  for (const auto& [child, published] : children)
+    Add(child, published);
 }
 
 }  // namespace dismantle

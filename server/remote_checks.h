@@ -72,8 +72,11 @@ class RemoteChecks {
   void Collect();  // the collector thread: outcomes, as soon as a task ends somewhere
   // Wakes the checks whose outcomes these are (and publishes the children of stable ones).
   void Apply(const std::vector<db::TaskOutcome>& outcomes);
-  // Publishes `mask` (mu_ held) unless it is pending already; true if it was new.
-  bool Add(uint64_t mask);
+  // Awaits `mask` (mu_ held) unless it is pending already, and publishes it unless
+  // `published` (a worker did); true if it was new.
+  bool Add(uint64_t mask, bool published = false);
+  // Ends the slot of `o.mask` with its outcome (mu_ held).
+  void End(Slot& slot, const db::TaskOutcome& o);
 
   db::Store& store_;
   const std::string job_id_, scene_id_, request_json_, check_key_;
@@ -85,6 +88,9 @@ class RemoteChecks {
   std::map<uint64_t, Slot> pending_;
   size_t awaited_ = 0;  // slots of pending_ without an outcome
   std::vector<uint64_t> to_publish_;
+  // Outcomes of this key that came before their slot: children a worker published with their
+  // parent may end before the parent's outcome is applied here. Taken by Add.
+  std::map<uint64_t, db::TaskOutcome> early_;
   bool children_ = false;          // PublishChildrenOfStable
   CheckMemory* memory_ = nullptr;  // its remembered outcomes are not published
   bool stopping_ = false;

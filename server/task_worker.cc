@@ -393,6 +393,12 @@ std::optional<db::TaskOutcome> TaskWorker::Run(const db::CheckTask& task) {
   } else {
     out.verdict = report->verdict;
     out.decided_by_statics = report->decided_by_statics;
+    // A graph plan without A, B and C checks every child of a stable configuration: they go
+    // out with this outcome, one round trip sooner than the plan would publish them and
+    // without its statement (RemoteChecks::PublishChildrenOfStable).
+    const Optimizations& opt = p.request.optimizations;
+    out.with_children = out.verdict == Verdict::kStable && p.request.goal == PlanGoal::kGraph &&
+                        !opt.a && !opt.b && !opt.c && (task.mask & (task.mask - 1)) != 0;
   }
   out.check_ms = std::chrono::duration_cast<std::chrono::milliseconds>(
                      std::chrono::steady_clock::now() - start)

@@ -1142,6 +1142,46 @@ TEST_F(PostgresStoreTest, NewTasksWakeTheClaimersAndEndsDoNot) {
   EXPECT_TRUE(claimed->empty());
 }
 
+// A stable outcome that asks for its children publishes them in the same statement, as tasks of
+// its plan in the plan's order, but those with a task or a remembered verdict, and tells the
+// claimers; an unstable one, or one that does not ask, publishes none.
+TEST_F(PostgresStoreTest, AStableOutcomePublishesItsChildren) {
+  std::unique_ptr<Store> other = Other();
+  ASSERT_TRUE(other);
+  const std::string key(64, 'k');
+  uint64_t fresh = 0;
+  other->WaitForNewTasks(&fresh, 200);  // settle: the listener is connected
+  DB_ASSERT_OK(dut_->PutVerdicts(key, {StoredVerdict{0b1011, Verdict::kStable, false}}));
+  DB_ASSERT_OK(dut_->PublishTasks({CheckTask{key, 0b1111, "job1", "s1", "{\"r\":1}", 0},
+                                   CheckTask{key, 0b0111, "job1", "s1", "{\"r\":1}", 0},
+                                   CheckTask{key, 0b0011, "job1", "s1", "{\"r\":1}", 0}}));
+  DB_ASSERT_OK_AND_ASSIGN(claimed, dut_->ClaimTasks(3));
+  ASSERT_EQ(claimed.size(), 3u);
+  (void)other->WaitForNewTasks(&fresh, 0);
+  TaskOutcome parent{key, 0b1111, Verdict::kStable, false, "", 1};
+  TaskOutcome unstable{key, 0b0111, Verdict::kUnstable, false, "", 1};
+  TaskOutcome silent{key, 0b0011, Verdict::kStable, false, "", 1};  // does not ask
+  parent.with_children = unstable.with_children = true;
+  DB_ASSERT_OK(dut_->CompleteTasks({parent, unstable, silent}));
+  EXPECT_TRUE(other->WaitForNewTasks(&fresh, 5000));
+  // 1111's children: 1110 and 1101 are new, 1011 is remembered, 0111 is a task already.
+  DB_ASSERT_OK_AND_ASSIGN(children, other->ClaimTasks(10));
+  ASSERT_EQ(children.size(), 2u);
+  EXPECT_EQ(children[0].mask, 0b1110u);
+  EXPECT_EQ(children[1].mask, 0b1101u);
+  for (const CheckTask& t : children) {
+    EXPECT_EQ(t.check_key, key);
+    EXPECT_EQ(t.job_id, "job1");
+    EXPECT_EQ(t.scene_id, "s1");
+    EXPECT_EQ(t.request_json, "{\"r\":1}");
+    EXPECT_EQ(t.attempts, 1);
+  }
+  // Ending a task that is not running (a second run of it) publishes nothing.
+  DB_ASSERT_OK(dut_->CompleteTasks({parent}));
+  DB_ASSERT_OK_AND_ASSIGN(none, other->ClaimTasks(10));
+  EXPECT_TRUE(none.empty());
+}
+
 // A worker that tells it is hungry wakes the other workers' WaitForHunger, not its own.
 TEST_F(PostgresStoreTest, HungerIsToldToTheOtherWorkers) {
   std::unique_ptr<Store> other = Other();

@@ -46,6 +46,28 @@ TEST(TaskNotice, RoundTripByKey) {
   EXPECT_EQ(notice.look_up, std::vector<std::string>{"k2"});
 }
 
+// A stable outcome whose children went out with it says so ("c"); an unstable one never does,
+// and an older payload without the mark decodes as before.
+TEST(TaskNotice, ChildrenPublishedWithAStableOne) {
+  std::vector<TaskOutcome> batch = {Outcome("k", 7, Verdict::kStable, false),
+                                    Outcome("k", 6, Verdict::kUnstable, true),
+                                    Outcome("k", 5, Verdict::kStable, true)};
+  batch[0].with_children = batch[1].with_children = true;
+  const std::vector<std::string> payloads = EncodeTaskNotices(batch);
+  ASSERT_EQ(payloads.size(), 1u);
+  EXPECT_EQ(payloads[0], "k:7.00c,6.11,5.01");
+  const std::vector<TaskOutcome>& k = DecodeTaskNotice(payloads[0]).outcomes.at("k");
+  ASSERT_EQ(k.size(), 3u);
+  EXPECT_TRUE(k[0].with_children);
+  EXPECT_FALSE(k[1].with_children);
+  EXPECT_FALSE(k[2].with_children);
+  EXPECT_EQ(k[2].verdict, Verdict::kStable);
+  const TaskNotice odd = DecodeTaskNotice("k:6.11c");  // a mark on an unstable one means nothing
+  ASSERT_EQ(odd.outcomes.at("k").size(), 1u);
+  EXPECT_FALSE(odd.outcomes.at("k")[0].with_children);
+  EXPECT_EQ(DecodeTaskNotice("k:7.00x").look_up, std::vector<std::string>{""});  // malformed
+}
+
 // A large batch is split into payloads NOTIFY accepts, and together they carry every outcome.
 TEST(TaskNotice, LargeBatchIsSplit) {
   const std::string key(64, 'a');

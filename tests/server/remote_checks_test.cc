@@ -1,7 +1,8 @@
 // RemoteChecks on the tests' PostgreSQL, with this test as the worker (the store's task API):
 // a check asked for is published and its outcome, carried by the notification, answers it; with
 // PublishChildrenOfStable the children of a stable configuration are published before the
-// plan asks for them, except remembered ones, and an unstable one publishes none.
+// plan asks for them, except remembered ones, and an unstable one publishes none; those a worker
+// published with their parent's outcome are not published again.
 
 #include "server/remote_checks.h"
 
@@ -48,8 +49,9 @@ class RemoteChecksTest : public ::testing::Test {
   }
 
   // Plays a worker: claims whatever is queued and ends each task with verdicts_[mask] (unstable
-  // when absent) until `stop`, noting what it claimed.
-  void Work(const std::atomic<bool>& stop) {
+  // when absent) until `stop`, noting what it claimed. With `children`, a stable outcome
+  // publishes its children (as TaskWorker does for a graph plan without A, B and C).
+  void Work(const std::atomic<bool>& stop, bool children = false) {
     while (!stop) {
       auto claimed = store_->ClaimTasks(8);
       ASSERT_TRUE(claimed) << claimed.error().ToString();
@@ -62,6 +64,7 @@ class RemoteChecksTest : public ::testing::Test {
         o.mask = t.mask;
         auto it = verdicts_.find(t.mask);
         o.verdict = it == verdicts_.end() ? Verdict::kUnstable : it->second;
+        o.with_children = children && o.verdict == Verdict::kStable;
         ends.push_back(o);
       }
       if (!ends.empty()) {
@@ -116,6 +119,92 @@ TEST_F(RemoteChecksTest, ChildrenOfAStableCheckArePublishedBeforeTheyAreAsked) {
   stop = true;
   worker.join();
   EXPECT_EQ(Claimed(0).size(), 7u);  // none twice
+}
+
+// Statements that published tasks (PublishTasks), counted by a trigger: the children a worker
+// publishes with their parent's outcome (CompleteTasks) are not among them.
+void CountPublications(const std::string& url) {
+  ASSERT_TRUE(testing::PostgresQuery(
+      url,
+      "CREATE TABLE publications (n bigint); INSERT INTO publications VALUES (0); "
+      "CREATE FUNCTION count_publication() RETURNS trigger LANGUAGE plpgsql AS "
+      "$$ BEGIN IF current_query() LIKE 'WITH added AS%' THEN "
+      "UPDATE publications SET n = n + 1; END IF; RETURN NULL; END $$; "
+      "CREATE TRIGGER counted AFTER INSERT ON tasks FOR EACH STATEMENT "
+      "EXECUTE FUNCTION count_publication()"));
+}
+int64_t Publications(const std::string& url) {
+  auto n = testing::PostgresQuery(url, "SELECT n FROM publications");
+  return n ? std::stoll(*n) : -1;
+}
+
+// The same plan with a worker that publishes the children of stable checks itself: the same
+// checks run, once each, and the plan publishes only the root.
+TEST_F(RemoteChecksTest, ChildrenTheWorkerPublishedAreNotPublishedAgain) {
+  CountPublications(url_);
+  verdicts_ = {{0b1111, Verdict::kStable}, {0b1110, Verdict::kStable}};
+  // Remembered by the plan and by the database (whose verdicts the worker's statement reads).
+  ASSERT_TRUE(store_->PutVerdicts(kKey, {db::StoredVerdict{0b1101, Verdict::kStable, false}}));
+  std::atomic<bool> stop{false};
+  std::thread worker([&] {
+    Work(stop, true);
+  });
+  {
+    RemoteChecks remote(*store_, "job1", "s1", "{}", kKey);
+    FixedMemory memory({0b1101});
+    remote.PublishChildrenOfStable(&memory);
+    Result<CheckOutcome> root = remote.Fn()(0b1111, CancelToken());
+    ASSERT_TRUE(root) << root.error().ToString();
+    const std::set<uint64_t> expected = {0b1111, 0b1110, 0b1011, 0b0111, 0b0110, 0b1010, 0b1100};
+    EXPECT_EQ(Claimed(expected.size()), expected);
+    for (uint64_t child : {0b1110, 0b1011, 0b0110}) {
+      Result<CheckOutcome> outcome = remote.Fn()(child, CancelToken());
+      ASSERT_TRUE(outcome) << outcome.error().ToString();
+      EXPECT_EQ(outcome->verdict, child == 0b1110 ? Verdict::kStable : Verdict::kUnstable);
+    }
+  }
+  stop = true;
+  worker.join();
+  EXPECT_EQ(Claimed(0).size(), 7u);  // none twice
+  EXPECT_EQ(Publications(url_), 1);  // the root
+}
+
+// A child's outcome that comes before its parent's (another worker ran it first) is kept, and
+// answers the child once the parent's outcome makes the plan await it.
+TEST_F(RemoteChecksTest, AChildEndedBeforeItsParentIsNotLost) {
+  RemoteChecks remote(*store_, "job1", "s1", "{}", kKey);
+  FixedMemory memory({});
+  remote.PublishChildrenOfStable(&memory);
+  std::optional<Result<CheckOutcome>> root;
+  std::thread asking([&] {
+    root = remote.Fn()(0b11, CancelToken());
+  });
+  // The child 01 was a task already (another plan's); this worker ends it first.
+  ASSERT_TRUE(store_->PublishTasks({db::CheckTask{kKey, 0b01, "job0", "s1", "{}", 0}}));
+  std::vector<db::CheckTask> claimed;
+  const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while (claimed.size() < 2 && std::chrono::steady_clock::now() < end) {
+    auto more = store_->ClaimTasks(8);
+    ASSERT_TRUE(more) << more.error().ToString();
+    claimed.insert(claimed.end(), more->begin(), more->end());
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  ASSERT_EQ(claimed.size(), 2u);
+  ASSERT_TRUE(store_->CompleteTasks({db::TaskOutcome{kKey, 0b01, Verdict::kUnstable, true, "", 1}}));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // told before its slot exists
+  db::TaskOutcome parent{kKey, 0b11, Verdict::kStable, false, "", 1};
+  parent.with_children = true;
+  ASSERT_TRUE(store_->CompleteTasks({parent}));
+  asking.join();
+  ASSERT_TRUE(root && *root) << (root ? root->error().ToString() : "no answer");
+  // Gone from the table (a look-up cannot find it): the kept outcome answers, at once.
+  ASSERT_TRUE(store_->DeleteTasks("job0"));
+  const CancelToken give_up =
+      CancelToken().WithDeadline(CancelToken::Clock::now() + std::chrono::seconds(5));
+  Result<CheckOutcome> child = remote.Fn()(0b01, give_up);
+  ASSERT_TRUE(child) << child.error().ToString();
+  EXPECT_EQ(child->verdict, Verdict::kUnstable);
+  EXPECT_TRUE(child->decided_by_statics);
 }
 
 TEST_F(RemoteChecksTest, WithoutChildrenOnlyWhatIsAskedIsPublished) {
