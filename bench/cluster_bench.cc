@@ -193,7 +193,7 @@ struct Run {
   std::string statements;  // PostgreSQL's statements during the plan, by kind (pg_stat_statements)
   std::string statement_list;  // every statement kind (--statements)
   std::string scene_id;
-  std::string cpu_by_process;  // PostgreSQL's processor time by process during the plan
+  std::string cpu_by_process;      // PostgreSQL's processor time by process during the plan
   std::string postgres_processes;  // the connections' last statements (--statements)
 };
 
@@ -216,8 +216,10 @@ std::string StatementsOf(const std::string& url) {
 std::string StatementListOf(const std::string& url) {
   auto listed = dismantle::testing::PostgresQuery(
       url,
-      "SELECT string_agg(format('| %s | %s | %s | %s | %s |', calls, plans, round(mean_exec_time::numeric, "
-      "3), round(total_exec_time::numeric, 1), replace(left(regexp_replace(query, '[[:space:]]+', ' ', "
+      "SELECT string_agg(format('| %s | %s | %s | %s | %s |', calls, plans, "
+      "round(mean_exec_time::numeric, "
+      "3), round(total_exec_time::numeric, 1), replace(left(regexp_replace(query, '[[:space:]]+', "
+      "' ', "
       "'g'), 90), '|', '/')), E'\n' ORDER BY calls DESC) FROM pg_stat_statements "
       "WHERE dbid = (SELECT oid FROM pg_database WHERE datname = current_database()) "
       "AND query NOT LIKE '%pg_stat_statements%'");
@@ -436,8 +438,9 @@ int main(int argc, char** argv) {
         run.statements = StatementsOf(*url);
         run.statement_list = StatementListOf(*url);
         auto activity = dismantle::testing::PostgresQuery(
-            *url, "SELECT string_agg(format('| %s | %s |', pid, left(query, 60)), E'\\n') FROM "
-                  "pg_stat_activity WHERE datname = current_database()");
+            *url,
+            "SELECT string_agg(format('| %s | %s |', pid, left(query, 60)), E'\\n') FROM "
+            "pg_stat_activity WHERE datname = current_database()");
         if (activity) run.postgres_processes = "| pid | last statement |\n|---:|---|\n" + *activity;
       }
       return run;
@@ -513,14 +516,15 @@ int main(int argc, char** argv) {
       std::printf("statements per plan, %s: %s\n", runs[i].name.c_str(),
                   runs[i].statements.c_str());
     if (list_statements) {
-      std::printf("\nstatements of the median 2-worker plan:\n| calls | mean ms | total ms | "
-                  "statement |\n|---:|---:|---:|---:|---|\n%s\n\n",
-                  runs[2].statement_list.c_str());
-      std::printf("PostgreSQL's processes in that plan:\n| CPU s | pid | process |\n|---:|---:|---|"
-                  "\n%s\n",
-                  runs[2].cpu_by_process.c_str());
+      std::printf(
+          "\nstatements of the median 2-worker plan:\n| calls | mean ms | total ms | "
+          "statement |\n|---:|---:|---:|---:|---|\n%s\n\n",
+          runs[2].statement_list.c_str());
+      std::printf(
+          "PostgreSQL's processes in that plan:\n| CPU s | pid | process |\n|---:|---:|---|"
+          "\n%s\n",
+          runs[2].cpu_by_process.c_str());
       std::printf("%s\n\n", runs[2].postgres_processes.c_str());
-
     }
     std::printf("2 workers against 1: %.2fx; remembered against first: %.1fx faster\n",
                 runs[1].seconds / runs[2].seconds, runs[2].seconds / runs[3].seconds);

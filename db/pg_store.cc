@@ -627,7 +627,8 @@ class PostgresStore final : public Store {
     return Use([&](Connection& c) -> Result<void> {
       DISMANTLE_PG_TRY(c.Run(
           "WITH o AS (SELECT * FROM unnest($1::text[], $2::bigint[], $3::text[], "
-          "$4::smallint[], $5::boolean[], $6::text[], $13::boolean[]) AS o (k, m, st, v, s, e, c)), "
+          "$4::smallint[], $5::boolean[], $6::text[], $13::boolean[]) AS o (k, m, st, v, s, e, "
+          "c)), "
           "ended AS (UPDATE tasks t SET state = o.st, verdict = o.v, statics = o.s, error = o.e, "
           "lease_until_ms = 0 FROM o WHERE t.check_key = o.k AND t.mask = o.m "
           "AND t.state = 'running' RETURNING t.check_key, t.mask, t.seq, t.job_id, t.scene_id, "

@@ -68,10 +68,8 @@ std::optional<Violation> Judge::Check(CheckPhase phase, const std::vector<BodyMo
     const Vector3d com0 = b.X_WB0 * b.p_BoBcm;
     const double drift = (m.com - com0).head<2>().norm();
     const double angle = RotationAngle(b.X_WB0.q, m.R);
-    note(k, drift / (o.drift_tolerance * scale),
-         "drifted ", drift * 1e3, " mm horizontally");
-    note(k, angle / rotation_tolerance_rad_,
-         "rotated ", angle * 180.0 / kPi, " deg");
+    note(k, drift / (o.drift_tolerance * scale), "drifted ", drift * 1e3, " mm horizontally");
+    note(k, angle / rotation_tolerance_rad_, "rotated ", angle * 180.0 / kPi, " deg");
     if (phase == CheckPhase::kSettle) {
       // The damper stops a free rotation within 1 / settle_angular_damping s, and contact
       // rocking decays from check to check; an angular velocity that holds for three checks
@@ -80,13 +78,12 @@ std::optional<Violation> Judge::Check(CheckPhase phase, const std::vector<BodyMo
       h = {w, h[0], h[1]};
       driven_ = driven_ || (h[2] >= drive_w_ && h[1] >= kHeld * h[2] && h[0] >= kHeld * h[1]);
       const double dz = std::abs(m.com.z() - com0.z());
-      note(k, dz / (o.settle_vertical_tolerance * scale),
-           "moved ", dz * 1e3, " mm vertically while settling");
+      note(k, dz / (o.settle_vertical_tolerance * scale), "moved ", dz * 1e3,
+           " mm vertically while settling");
       continue;
     }
     const double dz = std::abs(m.com.z() - z_run_[k]);
-    note(k, dz / (o.vertical_tolerance * scale),
-         "moved ", dz * 1e3, " mm vertically");
+    note(k, dz / (o.vertical_tolerance * scale), "moved ", dz * 1e3, " mm vertically");
     note(k, v / (o.lin_vel_threshold * scale), "linear speed ", v, " m/s");
     note(k, w / o.ang_vel_threshold, "angular speed ", w, " rad/s");
     if (phase == CheckPhase::kEnd) {

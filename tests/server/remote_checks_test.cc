@@ -190,7 +190,8 @@ TEST_F(RemoteChecksTest, AChildEndedBeforeItsParentIsNotLost) {
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
   ASSERT_EQ(claimed.size(), 2u);
-  ASSERT_TRUE(store_->CompleteTasks({db::TaskOutcome{kKey, 0b01, Verdict::kUnstable, true, "", 1}}));
+  ASSERT_TRUE(
+      store_->CompleteTasks({db::TaskOutcome{kKey, 0b01, Verdict::kUnstable, true, "", 1}}));
   std::this_thread::sleep_for(std::chrono::milliseconds(300));  // told before its slot exists
   db::TaskOutcome parent{kKey, 0b11, Verdict::kStable, false, "", 1};
   parent.with_children = true;
