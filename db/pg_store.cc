@@ -437,8 +437,10 @@ class PostgresStore final : public Store {
       // A job that ended here (failed or cancelled) is never run again: its check tasks go. A
       // requeued one keeps them for its next attempt.
       DISMANTLE_PG_TRY(
-          c.Run("DELETE FROM tasks WHERE state <> 'running' AND job_id IN "
-                "(SELECT id FROM jobs WHERE id = ANY($1) AND state IN ('failed', 'cancelled'))",
+          c.Run("WITH ended AS (SELECT id FROM jobs WHERE id = ANY($1) AND state IN ('failed', "
+                "'cancelled')), gone AS (DELETE FROM tasks WHERE state <> 'running' AND job_id IN "
+                "(SELECT id FROM ended)) UPDATE tasks SET job_id = '' WHERE state = 'running' AND "
+                "job_id IN (SELECT id FROM ended)",
                 list));
       for (const std::string& id : ids)
         DISMANTLE_PG_TRY(Notify(c, id));
@@ -635,7 +637,8 @@ class PostgresStore final : public Store {
           "t.request_json, o.c), "
           "kids AS (SELECT p.check_key AS k, p.mask & ~(1::bigint << b) AS m, p.job_id, "
           "p.scene_id, p.request_json, p.seq, b FROM ended p, generate_series(0, 63) AS b "
-          "WHERE p.c AND p.mask & (1::bigint << b) <> 0 AND p.mask & ~(1::bigint << b) <> 0), "
+          "WHERE p.c AND p.job_id <> '' AND p.mask & (1::bigint << b) <> 0 "
+          "AND p.mask & ~(1::bigint << b) <> 0), "
           "added AS (INSERT INTO tasks (check_key, mask, job_id, scene_id, request_json, "
           "created_at_ms) SELECT k, m, job_id, scene_id, request_json, $7 FROM kids "
           "WHERE NOT EXISTS (SELECT 1 FROM verdicts WHERE check_key = kids.k AND mask = kids.m) "
@@ -690,7 +693,12 @@ class PostgresStore final : public Store {
 
   Result<void> DeleteTasks(const std::string& job_id) override {
     return Use([&](Connection& c) -> Result<void> {
-      DISMANTLE_PG_TRY(c.Run("DELETE FROM tasks WHERE job_id = $1 AND state <> 'running'", job_id));
+      // The running ones stay for their workers' outcomes, without their plan: no child goes
+      // out with them (CompleteTasks) for a plan that ended.
+      DISMANTLE_PG_TRY(
+          c.Run("WITH gone AS (DELETE FROM tasks WHERE job_id = $1 AND state <> 'running') "
+                "UPDATE tasks SET job_id = '' WHERE job_id = $1 AND state = 'running'",
+                job_id));
       return {};
     });
   }

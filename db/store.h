@@ -367,7 +367,8 @@ class Store {
   /// The outcomes of the ended tasks among `masks` of `check_key`.
   virtual Result<std::vector<TaskOutcome>> EndedTasks(const std::string& check_key,
                                                       const std::vector<uint64_t>& masks) = 0;
-  /// Deletes the tasks `job_id` published that no worker runs (its plan ended).
+  /// Deletes the tasks `job_id` published that no worker runs (its plan ended); those running
+  /// stay for their outcomes, no longer of the plan (no child goes out with them).
   virtual Result<void> DeleteTasks(const std::string& job_id) = 0;
   /// Tasks by state and worker, and the workers' totals.
   virtual Result<TaskCounts> CountTasks() = 0;

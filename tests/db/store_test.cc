@@ -1144,7 +1144,7 @@ TEST_F(PostgresStoreTest, NewTasksWakeTheClaimersAndEndsDoNot) {
 
 // A stable outcome that asks for its children publishes them in the same statement, as tasks of
 // its plan in the plan's order, but those with a task or a remembered verdict, and tells the
-// claimers; an unstable one, or one that does not ask, publishes none.
+// claimers; an unstable one, one that does not ask, or one whose plan ended, publishes none.
 TEST_F(PostgresStoreTest, AStableOutcomePublishesItsChildren) {
   std::unique_ptr<Store> other = Other();
   ASSERT_TRUE(other);
@@ -1180,6 +1180,19 @@ TEST_F(PostgresStoreTest, AStableOutcomePublishesItsChildren) {
   DB_ASSERT_OK(dut_->CompleteTasks({parent}));
   DB_ASSERT_OK_AND_ASSIGN(none, other->ClaimTasks(10));
   EXPECT_TRUE(none.empty());
+  // Nor does one whose plan ended while it ran (a cancel): its outcome is still stored.
+  DB_ASSERT_OK(dut_->PublishTasks({CheckTask{key, 0b110000, "job2", "s1", "{}", 0}}));
+  DB_ASSERT_OK_AND_ASSIGN(running, dut_->ClaimTasks(1));
+  ASSERT_EQ(running.size(), 1u);
+  DB_ASSERT_OK(dut_->DeleteTasks("job2"));
+  TaskOutcome late{key, 0b110000, Verdict::kStable, false, "", 1};
+  late.with_children = true;
+  DB_ASSERT_OK(dut_->CompleteTasks({late}));
+  DB_ASSERT_OK_AND_ASSIGN(orphans, other->ClaimTasks(10));
+  EXPECT_TRUE(orphans.empty());
+  DB_ASSERT_OK_AND_ASSIGN(ended, dut_->EndedTasks(key, {0b110000}));
+  ASSERT_EQ(ended.size(), 1u);
+  EXPECT_EQ(ended[0].verdict, Verdict::kStable);
 }
 
 // A worker that tells it is hungry wakes the other workers' WaitForHunger, not its own.
