@@ -197,33 +197,34 @@ struct Run {
   std::string postgres_processes;  // the connections' last statements (--statements)
 };
 
-// What PostgreSQL ran on the database at `url` since its last pg_stat_statements_reset(): all
-// statements, and the task claims, outcome writes and task publications among them.
-std::string StatementsOf(const std::string& url) {
-  auto counted = dismantle::testing::PostgresQuery(
-      url,
-      "SELECT format('%s (claims %s, outcome writes %s, publications %s)', sum(calls), "
-      "sum(calls) FILTER (WHERE query LIKE 'WITH expired AS%'), "
-      "sum(calls) FILTER (WHERE query LIKE 'WITH o AS%'), "
-      "sum(calls) FILTER (WHERE query LIKE 'WITH added AS%')) FROM pg_stat_statements "
-      "WHERE dbid = (SELECT oid FROM pg_database WHERE datname = current_database()) "
-      "AND query NOT LIKE '%pg_stat_statements%'");
-  return counted ? *counted : "unknown (" + counted.error().ToString() + ")";
+// `select` over what PostgreSQL ran on the database at `url` since its last
+// pg_stat_statements_reset() (but these reads).
+std::string FromStatements(const std::string& url, const std::string& select) {
+  auto read = dismantle::testing::PostgresQuery(
+      url, "SELECT " + select +
+               " FROM pg_stat_statements WHERE dbid = (SELECT oid FROM pg_database WHERE datname "
+               "= current_database()) AND query NOT LIKE '%pg_stat_statements%'");
+  return read ? *read : "unknown (" + read.error().ToString() + ")";
 }
 
-// Every statement kind since the last reset, most called first: calls, mean and total time in
+// All statements, and the task claims, outcome writes and task publications among them.
+std::string StatementsOf(const std::string& url) {
+  return FromStatements(url,
+                        "format('%s (claims %s, outcome writes %s, publications %s)', sum(calls), "
+                        "sum(calls) FILTER (WHERE query LIKE 'WITH expired AS%'), "
+                        "sum(calls) FILTER (WHERE query LIKE 'WITH o AS%'), "
+                        "sum(calls) FILTER (WHERE query LIKE 'WITH added AS%'))");
+}
+
+// Every statement kind, most called first: calls, plans made, mean and total time in
 // PostgreSQL, and the statement's start.
 std::string StatementListOf(const std::string& url) {
-  auto listed = dismantle::testing::PostgresQuery(
+  return FromStatements(
       url,
-      "SELECT string_agg(format('| %s | %s | %s | %s | %s |', calls, plans, "
-      "round(mean_exec_time::numeric, "
-      "3), round(total_exec_time::numeric, 1), replace(left(regexp_replace(query, '[[:space:]]+', "
-      "' ', "
-      "'g'), 90), '|', '/')), E'\n' ORDER BY calls DESC) FROM pg_stat_statements "
-      "WHERE dbid = (SELECT oid FROM pg_database WHERE datname = current_database()) "
-      "AND query NOT LIKE '%pg_stat_statements%'");
-  return listed ? *listed : "unknown (" + listed.error().ToString() + ")";
+      "string_agg(format('| %s | %s | %s | %s | %s |', calls, plans, "
+      "round(mean_exec_time::numeric, 3), round(total_exec_time::numeric, 1), "
+      "replace(left(regexp_replace(query, '[[:space:]]+', ' ', 'g'), 90), '|', '/')), E'\n' "
+      "ORDER BY calls DESC)");
 }
 
 // Posts the scene and the plan to `port`, waits for the end and reads its summary and the
@@ -517,7 +518,7 @@ int main(int argc, char** argv) {
                   runs[i].statements.c_str());
     if (list_statements) {
       std::printf(
-          "\nstatements of the median 2-worker plan:\n| calls | mean ms | total ms | "
+          "\nstatements of the median 2-worker plan:\n| calls | plans | mean ms | total ms | "
           "statement |\n|---:|---:|---:|---:|---|\n%s\n\n",
           runs[2].statement_list.c_str());
       std::printf(

@@ -56,7 +56,8 @@ TEST(TaskNotice, ChildrenPublishedWithAStableOne) {
   const std::vector<std::string> payloads = EncodeTaskNotices(batch);
   ASSERT_EQ(payloads.size(), 1u);
   EXPECT_EQ(payloads[0], "k:7.00c,6.11,5.01");
-  const std::vector<TaskOutcome>& k = DecodeTaskNotice(payloads[0]).outcomes.at("k");
+  const TaskNotice notice = DecodeTaskNotice(payloads[0]);
+  const std::vector<TaskOutcome>& k = notice.outcomes.at("k");
   ASSERT_EQ(k.size(), 3u);
   EXPECT_TRUE(k[0].with_children);
   EXPECT_FALSE(k[1].with_children);

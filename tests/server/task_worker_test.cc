@@ -43,6 +43,18 @@ bool Eventually(F done) {
   return done();
 }
 
+// A five-course wall of ten bricks, stored as scene "wall".
+testing::Case PutWall(db::Store& store) {
+  testing::Case wall = testing::BrickWall(10, testing::WallRemoval::kNone, 5);
+  db::SceneRecord scene;
+  scene.id = "wall";
+  scene.name = "wall";
+  scene.bodies = static_cast<int>(wall.scene.bodies.size());
+  scene.json = SceneToJson(wall.scene);
+  EXPECT_TRUE(store.PutScene(scene));
+  return wall;
+}
+
 TEST(TaskWorkerTest, HungryWorkerGetsTheTasksClaimedAhead) {
   Result<std::string> url = testing::CreateTestDatabase();
   ASSERT_TRUE(url) << url.error().ToString();
@@ -57,13 +69,7 @@ TEST(TaskWorkerTest, HungryWorkerGetsTheTasksClaimedAhead) {
 
   // Checks of a five-course wall over a minute of simulated time: seconds each, so that
   // the worker still holds what it claimed when the other one tells it is hungry.
-  const testing::Case wall = testing::BrickWall(10, testing::WallRemoval::kNone, 5);
-  db::SceneRecord scene;
-  scene.id = "wall";
-  scene.name = "wall";
-  scene.bodies = static_cast<int>(wall.scene.bodies.size());
-  scene.json = SceneToJson(wall.scene);
-  ASSERT_TRUE((*mine)->PutScene(scene));
+  const testing::Case wall = PutWall(**mine);
   const std::string request =
       R"({"optimizations": "none", "threads": 1, "stability": {"simulated_time": 60}})";
   // The whole wall (stable: simulated to the end) five times, as the checks of five keys.
@@ -130,13 +136,7 @@ TEST(TaskWorkerTest, NoClaimIntoADrainedQueueUntilNewTasksCome) {
     return n ? std::stoll(*n) : -1;
   };
 
-  const testing::Case wall = testing::BrickWall(10, testing::WallRemoval::kNone, 5);
-  db::SceneRecord scene;
-  scene.id = "wall";
-  scene.name = "wall";
-  scene.bodies = static_cast<int>(wall.scene.bodies.size());
-  scene.json = SceneToJson(wall.scene);
-  ASSERT_TRUE((*mine)->PutScene(scene));
+  const testing::Case wall = PutWall(**mine);
   // A minute simulated and judged every 0.1 ms, no statics certificate: checks of a minute or
   // more, so that the thread is busy while the test looks.
   const std::string request =
