@@ -181,44 +181,42 @@ void RemoteChecks::Collect() {
 }
 
 void RemoteChecks::Apply(const std::vector<db::TaskOutcome>& outcomes) {
-  // Each stable parent, and whether its worker published its children with it.
-  std::vector<std::pair<uint64_t, bool>> stable;
-  {
-    std::lock_guard<std::mutex> lock(mu_);
-    for (const db::TaskOutcome& o : outcomes) {
-      auto it = pending_.find(o.mask);
-      if (it == pending_.end()) {
-        // Kept for its slot, if one comes (bounded: a plan sharing the key may end others).
-        if (children_ && o.error.empty()) {
-          if (early_.size() >= kMaxEarly) early_.clear();
-          early_.emplace(o.mask, o);
-        }
+  // The children of each stable one, but remembered ones (recalled outside mu_: the memory has
+  // its own lock). A single body is a leaf of the graph: it has no children to check.
+  std::vector<std::vector<uint64_t>> children(outcomes.size());
+  if (children_) {
+    for (size_t i = 0; i < outcomes.size(); ++i) {
+      const db::TaskOutcome& o = outcomes[i];
+      if (!o.error.empty() || o.verdict != Verdict::kStable || (o.mask & (o.mask - 1)) == 0) {
         continue;
       }
-      if (it->second.ended) continue;
-      End(it->second, o);
-      // A single body is a leaf of the graph: it has no children to check.
-      if (children_ && o.error.empty() && o.verdict == Verdict::kStable &&
-          (o.mask & (o.mask - 1)) != 0) {
-        stable.emplace_back(o.mask, o.with_children);
+      for (uint64_t rest = o.mask; rest != 0; rest &= rest - 1) {
+        const uint64_t child = o.mask & ~(rest & -rest);
+        if (memory_ == nullptr || !memory_->Recall(child)) children[i].push_back(child);
       }
     }
   }
-  if (stable.empty()) return;
-  // Recalled outside mu_ (the memory has its own lock). A child already checked, or asked for
-  // (its slot is pending), is not published again; nor one its parent's worker published.
-  std::vector<std::pair<uint64_t, bool>> children;
-  for (const auto& [parent, published] : stable) {
-    for (uint64_t rest = parent; rest != 0; rest &= rest - 1) {
-      const uint64_t child = parent & ~(rest & -rest);
-      if (memory_ != nullptr && memory_->Recall(child)) continue;
-      children.emplace_back(child, published);
-    }
-  }
+  // A parent's slot ends with its children awaited in the same critical section: a search
+  // thread woken by the end that asks for a child finds it awaited (published by the parent's
+  // worker, or here), not new. A child already asked for is not published again.
   std::lock_guard<std::mutex> lock(mu_);
-  if (stopping_) return;
-  for (const auto& [child, published] : children)
-    Add(child, published);
+  for (size_t i = 0; i < outcomes.size(); ++i) {
+    const db::TaskOutcome& o = outcomes[i];
+    auto it = pending_.find(o.mask);
+    if (it == pending_.end()) {
+      // Kept for its slot, if one comes (bounded: a plan sharing the key may end others).
+      if (children_ && o.error.empty()) {
+        if (early_.size() >= kMaxEarly) early_.clear();
+        early_.emplace(o.mask, o);
+      }
+      continue;
+    }
+    if (it->second.ended) continue;
+    End(it->second, o);
+    if (stopping_) continue;
+    for (uint64_t child : children[i])
+      Add(child, o.with_children);
+  }
 }
 
 }  // namespace dismantle
