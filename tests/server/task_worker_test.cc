@@ -55,6 +55,17 @@ testing::Case PutWall(db::Store& store) {
   return wall;
 }
 
+// One check thread, up to 4 tasks kept ahead of it, claimed 2 or more at a time, the queue's
+// last 2 left to other workers.
+TaskWorkerOptions OneThreadFourAhead() {
+  TaskWorkerOptions options;
+  options.threads = 1;
+  options.ready_per_thread = 4;
+  options.claim_batch = 2;
+  options.leave_for_others = 2;
+  return options;
+}
+
 TEST(TaskWorkerTest, HungryWorkerGetsTheTasksClaimedAhead) {
   Result<std::string> url = testing::CreateTestDatabase();
   ASSERT_TRUE(url) << url.error().ToString();
@@ -81,11 +92,7 @@ TEST(TaskWorkerTest, HungryWorkerGetsTheTasksClaimedAhead) {
   // One check thread, up to 4 tasks kept ahead, the queue's last 2 left to others: it claims 3.
   api::GeometryCache geometry({}, mine->get());
   api::Metrics metrics;
-  TaskWorkerOptions options;
-  options.threads = 1;
-  options.ready_per_thread = 4;
-  options.claim_batch = 2;
-  options.leave_for_others = 2;
+  TaskWorkerOptions options = OneThreadFourAhead();
   TaskWorker worker(**mine, geometry, metrics, options);
   worker.Start();
   const std::string me = (*mine)->worker_id();
@@ -154,11 +161,7 @@ TEST(TaskWorkerTest, NoClaimIntoADrainedQueueUntilNewTasksCome) {
   // drains the queue; the thread runs one, two wait, room for two more.
   api::GeometryCache geometry({}, mine->get());
   api::Metrics metrics;
-  TaskWorkerOptions options;
-  options.threads = 1;
-  options.ready_per_thread = 4;
-  options.claim_batch = 2;
-  options.leave_for_others = 2;
+  TaskWorkerOptions options = OneThreadFourAhead();
   options.lease_renew_s = 600;  // no renewal while counting
   options.idle_wait_s = 30;     // nor a claim for want of news
   TaskWorker worker(**mine, geometry, metrics, options);
