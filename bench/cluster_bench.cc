@@ -193,8 +193,8 @@ struct Run {
   std::string statements;  // PostgreSQL's statements during the plan, by kind (pg_stat_statements)
   std::string statement_list;  // every statement kind (--statements)
   std::string scene_id;
-  std::string cpu_by_process;      // PostgreSQL's processor time by process during the plan
-  std::string postgres_processes;  // the connections' last statements (--statements)
+  std::string cpu_by_process;  // PostgreSQL's processor time by process during the plan
+  std::string connections;     // the connections' last statements (--statements)
 };
 
 // `select` over what PostgreSQL ran on the database at `url` since its last
@@ -370,8 +370,8 @@ int main(int argc, char** argv) {
   if (state == nullptr) return 2;
   const std::string script = std::string(DISMANTLE_SOURCE_DIR) + "/scripts/pg-test-server.sh";
   // With --statements, pg_stat_statements counts the statements of each plan (unless other
-  // options are given). Only then: it costs PostgreSQL ~15 % more processor time per statement,
-  // and the 2-worker plan ~2 % of its time.
+  // options are given). Only then: in one side-by-side run it raised PostgreSQL's processor
+  // time per 2-worker plan from 0.12 s to 0.14 s.
   if (list_statements)
     ::setenv("DISMANTLE_PG_OPTIONS", "-c shared_preload_libraries=pg_stat_statements", 0);
   if (std::system((script + " start " + state + " >/dev/null").c_str()) != 0) {
@@ -442,7 +442,7 @@ int main(int argc, char** argv) {
             *url,
             "SELECT string_agg(format('| %s | %s |', pid, left(query, 60)), E'\\n') FROM "
             "pg_stat_activity WHERE datname = current_database()");
-        if (activity) run.postgres_processes = "| pid | last statement |\n|---:|---|\n" + *activity;
+        if (activity) run.connections = "| pid | last statement |\n|---:|---|\n" + *activity;
       }
       return run;
     };
@@ -525,7 +525,7 @@ int main(int argc, char** argv) {
           "PostgreSQL's processes in that plan:\n| CPU s | pid | process |\n|---:|---:|---|"
           "\n%s\n",
           runs[2].cpu_by_process.c_str());
-      std::printf("%s\n\n", runs[2].postgres_processes.c_str());
+      std::printf("%s\n\n", runs[2].connections.c_str());
     }
     std::printf("2 workers against 1: %.2fx; remembered against first: %.1fx faster\n",
                 runs[1].seconds / runs[2].seconds, runs[2].seconds / runs[3].seconds);

@@ -244,7 +244,7 @@ class Listener {
   }
 
   // kNewTasks counts the task notifications without outcomes (tasks published or given back).
-  enum Channel { kJobs = 0, kTasks = 1, kHunger = 2, kNewTasks = 3 };
+  enum Channel { kJobs = 0, kTasks = 1, kHunger = 2, kNewTasks = 3, kChannels = 4 };
 
   uint64_t Subscribe(const std::string& check_key) {
     std::lock_guard lock(mutex_);
@@ -277,14 +277,14 @@ class Listener {
   }
 
  private:
-  void Bump(bool jobs, bool tasks, const std::vector<TaskNotice>& notices = {},
-            bool look_up_all = false, bool hunger = false, bool new_tasks = false) {
+  // Counts a change on each channel `told` names (indexed by Channel) and hands `notices` to
+  // the subscriptions; with `look_up_all`, every plan looks its outcomes up.
+  void Bump(const bool (&told)[kChannels], const std::vector<TaskNotice>& notices,
+            bool look_up_all) {
     {
       std::lock_guard lock(mutex_);
-      if (jobs) ++count_[kJobs];
-      if (tasks) ++count_[kTasks];
-      if (hunger) ++count_[kHunger];
-      if (new_tasks) ++count_[kNewTasks];
+      for (int c = 0; c < kChannels; ++c)
+        if (told[c]) ++count_[c];
       for (auto& [id, inbox] : inboxes_) {
         inbox.look_up = inbox.look_up || look_up_all;
         for (const TaskNotice& notice : notices) {
@@ -308,7 +308,8 @@ class Listener {
         if (listening) {
           backoff_ms = 100;
           // Reconnected: whatever changed meanwhile was not told; waiters look again.
-          Bump(true, true, {}, true, false, true);
+          const bool missed[kChannels] = {true, true, false, true};
+          Bump(missed, {}, true);
           Listen(*conn);
         }
       }
@@ -326,27 +327,27 @@ class Listener {
       if (n < 0) continue;
       if (n > 0) {
         if (PQconsumeInput(conn.get()) == 0) return;
-        bool jobs = false, tasks = false, hunger = false, new_tasks = false;
+        bool told[kChannels] = {};
         std::vector<TaskNotice> notices;
         while (PGnotify* note = PQnotifies(conn.get())) {
           const std::string channel = note->relname;
           if (channel == kHungerChannel) {
             // Another worker's hunger (the payload names the worker).
-            hunger = hunger || note->extra == nullptr || worker_id_ != note->extra;
+            told[kHunger] = told[kHunger] || note->extra == nullptr || worker_id_ != note->extra;
           } else if (channel == kTaskChannel) {
-            tasks = true;
+            told[kTasks] = true;
             // A task published says nothing (''); an end carries its outcomes.
             if (note->extra != nullptr && note->extra[0] != '\0') {
               notices.push_back(DecodeTaskNotice(note->extra));
             } else {
-              new_tasks = true;
+              told[kNewTasks] = true;
             }
           } else {
-            jobs = true;
+            told[kJobs] = true;
           }
           PQfreemem(note);
         }
-        if (jobs || tasks || hunger) Bump(jobs, tasks, notices, false, hunger, new_tasks);
+        if (told[kJobs] || told[kTasks] || told[kHunger]) Bump(told, notices, false);
       }
       if (PQstatus(conn.get()) != CONNECTION_OK) return;
     }
@@ -357,7 +358,7 @@ class Listener {
   std::atomic<bool> stopping_{false};
   std::mutex mutex_;
   std::condition_variable changed_;
-  uint64_t count_[4] = {0, 0, 0, 0};
+  uint64_t count_[kChannels] = {};
   // Outcomes carried by task notifications, for each subscription (a plan waiting for them).
   struct Inbox {
     std::string check_key;

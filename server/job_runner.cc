@@ -464,9 +464,7 @@ void JobRunner::RunJob(const db::JobRecord& job) {
                                                               : PlanThreads(request->threads);
       remote = std::make_unique<RemoteChecks>(store_, job.id, job.scene_id, job.request_json,
                                               memory->key(), in_flight);
-      const Optimizations& opt = request->optimizations;
-      if (request->goal == PlanGoal::kGraph && !opt.a && !opt.b && !opt.c)
-        remote->PublishChildrenOfStable(memory.get());
+      if (ChecksEveryChildOfStable(*request)) remote->PublishChildrenOfStable(memory.get());
     }
     TaskRunner& plan_runner = remote ? remote->runner() : static_cast<TaskRunner&>(runner);
     CheckServices services;

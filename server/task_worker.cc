@@ -131,12 +131,13 @@ void TaskWorker::ClaimLoop() {
       }
     }
     if (room == 0) continue;
-    if (left && free_threads == 0 && !store_.WaitForNewTasks(&seen, 0) &&
+    // Also from now on: what this claim cannot have seen.
+    const bool news = store_.WaitForNewTasks(&seen, 0);
+    if (left && free_threads == 0 && !news &&
         std::chrono::steady_clock::now() - left_since <
             std::chrono::duration<double>(options_.idle_wait_s)) {
       continue;
     }
-    (void)store_.WaitForNewTasks(&seen, 0);  // from now on: what this claim cannot have seen
     // The free threads get their tasks whatever is left in the queue; the rest of the claim
     // leaves the queue's last `leave` tasks to the other workers.
     auto claimed = store_.ClaimTasks(static_cast<int>(room), leave, static_cast<int>(free_threads));
@@ -396,9 +397,8 @@ std::optional<db::TaskOutcome> TaskWorker::Run(const db::CheckTask& task) {
     // A graph plan without A, B and C checks every child of a stable configuration: they go
     // out with this outcome, one round trip sooner than the plan would publish them and
     // without its statement (RemoteChecks::PublishChildrenOfStable).
-    const Optimizations& opt = p.request.optimizations;
-    out.with_children = out.verdict == Verdict::kStable && p.request.goal == PlanGoal::kGraph &&
-                        !opt.a && !opt.b && !opt.c && (task.mask & (task.mask - 1)) != 0;
+    out.with_children = out.verdict == Verdict::kStable && ChecksEveryChildOfStable(p.request) &&
+                        (task.mask & (task.mask - 1)) != 0;
   }
   out.check_ms = std::chrono::duration_cast<std::chrono::milliseconds>(
                      std::chrono::steady_clock::now() - start)

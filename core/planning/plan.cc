@@ -30,6 +30,11 @@ Result<PlanGoal> ParsePlanGoal(const std::string& text, const std::string& point
   return FailField(pointer, "must be one of graph, sequence, free, removable");
 }
 
+bool ChecksEveryChildOfStable(const PlanRequest& request) {
+  const Optimizations& opt = request.optimizations;
+  return request.goal == PlanGoal::kGraph && !opt.a && !opt.b && !opt.c;
+}
+
 GeometryOptions PlanGeometryOptions(const PlanRequest& request) {
   GeometryOptions options;
   options.cylinder_sides = request.stability.cylinder_sides;

@@ -53,6 +53,10 @@ struct PlanRequest {
   StabilityOptions stability;
 };
 
+/// True if a plan with `request` checks every child of each stable configuration (the graph
+/// without optimizations A, B and C, Algorithm 1): its children can be checked before it asks.
+bool ChecksEveryChildOfStable(const PlanRequest& request);
+
 /// The options the contact geometry of a plan with `request` is built with.
 GeometryOptions PlanGeometryOptions(const PlanRequest& request);
 

@@ -10,6 +10,18 @@
 namespace dismantle {
 namespace {
 
+// Only the graph without A, B and C checks every child of a stable configuration.
+TEST(PlanTest, ChecksEveryChildOfStableOnlyForTheGraphWithoutABC) {
+  PlanRequest request;
+  request.optimizations = Optimizations{false, false, false, true};
+  EXPECT_TRUE(ChecksEveryChildOfStable(request));
+  request.optimizations.c = true;
+  EXPECT_FALSE(ChecksEveryChildOfStable(request));
+  request.optimizations = Optimizations{false, false, false, false};
+  request.goal = PlanGoal::kSequence;
+  EXPECT_FALSE(ChecksEveryChildOfStable(request));
+}
+
 TEST(PlanTest, CertificateCountsItsChecksAndChangesNoAnswer) {
   const Scene scene = *testing::LoadExample("experiment4.json");
   auto geometry = *BuildSceneGeometry(scene);
