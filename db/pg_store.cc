@@ -4,6 +4,7 @@
 // is claimed with FOR UPDATE SKIP LOCKED under a lease.
 
 #include <poll.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
@@ -17,6 +18,8 @@
 #include <thread>
 #include <type_traits>
 #include <utility>
+
+#include <sys/eventfd.h>
 
 #include "db/codec.h"
 #include "db/pg_handle.h"
@@ -240,7 +243,10 @@ class Listener {
   }
   ~Listener() {
     stopping_ = true;
+    const uint64_t one = 1;
+    (void)!::write(wake_, &one, sizeof one);  // out of its poll at once
     thread_.join();
+    ::close(wake_);
   }
 
   // kNewTasks counts the task notifications without outcomes (tasks published or given back).
@@ -266,6 +272,15 @@ class Listener {
     inboxes_.erase(id);
   }
 
+  // Until the first LISTEN took effect, at most `timeout`: a store that is used at once then
+  // misses no notification of its first moments (a missed one is only looked up later).
+  bool WaitListening(std::chrono::milliseconds timeout) {
+    std::unique_lock lock(mutex_);
+    return changed_.wait_for(lock, timeout, [this] {
+      return listening_;
+    });
+  }
+
   bool Wait(Channel channel, uint64_t* seen, int timeout_ms) {
     std::unique_lock lock(mutex_);
     const bool changed =
@@ -283,6 +298,7 @@ class Listener {
             bool look_up_all) {
     {
       std::lock_guard lock(mutex_);
+      listening_ = true;
       for (int c = 0; c < kChannels; ++c)
         if (told[c]) ++count_[c];
       for (auto& [id, inbox] : inboxes_) {
@@ -322,10 +338,10 @@ class Listener {
   // Until the connection fails or the listener stops.
   void Listen(Connection& conn) {
     while (!stopping_) {
-      pollfd p{PQsocket(conn.get()), POLLIN, 0};
-      const int n = ::poll(&p, 1, 200);
+      pollfd p[2] = {{PQsocket(conn.get()), POLLIN, 0}, {wake_, POLLIN, 0}};
+      const int n = ::poll(p, 2, 200);
       if (n < 0) continue;
-      if (n > 0) {
+      if (n > 0 && p[0].revents != 0) {
         if (PQconsumeInput(conn.get()) == 0) return;
         bool told[kChannels] = {};
         std::vector<TaskNotice> notices;
@@ -356,9 +372,11 @@ class Listener {
   const std::string url_;
   const std::string worker_id_;
   std::atomic<bool> stopping_{false};
+  const int wake_ = ::eventfd(0, EFD_CLOEXEC);  // written once, to stop
   std::mutex mutex_;
   std::condition_variable changed_;
   uint64_t count_[kChannels] = {};
+  bool listening_ = false;  // a LISTEN took effect once
   // Outcomes carried by task notifications, for each subscription (a plan waiting for them).
   struct Inbox {
     std::string check_key;
@@ -378,7 +396,12 @@ class PostgresStore final : public Store {
   }
 
   void AddConnection(Connection conn) { pool_.Add(std::move(conn)); }
-  void StartListening() { listener_ = std::make_unique<Listener>(url_, options_.worker_id); }
+  void StartListening() {
+    listener_ = std::make_unique<Listener>(url_, options_.worker_id);
+    // The database answered Open a moment ago, so this takes a connection's time; if it does
+    // not come, the listener goes on trying with backoff and waiters look up what they missed.
+    (void)listener_->WaitListening(std::chrono::seconds(5));
+  }
 
   int schema_version() const override { return schema_version_; }
   const char* engine() const override { return "postgresql"; }

@@ -1059,6 +1059,28 @@ TEST_F(PostgresStoreTest, CheckTasksLifecycle) {
   EXPECT_TRUE(other->TakeTaskOutcomes(subscription).look_up);  // an unknown subscription
 }
 
+// A store listens before Open returns: an outcome told at once reaches its subscription by
+// the notification (not only by a later look-up), ten times over.
+TEST_F(PostgresStoreTest, AStoreJustOpenedMissesNoNotification) {
+  const std::string key = "k";
+  for (uint64_t round = 1; round <= 10; ++round) {
+    std::unique_ptr<Store> other = Other();
+    ASSERT_TRUE(other);
+    const uint64_t subscription = other->SubscribeTaskOutcomes(key);
+    DB_ASSERT_OK(dut_->CompleteTasks({TaskOutcome{key, round, Verdict::kStable, false, "", 1}}));
+    std::vector<TaskOutcome> carried;
+    uint64_t seen = 0;
+    const auto start = std::chrono::steady_clock::now();
+    while (carried.empty() && std::chrono::steady_clock::now() - start < std::chrono::seconds(5)) {
+      other->WaitForTaskChange(&seen, 100);
+      Store::NotifiedOutcomes got = other->TakeTaskOutcomes(subscription);
+      carried.insert(carried.end(), got.outcomes.begin(), got.outcomes.end());
+    }
+    ASSERT_EQ(carried.size(), 1u) << "round " << round;
+    EXPECT_EQ(carried[0].mask, round);
+  }
+}
+
 // A claim ahead of free threads leaves the queue's last tasks to others; a claim for a free
 // thread takes them.
 TEST_F(PostgresStoreTest, ClaimAheadLeavesTheLastTasks) {
