@@ -649,7 +649,10 @@ class PostgresStore final : public Store {
     // One statement for the batch (atomic, one round trip): the tasks' ends, the children of
     // stable ones that asked for them (published in the plan's order: by parent, then by the
     // body left out, lowest first), the remembered verdicts (stable and unstable ones), the
-    // worker's totals and the notifications (one more when a child was new).
+    // worker's totals and the notifications (one more when a child was new). A child not
+    // published because its outcome is known (remembered, or a task that ended) is told with
+    // its parent (one payload per parent, at most 63 outcomes): its plan awaits it as published
+    // and may not have known it (another plan of the same geometry found it meanwhile).
     return Use([&](Connection& c) -> Result<void> {
       DISMANTLE_PG_TRY(c.Run(
           "WITH o AS (SELECT * FROM unnest($1::text[], $2::bigint[], $3::text[], "
@@ -659,7 +662,8 @@ class PostgresStore final : public Store {
           "lease_until_ms = 0 FROM o WHERE t.check_key = o.k AND t.mask = o.m "
           "AND t.state = 'running' RETURNING t.check_key, t.mask, t.seq, t.job_id, t.scene_id, "
           "t.request_json, o.c), "
-          "kids AS (SELECT p.check_key AS k, p.mask & ~(1::bigint << b) AS m, p.job_id, "
+          "kids AS (SELECT p.check_key AS k, p.mask & ~(1::bigint << b) AS m, p.mask AS pm, "
+          "p.job_id, "
           "p.scene_id, p.request_json, p.seq, b FROM ended p, generate_series(0, 63) AS b "
           "WHERE p.c AND p.job_id <> '' AND p.mask & (1::bigint << b) <> 0 "
           "AND p.mask & ~(1::bigint << b) <> 0), "
@@ -675,9 +679,16 @@ class PostgresStore final : public Store {
           "VALUES ($8, $9, $10, $7) ON CONFLICT (id) DO UPDATE SET "
           "tasks_done = workers.tasks_done + excluded.tasks_done, "
           "check_ms = workers.check_ms + excluded.check_ms, "
-          "last_seen_ms = excluded.last_seen_ms) "
+          "last_seen_ms = excluded.last_seen_ms), "
+          "known AS (SELECT kids.k, kids.pm, kids.m, r.verdict AS v, r.statics AS s FROM kids "
+          "JOIN verdicts r ON r.check_key = kids.k AND r.mask = kids.m UNION "
+          "SELECT kids.k, kids.pm, kids.m, t.verdict, t.statics FROM kids JOIN tasks t "
+          "ON t.check_key = kids.k AND t.mask = kids.m AND t.state = 'done'), "
+          "told AS (SELECT k || ':' || string_agg(m::text || '.' || v::text || "
+          "CASE WHEN s THEN '1' ELSE '0' END, ',' ORDER BY m) AS p FROM known GROUP BY k, pm) "
           "SELECT pg_notify($11, p) FROM unnest($12::text[]) AS p "
-          "UNION ALL SELECT pg_notify($11, '') WHERE EXISTS (SELECT 1 FROM added)",
+          "UNION ALL SELECT pg_notify($11, '') WHERE EXISTS (SELECT 1 FROM added) "
+          "UNION ALL SELECT pg_notify($11, p) FROM told",
           TextArray{&keys}, TextArray{&masks}, TextArray{&states}, TextArray{&verdicts},
           TextArray{&statics}, TextArray{&errors}, now, options_.worker_id,
           static_cast<int64_t>(outcomes.size()), check_ms, kTaskChannel, TextArray{&notices},

@@ -151,7 +151,8 @@ struct TaskOutcome {
   /// A stable configuration of a plan that checks every child of a stable one (a graph plan
   /// without optimizations A, B and C): to CompleteTasks, its children (the mask without one
   /// of its bodies each) go out as tasks of the same plan in the same statement, but those
-  /// with a task or a remembered verdict. From a notification: they did.
+  /// with a task or a remembered verdict; the outcomes known of those (remembered, or of a
+  /// task that ended) are told with it. From a notification: they did.
   bool with_children = false;
 };
 

@@ -8,8 +8,8 @@ namespace dismantle {
 namespace {
 
 // How often every pending check is published again: a task deleted by another plan that
-// ended (plans share tasks) comes back, and so does a child its parent's worker did not
-// publish after all (a verdict this plan's memory did not have).
+// ended (plans share tasks) comes back, a child its parent's worker left to another plan's task
+// among them. (A child the database knew is told with its parent: Store::CompleteTasks.)
 constexpr auto kRepublish = std::chrono::seconds(2);
 // Outcomes kept before their slots at most (RemoteChecks::early_).
 constexpr size_t kMaxEarly = 4096;

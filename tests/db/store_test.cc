@@ -1217,6 +1217,48 @@ TEST_F(PostgresStoreTest, AStableOutcomePublishesItsChildren) {
   EXPECT_EQ(ended[0].verdict, Verdict::kStable);
 }
 
+// A child whose outcome is known (remembered, or the ended task of another plan, still in the
+// table) is not published: its outcome is told with its parent's, for the plan that awaits it
+// as published by the worker and may not know it.
+TEST_F(PostgresStoreTest, ChildrenKnownAlreadyAreToldWithTheirParent) {
+  std::unique_ptr<Store> other = Other();
+  ASSERT_TRUE(other);
+  const std::string key(64, 'n');
+  const uint64_t subscription = other->SubscribeTaskOutcomes(key);
+  DB_ASSERT_OK(dut_->PutVerdicts(key, {StoredVerdict{0b110, Verdict::kUnstable, true}}));
+  DB_ASSERT_OK(dut_->PublishTasks({CheckTask{key, 0b101, "job0", "s1", "{}", 0},
+                                   CheckTask{key, 0b111, "job1", "s1", "{}", 0}}));
+  DB_ASSERT_OK_AND_ASSIGN(claimed, dut_->ClaimTasks(2));
+  ASSERT_EQ(claimed.size(), 2u);
+  DB_ASSERT_OK(dut_->CompleteTasks({TaskOutcome{key, 0b101, Verdict::kStable, false, "", 1}}));
+  TaskOutcome parent{key, 0b111, Verdict::kStable, false, "", 1};
+  parent.with_children = true;
+  DB_ASSERT_OK(dut_->CompleteTasks({parent}));
+  // 101's own end, then 111 with its known children 101 and 110.
+  std::vector<TaskOutcome> told;
+  uint64_t seen = 0;
+  const auto start = std::chrono::steady_clock::now();
+  while (told.size() < 4 && std::chrono::steady_clock::now() - start < std::chrono::seconds(5)) {
+    other->WaitForTaskChange(&seen, 100);
+    Store::NotifiedOutcomes got = other->TakeTaskOutcomes(subscription);
+    told.insert(told.end(), got.outcomes.begin(), got.outcomes.end());
+  }
+  ASSERT_EQ(told.size(), 4u);
+  EXPECT_EQ(told[0].mask, 0b101u);
+  EXPECT_EQ(told[1].mask, 0b111u);
+  EXPECT_TRUE(told[1].with_children);
+  EXPECT_EQ(told[2].mask, 0b101u);
+  EXPECT_EQ(told[2].verdict, Verdict::kStable);
+  EXPECT_FALSE(told[2].with_children);
+  EXPECT_EQ(told[3].mask, 0b110u);
+  EXPECT_EQ(told[3].verdict, Verdict::kUnstable);
+  EXPECT_TRUE(told[3].decided_by_statics);
+  // Only the new child went out.
+  DB_ASSERT_OK_AND_ASSIGN(children, other->ClaimTasks(10));
+  ASSERT_EQ(children.size(), 1u);
+  EXPECT_EQ(children[0].mask, 0b011u);
+}
+
 // A worker that tells it is hungry wakes the other workers' WaitForHunger, not its own.
 TEST_F(PostgresStoreTest, HungerIsToldToTheOtherWorkers) {
   std::unique_ptr<Store> other = Other();

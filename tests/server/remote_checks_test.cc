@@ -208,6 +208,45 @@ TEST_F(RemoteChecksTest, AChildEndedBeforeItsParentIsNotLost) {
   EXPECT_TRUE(child->decided_by_statics);
 }
 
+// The database remembers a child that the plan's memory does not (another plan of the same
+// geometry found it meanwhile): the worker does not publish it, and its outcome, told with its
+// parent's, answers the plan without a task.
+TEST_F(RemoteChecksTest, AChildTheDatabaseRemembersIsToldWithItsParent) {
+  ASSERT_TRUE(store_->PutVerdicts(kKey, {db::StoredVerdict{0b01, Verdict::kUnstable, true}}));
+  RemoteChecks remote(*store_, "job1", "s1", "{}", kKey);
+  FixedMemory memory({});
+  remote.PublishChildrenOfStable(&memory);
+  std::optional<Result<CheckOutcome>> root;
+  std::thread asking([&] {
+    root = remote.Fn()(0b11, CancelToken());
+  });
+  std::vector<db::CheckTask> claimed;
+  const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while (claimed.empty() && std::chrono::steady_clock::now() < end) {
+    auto more = store_->ClaimTasks(8);
+    ASSERT_TRUE(more) << more.error().ToString();
+    claimed = *more;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  ASSERT_EQ(claimed.size(), 1u);
+  db::TaskOutcome parent{kKey, 0b11, Verdict::kStable, false, "", 1};
+  parent.with_children = true;
+  ASSERT_TRUE(store_->CompleteTasks({parent}));
+  asking.join();
+  ASSERT_TRUE(root && *root) << (root ? root->error().ToString() : "no answer");
+  // No worker runs here: only the notification can answer (a republished task would wait).
+  const CancelToken give_up =
+      CancelToken().WithDeadline(CancelToken::Clock::now() + std::chrono::seconds(5));
+  Result<CheckOutcome> child = remote.Fn()(0b01, give_up);
+  ASSERT_TRUE(child) << child.error().ToString();
+  EXPECT_EQ(child->verdict, Verdict::kUnstable);
+  EXPECT_TRUE(child->decided_by_statics);
+  auto queued = store_->ClaimTasks(8);  // the new child only
+  ASSERT_TRUE(queued) << queued.error().ToString();
+  ASSERT_EQ(queued->size(), 1u);
+  EXPECT_EQ((*queued)[0].mask, 0b10u);
+}
+
 TEST_F(RemoteChecksTest, WithoutChildrenOnlyWhatIsAskedIsPublished) {
   verdicts_ = {{0b111, Verdict::kStable}};
   std::atomic<bool> stop{false};
