@@ -1,10 +1,12 @@
 // End-to-end, crash and restart (reliability.md T2, section 1.2) with the real `dismantle serve`
-// on a temporary database: kill -9 during a plan and in a loop under load, a second server on
-// the same database, SIGTERM during a plan, and a job lost in three crashes in a row. An
-// accepted job is never lost, an Idempotency-Key keeps its job across restarts, and the
-// database passes PRAGMA integrity_check after every crash.
+// on a temporary database, SQLite and PostgreSQL both: kill -9 during a plan and in a loop
+// under load, SIGTERM during a plan, and a job lost in three crashes in a row; on SQLite also a
+// second server on the same database. An accepted job is never lost, an Idempotency-Key keeps
+// its job across restarts, and a SQLite database passes PRAGMA integrity_check after every
+// crash. On PostgreSQL a killed server's job waits for its lease (2 s here) to run again.
 
 #include <atomic>
+#include <cctype>
 #include <chrono>
 #include <csignal>
 #include <fstream>
@@ -20,10 +22,12 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "tests/support/engines.h"
 #include "tests/support/http_client.h"
 #include "tests/support/http_testing.h"
 #include "tests/support/server_process.h"
 #include "tests/support/sql_rows.h"
+#include "tests/support/test_postgres.h"
 
 namespace dismantle {
 namespace {
@@ -59,8 +63,22 @@ bool IsFinal(const std::string& s) {
   return s != "queued" && s != "running";
 }
 
-std::string IntegrityCheck(const std::string& path) {
-  const auto rows = Sql(path, "PRAGMA integrity_check");
+// The first value of `sql` (one column) in the server's database, read from outside.
+std::string Value(const ServerProcess& server, const std::string& sql) {
+  if (server.db_location() != server.db_path()) {
+    Result<std::string> value = testing::PostgresQuery(server.db_location(), sql);
+    return value ? *value : "error: " + value.error().ToString();
+  }
+  const auto rows = Sql(server.db_path(), sql);
+  return rows.empty() ? "" : rows[0];
+}
+
+// "ok" when the database is intact: PRAGMA integrity_check on SQLite; on PostgreSQL, which
+// keeps its own files intact, that the jobs can be read.
+std::string IntegrityCheck(const ServerProcess& server) {
+  if (server.db_location() != server.db_path())
+    return Value(server, "SELECT CASE WHEN count(*) >= 0 THEN 'ok' END FROM jobs");
+  const auto rows = Sql(server.db_path(), "PRAGMA integrity_check");
   std::string out;
   for (const std::string& r : rows)
     out += (out.empty() ? "" : "\n") + r;
@@ -121,13 +139,22 @@ HttpReply PostPlan(HttpClient& http, const std::string& scene, const std::string
                    {"Content-Type: application/json", "Idempotency-Key: " + key});
 }
 
-const std::vector<std::string> kOneWorker = {"--workers", "1"};
+class CrashRestartTest : public testing::EngineTest {
+ protected:
+  void SetUp() override {
+    ASSERT_NO_FATAL_FAILURE(UseEngine(server_));
+    // A killed server's job is claimed again when its lease runs out (PostgreSQL).
+    if (postgres()) one_worker_.insert(one_worker_.end(), {"--lease", "2"});
+  }
+  ServerProcess server_;
+  std::vector<std::string> one_worker_ = {"--workers", "1"};
+};
 
 // kill -9 while a plan runs: after the restart every accepted job is there, the same keys give
 // the same jobs, the interrupted job runs again and finishes, and the database is intact.
-TEST(CrashRestartTest, KillDuringARunningPlanLosesNoAcceptedJob) {
-  ServerProcess server;
-  StartHealthy(server, kOneWorker);
+TEST_P(CrashRestartTest, KillDuringARunningPlanLosesNoAcceptedJob) {
+  ServerProcess& server = server_;
+  StartHealthy(server, one_worker_);
   HttpClient http(server.port());
   const std::string slow_scene = PostScene(http, "experiment3.json");
   const std::string fast_scene = PostScene(http, "tower.json");
@@ -148,13 +175,13 @@ TEST(CrashRestartTest, KillDuringARunningPlanLosesNoAcceptedJob) {
   EXPECT_EQ(server.Stop(SIGKILL), 128 + SIGKILL);
 
   // Down: the database is intact and still says running for the lost attempt.
-  EXPECT_EQ(IntegrityCheck(server.db_path()), "ok");
+  EXPECT_EQ(IntegrityCheck(server), "ok");
   EXPECT_EQ(
-      Sql(server.db_path(), "SELECT state, attempts FROM jobs WHERE id = '" + jobs[0].id + "'"),
-      std::vector<std::string>{"running|1"});
-  EXPECT_EQ(Sql(server.db_path(), "SELECT count(*) FROM jobs"), std::vector<std::string>{"4"});
+      Value(server, "SELECT state || '|' || attempts FROM jobs WHERE id = '" + jobs[0].id + "'"),
+      "running|1");
+  EXPECT_EQ(Value(server, "SELECT count(*) FROM jobs"), "4");
 
-  EXPECT_LT(StartHealthy(server, kOneWorker), 5.0);
+  EXPECT_LT(StartHealthy(server, one_worker_), 5.0);
   HttpClient again(server.port());
   for (const Submitted& s : jobs) {
     SCOPED_TRACE(s.key);
@@ -180,17 +207,17 @@ TEST(CrashRestartTest, KillDuringARunningPlanLosesNoAcceptedJob) {
   }
   EXPECT_EQ(Body(again.Get("/v1/jobs?page_size=100"))["items"].size(), 4u);
   EXPECT_EQ(server.Stop(SIGTERM), 0) << server.log();
-  EXPECT_EQ(IntegrityCheck(server.db_path()), "ok");
+  EXPECT_EQ(IntegrityCheck(server), "ok");
 }
 
 // Eight kill -9 at pseudo-random moments while a client uploads scenes and submits plans:
 // after each restart every acknowledged scene and job is there in a valid state, finished plans
 // have their whole graph, keys keep their jobs, /healthz answers within 5 s of exec, and the
 // database passes integrity_check.
-TEST(CrashRestartTest, KillLoopUnderLoadLosesNothingAcknowledged) {
+TEST_P(CrashRestartTest, KillLoopUnderLoadLosesNothingAcknowledged) {
   constexpr int kKills = 8;
-  ServerProcess server;
-  StartHealthy(server, kOneWorker);
+  ServerProcess& server = server_;
+  StartHealthy(server, one_worker_);
   std::string tower, slow_scene;
   {
     HttpClient http(server.port());
@@ -251,8 +278,8 @@ TEST(CrashRestartTest, KillLoopUnderLoadLosesNothingAcknowledged) {
     SleepMs(delay(rng));
     port = 0;
     ASSERT_EQ(server.Stop(SIGKILL), 128 + SIGKILL);
-    EXPECT_EQ(IntegrityCheck(server.db_path()), "ok");
-    const double up = StartHealthy(server, kOneWorker);
+    EXPECT_EQ(IntegrityCheck(server), "ok");
+    const double up = StartHealthy(server, one_worker_);
     EXPECT_LT(up, 5.0) << "from exec to /healthz 200";
 
     std::vector<std::string> scene_ids;
@@ -301,22 +328,24 @@ TEST(CrashRestartTest, KillLoopUnderLoadLosesNothingAcknowledged) {
   RecordProperty("acknowledged_jobs", static_cast<int>(recorded));
   EXPECT_GT(recorded, 10u) << "the client hardly got through";
   EXPECT_EQ(server.Stop(SIGKILL), 128 + SIGKILL);
-  EXPECT_EQ(IntegrityCheck(server.db_path()), "ok");
-  const auto count = Sql(server.db_path(), "SELECT count(*) FROM jobs");
-  ASSERT_EQ(count.size(), 1u);
-  EXPECT_GE(std::stoul(count[0]), recorded);
+  EXPECT_EQ(IntegrityCheck(server), "ok");
+  const std::string count = Value(server, "SELECT count(*) FROM jobs");
+  ASSERT_FALSE(count.empty());
+  ASSERT_TRUE(std::isdigit(static_cast<unsigned char>(count[0]))) << count;
+  EXPECT_GE(std::stoul(count), recorded);
   // No state outside the state machine, even in the rows of the dead process.
-  EXPECT_EQ(Sql(server.db_path(),
-                "SELECT count(*) FROM jobs WHERE state NOT IN ('queued', 'running', "
-                "'succeeded', 'failed', 'cancelled', 'truncated')"),
-            std::vector<std::string>{"0"});
+  EXPECT_EQ(Value(server,
+                  "SELECT count(*) FROM jobs WHERE state NOT IN ('queued', 'running', "
+                  "'succeeded', 'failed', 'cancelled', 'truncated')"),
+            "0");
 }
 
 // A second server on the same database refuses to start, quickly, naming the lock; the first
 // keeps serving.
-TEST(CrashRestartTest, SecondServerOnTheSameDatabaseRefusesToStart) {
+// (SQLite only: on PostgreSQL several servers share one database.)
+TEST(SqliteLockTest, SecondServerOnTheSameDatabaseRefusesToStart) {
   ServerProcess server;
-  StartHealthy(server, kOneWorker);
+  StartHealthy(server, {"--workers", "1"});
   std::string err;
   const auto start = Clock::now();
   const int code = server.RunOnce(
@@ -334,9 +363,9 @@ TEST(CrashRestartTest, SecondServerOnTheSameDatabaseRefusesToStart) {
 // (httplib drains idle connections for up to the 5 s keep-alive timeout before the workers
 // stop), the job is queued again (not failed, not lost, not finished), and after a restart it
 // runs to the end.
-TEST(CrashRestartTest, SigtermRequeuesTheRunningPlanWhichCompletesAfterRestart) {
-  ServerProcess server;
-  StartHealthy(server, kOneWorker);
+TEST_P(CrashRestartTest, SigtermRequeuesTheRunningPlanWhichCompletesAfterRestart) {
+  ServerProcess& server = server_;
+  StartHealthy(server, one_worker_);
   HttpClient http(server.port());
   const std::string scene = PostScene(http, "experiment3.json");
   // Longer than the drain, so that the shutdown, not the time limit, ends this attempt.
@@ -349,12 +378,12 @@ TEST(CrashRestartTest, SigtermRequeuesTheRunningPlanWhichCompletesAfterRestart) 
   const double stop_s = SecondsSince(start);
   RecordProperty("sigterm_exit_ms", static_cast<int>(stop_s * 1000));
   EXPECT_LT(stop_s, 10.0);
-  EXPECT_EQ(IntegrityCheck(server.db_path()), "ok");
-  EXPECT_EQ(Sql(server.db_path(), "SELECT state, attempts FROM jobs WHERE id = '" + id + "'"),
-            std::vector<std::string>{"queued|0"})
+  EXPECT_EQ(IntegrityCheck(server), "ok");
+  EXPECT_EQ(Value(server, "SELECT state || '|' || attempts FROM jobs WHERE id = '" + id + "'"),
+            "queued|0")
       << "a graceful requeue gives the attempt back";
 
-  StartHealthy(server, kOneWorker);
+  StartHealthy(server, one_worker_);
   HttpClient again(server.port());
   const json job = WaitFinal(again, id, 90);
   EXPECT_THAT(job.value("state", ""), ::testing::AnyOf("succeeded", "truncated")) << job.dump();
@@ -366,9 +395,9 @@ TEST(CrashRestartTest, SigtermRequeuesTheRunningPlanWhichCompletesAfterRestart) 
 
 // A job that was running during three crashes in a row is failed at the next start with a
 // worker-lost problem (max_attempts = 3: no poison-pill loop), and the server serves on.
-TEST(CrashRestartTest, JobLostInThreeCrashesEndsFailed) {
-  ServerProcess server;
-  StartHealthy(server, kOneWorker);
+TEST_P(CrashRestartTest, JobLostInThreeCrashesEndsFailed) {
+  ServerProcess& server = server_;
+  StartHealthy(server, one_worker_);
   std::string id, scene;
   {
     HttpClient http(server.port());
@@ -379,16 +408,17 @@ TEST(CrashRestartTest, JobLostInThreeCrashesEndsFailed) {
   }
   for (int attempt = 1; attempt <= 3; ++attempt) {
     SCOPED_TRACE("attempt " + std::to_string(attempt));
-    if (attempt > 1) StartHealthy(server, kOneWorker);
+    if (attempt > 1) StartHealthy(server, one_worker_);
     HttpClient http(server.port());
     const json job = WaitRunning(http, id, attempt, 30);
     ASSERT_EQ(job.value("state", ""), "running") << job.dump();
     ASSERT_EQ(server.Stop(SIGKILL), 128 + SIGKILL);
-    EXPECT_EQ(IntegrityCheck(server.db_path()), "ok");
+    EXPECT_EQ(IntegrityCheck(server), "ok");
   }
-  StartHealthy(server, kOneWorker);
+  StartHealthy(server, one_worker_);
   HttpClient http(server.port());
-  const json job = Body(http.Get("/v1/jobs/" + id));
+  // At the start on SQLite; on PostgreSQL when the dead server's lease runs out.
+  const json job = WaitFinal(http, id, 30);
   EXPECT_EQ(job.value("state", ""), "failed") << job.dump();
   EXPECT_EQ(job.value("attempts", 0), 3) << job.dump();
   ASSERT_TRUE(job["error"].is_object()) << job.dump();
@@ -403,8 +433,10 @@ TEST(CrashRestartTest, JobLostInThreeCrashesEndsFailed) {
   ASSERT_EQ(fresh.status, 202) << fresh.body;
   EXPECT_EQ(WaitFinal(http, Body(fresh)["id"], 60).value("state", ""), "succeeded");
   EXPECT_EQ(server.Stop(SIGTERM), 0);
-  EXPECT_EQ(IntegrityCheck(server.db_path()), "ok");
+  EXPECT_EQ(IntegrityCheck(server), "ok");
 }
+
+DISMANTLE_ON_EACH_ENGINE(CrashRestartTest);
 
 }  // namespace
 }  // namespace dismantle

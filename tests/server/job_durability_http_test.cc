@@ -2,16 +2,18 @@
 // result could not be stored (disk full) stayed "running" forever: cancel did nothing, its
 // scene could not be deleted (409) and its event stream never ended. Graceful restarts spent
 // the crash budget: three SIGTERMs during a plan, then one kill -9, and the plan was failed as
-// lost.
+// lost. The restarts run on both stores; the full database on SQLite (--max-db-size).
 
 #include <csignal>
 #include <random>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "tests/support/engines.h"
 #include "tests/support/http_client.h"
 #include "tests/support/http_testing.h"
 #include "tests/support/server_process.h"
@@ -82,9 +84,16 @@ TEST(JobDurabilityTest, AResultThatCannotBeStoredFailsTheJobAndNothingHangs) {
   EXPECT_EQ(http.Get("/healthz").status, 200);
 }
 
-TEST(JobDurabilityTest, GracefulRestartsDoNotSpendTheCrashBudget) {
+// On both stores; on PostgreSQL the killed server's lease (2 s) runs out before the job runs
+// again.
+class JobRestartTest : public testing::EngineTest {};
+
+TEST_P(JobRestartTest, GracefulRestartsDoNotSpendTheCrashBudget) {
   ServerProcess server;
-  ASSERT_TRUE(server.Start()) << server.log();
+  ASSERT_NO_FATAL_FAILURE(UseEngine(server));
+  const std::vector<std::string> args =
+      postgres() ? std::vector<std::string>{"--lease", "2"} : std::vector<std::string>{};
+  ASSERT_TRUE(server.Start(args)) << server.log();
   std::string id;
   {
     HttpClient http(server.port(), 30.0);
@@ -109,16 +118,18 @@ TEST(JobDurabilityTest, GracefulRestartsDoNotSpendTheCrashBudget) {
   for (int stop = 0; stop < 3; ++stop) {
     ASSERT_EQ(wait_running().value("state", ""), "running") << "stop " << stop;
     ASSERT_EQ(server.Stop(SIGTERM), 0);
-    ASSERT_TRUE(server.Start()) << server.log();
+    ASSERT_TRUE(server.Start(args)) << server.log();
   }
   ASSERT_EQ(wait_running().value("state", ""), "running");
   server.Stop(SIGKILL);  // one crash: one attempt lost
-  ASSERT_TRUE(server.Start()) << server.log();
+  ASSERT_TRUE(server.Start(args)) << server.log();
   HttpClient http(server.port(), 30.0);
   const json job = WaitForJob(http, id, 300.0);
   EXPECT_EQ(job["state"], "succeeded") << job.dump();
   EXPECT_LE(job.value("attempts", 0), 2) << job.dump();
 }
+
+DISMANTLE_ON_EACH_ENGINE(JobRestartTest);
 
 }  // namespace
 }  // namespace dismantle
