@@ -528,8 +528,9 @@ class PostgresStore final : public Store {
     if (tasks.empty()) return {};
     const int64_t now = Now();
     // One statement for each run of tasks of the same plan (a level's checks: one round trip),
-    // with one notification when any of them was new.
-    return Use([&](Connection& c) -> Result<void> {
+    // with one notification when any of them was new. Several runs are one transaction: a
+    // claimer told of the first sees them all (not a part of the batch).
+    const auto publish = [&](Connection& c) -> Result<void> {
       for (size_t begin = 0; begin < tasks.size();) {
         const CheckTask& first = tasks[begin];
         std::vector<std::string> masks;
@@ -553,7 +554,12 @@ class PostgresStore final : public Store {
         begin = end;
       }
       return {};
+    };
+    const bool one_run = std::all_of(tasks.begin(), tasks.end(), [&](const CheckTask& t) {
+      return t.check_key == tasks[0].check_key && t.job_id == tasks[0].job_id &&
+             t.scene_id == tasks[0].scene_id && t.request_json == tasks[0].request_json;
     });
+    return one_run ? Use(publish) : Tx(publish);
   }
 
   Result<std::vector<CheckTask>> ClaimTasks(int max, int leave, int at_least) override {

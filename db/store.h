@@ -350,7 +350,8 @@ class Store {
 
   // Check tasks: one plan's stability checks spread over every worker (shared stores only;
   // SQLite answers kUnimplemented).
-  /// Publishes `tasks` (queued); a task whose (check_key, mask) exists is left as it is.
+  /// Publishes `tasks` (queued), all at once; a task whose (check_key, mask) exists is left as
+  /// it is.
   virtual Result<void> PublishTasks(const std::vector<CheckTask>& tasks) = 0;
   /// Claims up to `max` tasks, oldest first: running ones whose lease ran out (their worker
   /// died), then queued ones, leaving the queue's last `leave` tasks to others (a worker that

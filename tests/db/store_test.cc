@@ -803,6 +803,20 @@ class PostgresStoreTest : public StoreFixture {
     DB_ASSERT_OK(dut_->PublishTasks(tasks));
   }
 
+  // The outcomes `store` was told for `subscription`, once `count` came or after 5 s.
+  static std::vector<TaskOutcome> Told(Store& store, uint64_t subscription, size_t count) {
+    std::vector<TaskOutcome> told;
+    uint64_t seen = 0;
+    const auto start = std::chrono::steady_clock::now();
+    while (told.size() < count &&
+           std::chrono::steady_clock::now() - start < std::chrono::seconds(5)) {
+      store.WaitForTaskChange(&seen, 100);
+      Store::NotifiedOutcomes got = store.TakeTaskOutcomes(subscription);
+      told.insert(told.end(), got.outcomes.begin(), got.outcomes.end());
+    }
+    return told;
+  }
+
   // A second process on the same database (its own worker id and leases).
   std::unique_ptr<Store> Other() {
     Result<std::unique_ptr<Store>> store = Store::Open(location_, Options());
@@ -1006,14 +1020,7 @@ TEST_F(PostgresStoreTest, CheckTasksLifecycle) {
   EXPECT_EQ(kept->size(), 2u);
 
   // The notification carried both outcomes to the subscriber, with no query.
-  std::vector<TaskOutcome> carried;
-  uint64_t seen = 0;
-  const auto start = std::chrono::steady_clock::now();
-  while (carried.size() < 2 && std::chrono::steady_clock::now() - start < std::chrono::seconds(5)) {
-    other->WaitForTaskChange(&seen, 200);
-    Store::NotifiedOutcomes got = other->TakeTaskOutcomes(subscription);
-    carried.insert(carried.end(), got.outcomes.begin(), got.outcomes.end());
-  }
+  const std::vector<TaskOutcome> carried = Told(*other, subscription, 2);
   ASSERT_EQ(carried.size(), 2u);
   EXPECT_EQ(carried[0].mask, 1u);
   EXPECT_EQ(carried[0].verdict, Verdict::kStable);
@@ -1024,7 +1031,9 @@ TEST_F(PostgresStoreTest, CheckTasksLifecycle) {
   TaskOutcome failed{key, 3, Verdict::kUndecided, false, "the check failed", 1};
   DB_ASSERT_OK(other->CompleteTasks({failed}));
   bool look_up = false;
-  while (!look_up && std::chrono::steady_clock::now() - start < std::chrono::seconds(10)) {
+  uint64_t seen = 0;
+  const auto start = std::chrono::steady_clock::now();
+  while (!look_up && std::chrono::steady_clock::now() - start < std::chrono::seconds(5)) {
     other->WaitForTaskChange(&seen, 200);
     look_up = other->TakeTaskOutcomes(subscription).look_up;
   }
@@ -1068,17 +1077,26 @@ TEST_F(PostgresStoreTest, AStoreJustOpenedMissesNoNotification) {
     ASSERT_TRUE(other);
     const uint64_t subscription = other->SubscribeTaskOutcomes(key);
     DB_ASSERT_OK(dut_->CompleteTasks({TaskOutcome{key, round, Verdict::kStable, false, "", 1}}));
-    std::vector<TaskOutcome> carried;
-    uint64_t seen = 0;
-    const auto start = std::chrono::steady_clock::now();
-    while (carried.empty() && std::chrono::steady_clock::now() - start < std::chrono::seconds(5)) {
-      other->WaitForTaskChange(&seen, 100);
-      Store::NotifiedOutcomes got = other->TakeTaskOutcomes(subscription);
-      carried.insert(carried.end(), got.outcomes.begin(), got.outcomes.end());
-    }
+    const std::vector<TaskOutcome> carried = Told(*other, subscription, 1);
     ASSERT_EQ(carried.size(), 1u) << "round " << round;
     EXPECT_EQ(carried[0].mask, round);
   }
+}
+
+// Tasks of several plans (or keys) published together are one transaction: a claimer told of
+// the first run of them finds them all, not a part.
+TEST_F(PostgresStoreTest, ABatchOfSeveralPlansIsPublishedAtOnce) {
+  Raw("CREATE TABLE inserts (tx xid8); "
+      "CREATE FUNCTION note_insert() RETURNS trigger LANGUAGE plpgsql AS "
+      "$$ BEGIN INSERT INTO inserts VALUES (pg_current_xact_id()); RETURN NULL; END $$; "
+      "CREATE TRIGGER noted AFTER INSERT ON tasks FOR EACH STATEMENT "
+      "EXECUTE FUNCTION note_insert()");
+  DB_ASSERT_OK(dut_->PublishTasks({CheckTask{std::string(64, 'a'), 1, "job1", "s1", "{}", 0},
+                                   CheckTask{std::string(64, 'b'), 1, "job2", "s1", "{}", 0},
+                                   CheckTask{std::string(64, 'c'), 1, "job3", "s1", "{}", 0}}));
+  EXPECT_EQ(Raw("SELECT count(*) FROM inserts"), "3");  // a statement for each
+  EXPECT_EQ(Raw("SELECT count(DISTINCT tx) FROM inserts"), "1");
+  EXPECT_EQ(Raw("SELECT count(*) FROM tasks WHERE state = 'queued'"), "3");
 }
 
 // A claim ahead of free threads leaves the queue's last tasks to others; a claim for a free
@@ -1235,14 +1253,7 @@ TEST_F(PostgresStoreTest, ChildrenKnownAlreadyAreToldWithTheirParent) {
   parent.with_children = true;
   DB_ASSERT_OK(dut_->CompleteTasks({parent}));
   // 101's own end, then 111 with its known children 101 and 110.
-  std::vector<TaskOutcome> told;
-  uint64_t seen = 0;
-  const auto start = std::chrono::steady_clock::now();
-  while (told.size() < 4 && std::chrono::steady_clock::now() - start < std::chrono::seconds(5)) {
-    other->WaitForTaskChange(&seen, 100);
-    Store::NotifiedOutcomes got = other->TakeTaskOutcomes(subscription);
-    told.insert(told.end(), got.outcomes.begin(), got.outcomes.end());
-  }
+  const std::vector<TaskOutcome> told = Told(*other, subscription, 4);
   ASSERT_EQ(told.size(), 4u);
   EXPECT_EQ(told[0].mask, 0b101u);
   EXPECT_EQ(told[1].mask, 0b111u);

@@ -73,6 +73,20 @@ class RemoteChecksTest : public ::testing::Test {
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
     }
   }
+  // Claims (as a worker would) until `count` tasks came, for up to 10 s.
+  std::vector<db::CheckTask> ClaimAtLeast(size_t count) {
+    std::vector<db::CheckTask> claimed;
+    const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+    while (claimed.size() < count && std::chrono::steady_clock::now() < end) {
+      auto more = store_->ClaimTasks(8);
+      EXPECT_TRUE(more) << more.error().ToString();
+      if (!more) break;
+      claimed.insert(claimed.end(), more->begin(), more->end());
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    return claimed;
+  }
+
   // The masks of the queued and ended tasks, after the workers had up to 5 s to run them.
   std::set<uint64_t> Claimed(size_t at_least) {
     const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(5);
@@ -181,15 +195,7 @@ TEST_F(RemoteChecksTest, AChildEndedBeforeItsParentIsNotLost) {
   });
   // The child 01 was a task already (another plan's); this worker ends it first.
   ASSERT_TRUE(store_->PublishTasks({db::CheckTask{kKey, 0b01, "job0", "s1", "{}", 0}}));
-  std::vector<db::CheckTask> claimed;
-  const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(10);
-  while (claimed.size() < 2 && std::chrono::steady_clock::now() < end) {
-    auto more = store_->ClaimTasks(8);
-    ASSERT_TRUE(more) << more.error().ToString();
-    claimed.insert(claimed.end(), more->begin(), more->end());
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  }
-  ASSERT_EQ(claimed.size(), 2u);
+  ASSERT_EQ(ClaimAtLeast(2).size(), 2u);
   ASSERT_TRUE(
       store_->CompleteTasks({db::TaskOutcome{kKey, 0b01, Verdict::kUnstable, true, "", 1}}));
   std::this_thread::sleep_for(std::chrono::milliseconds(300));  // told before its slot exists
@@ -220,15 +226,7 @@ TEST_F(RemoteChecksTest, AChildTheDatabaseRemembersIsToldWithItsParent) {
   std::thread asking([&] {
     root = remote.Fn()(0b11, CancelToken());
   });
-  std::vector<db::CheckTask> claimed;
-  const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(10);
-  while (claimed.empty() && std::chrono::steady_clock::now() < end) {
-    auto more = store_->ClaimTasks(8);
-    ASSERT_TRUE(more) << more.error().ToString();
-    claimed = *more;
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  }
-  ASSERT_EQ(claimed.size(), 1u);
+  ASSERT_EQ(ClaimAtLeast(1).size(), 1u);
   db::TaskOutcome parent{kKey, 0b11, Verdict::kStable, false, "", 1};
   parent.with_children = true;
   ASSERT_TRUE(store_->CompleteTasks({parent}));
