@@ -87,6 +87,21 @@ class RemoteChecksTest : public ::testing::Test {
     return claimed;
   }
 
+  // Asks `remote` for `mask` on a thread of its own (a search thread), the answer in `*out`.
+  static std::thread AskOnAThread(RemoteChecks& remote, uint64_t mask,
+                                  std::optional<Result<CheckOutcome>>* out) {
+    return std::thread([&remote, mask, out] {
+      *out = remote.Fn()(mask, CancelToken());
+    });
+  }
+
+  // The outcome of `mask` that `remote` gives within 5 s (a plan that gives up after that).
+  static Result<CheckOutcome> AskWithin5s(RemoteChecks& remote, uint64_t mask) {
+    const CancelToken give_up =
+        CancelToken().WithDeadline(CancelToken::Clock::now() + std::chrono::seconds(5));
+    return remote.Fn()(mask, give_up);
+  }
+
   // The masks of the queued and ended tasks, after the workers had up to 5 s to run them.
   std::set<uint64_t> Claimed(size_t at_least) {
     const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(5);
@@ -187,12 +202,10 @@ TEST_F(RemoteChecksTest, ChildrenTheWorkerPublishedAreNotPublishedAgain) {
 // answers the child once the parent's outcome makes the plan await it.
 TEST_F(RemoteChecksTest, AChildEndedBeforeItsParentIsNotLost) {
   RemoteChecks remote(*store_, "job1", "s1", "{}", kKey);
-  FixedMemory memory({});
+  FixedMemory memory({});  // the plan remembers nothing
   remote.PublishChildrenOfStable(&memory);
   std::optional<Result<CheckOutcome>> root;
-  std::thread asking([&] {
-    root = remote.Fn()(0b11, CancelToken());
-  });
+  std::thread asking = AskOnAThread(remote, 0b11, &root);
   // The child 01 was a task already (another plan's); this worker ends it first.
   ASSERT_TRUE(store_->PublishTasks({db::CheckTask{kKey, 0b01, "job0", "s1", "{}", 0}}));
   ASSERT_EQ(ClaimAtLeast(2).size(), 2u);
@@ -206,9 +219,7 @@ TEST_F(RemoteChecksTest, AChildEndedBeforeItsParentIsNotLost) {
   ASSERT_TRUE(root && *root) << (root ? root->error().ToString() : "no answer");
   // Gone from the table (a look-up cannot find it): the kept outcome answers, at once.
   ASSERT_TRUE(store_->DeleteTasks("job0"));
-  const CancelToken give_up =
-      CancelToken().WithDeadline(CancelToken::Clock::now() + std::chrono::seconds(5));
-  Result<CheckOutcome> child = remote.Fn()(0b01, give_up);
+  Result<CheckOutcome> child = AskWithin5s(remote, 0b01);
   ASSERT_TRUE(child) << child.error().ToString();
   EXPECT_EQ(child->verdict, Verdict::kUnstable);
   EXPECT_TRUE(child->decided_by_statics);
@@ -220,12 +231,10 @@ TEST_F(RemoteChecksTest, AChildEndedBeforeItsParentIsNotLost) {
 TEST_F(RemoteChecksTest, AChildTheDatabaseRemembersIsToldWithItsParent) {
   ASSERT_TRUE(store_->PutVerdicts(kKey, {db::StoredVerdict{0b01, Verdict::kUnstable, true}}));
   RemoteChecks remote(*store_, "job1", "s1", "{}", kKey);
-  FixedMemory memory({});
+  FixedMemory memory({});  // the plan remembers nothing
   remote.PublishChildrenOfStable(&memory);
   std::optional<Result<CheckOutcome>> root;
-  std::thread asking([&] {
-    root = remote.Fn()(0b11, CancelToken());
-  });
+  std::thread asking = AskOnAThread(remote, 0b11, &root);
   ASSERT_EQ(ClaimAtLeast(1).size(), 1u);
   db::TaskOutcome parent{kKey, 0b11, Verdict::kStable, false, "", 1};
   parent.with_children = true;
@@ -233,9 +242,7 @@ TEST_F(RemoteChecksTest, AChildTheDatabaseRemembersIsToldWithItsParent) {
   asking.join();
   ASSERT_TRUE(root && *root) << (root ? root->error().ToString() : "no answer");
   // No worker runs here: only the notification can answer (a republished task would wait).
-  const CancelToken give_up =
-      CancelToken().WithDeadline(CancelToken::Clock::now() + std::chrono::seconds(5));
-  Result<CheckOutcome> child = remote.Fn()(0b01, give_up);
+  Result<CheckOutcome> child = AskWithin5s(remote, 0b01);
   ASSERT_TRUE(child) << child.error().ToString();
   EXPECT_EQ(child->verdict, Verdict::kUnstable);
   EXPECT_TRUE(child->decided_by_statics);
