@@ -58,6 +58,23 @@ void KeysAndMasks(const std::vector<CheckTask>& tasks, std::vector<std::string>*
     masks->push_back(std::to_string(static_cast<int64_t>(t.mask)));
   }
 }
+
+// Whether `a` and `b` go out in one publication statement (the same key of the same plan).
+bool OnePublication(const CheckTask& a, const CheckTask& b) {
+  return a.check_key == b.check_key && a.job_id == b.job_id && a.scene_id == b.scene_id &&
+         a.request_json == b.request_json;
+}
+
+// Takes the tasks of the plans that ended (their ids: the query `ended`) off them: the queued
+// and ended ones go; the running ones stay for their workers' outcomes, of no plan, so that no
+// child goes out with them (CompleteTasks) for a plan that ended.
+std::string TakeTasksOfEndedPlans(const std::string& ended) {
+  return "WITH ended AS (" + ended +
+         "), gone AS (DELETE FROM tasks WHERE state <> 'running' AND job_id IN (SELECT id FROM "
+         "ended)) UPDATE tasks SET job_id = '' WHERE state = 'running' AND job_id IN (SELECT id "
+         "FROM ended)";
+}
+
 constexpr int64_t kEnqueueLock = 7420190002;
 
 constexpr const char* kJobColumns =
@@ -460,12 +477,9 @@ class PostgresStore final : public Store {
       if (!requeued) return tl::unexpected(requeued.error());
       // A job that ended here (failed or cancelled) is never run again: its check tasks go. A
       // requeued one keeps them for its next attempt.
-      DISMANTLE_PG_TRY(
-          c.Run("WITH ended AS (SELECT id FROM jobs WHERE id = ANY($1) AND state IN ('failed', "
-                "'cancelled')), gone AS (DELETE FROM tasks WHERE state <> 'running' AND job_id IN "
-                "(SELECT id FROM ended)) UPDATE tasks SET job_id = '' WHERE state = 'running' AND "
-                "job_id IN (SELECT id FROM ended)",
-                list));
+      static const std::string take = TakeTasksOfEndedPlans(
+          "SELECT id FROM jobs WHERE id = ANY($1) AND state IN ('failed', 'cancelled')");
+      DISMANTLE_PG_TRY(c.Run(take, list));
       for (const std::string& id : ids)
         DISMANTLE_PG_TRY(Notify(c, id));
       report.cancelled = static_cast<int>(cancelled->affected());
@@ -537,10 +551,7 @@ class PostgresStore final : public Store {
         size_t end = begin;
         for (; end < tasks.size(); ++end) {
           const CheckTask& t = tasks[end];
-          if (t.check_key != first.check_key || t.job_id != first.job_id ||
-              t.scene_id != first.scene_id || t.request_json != first.request_json) {
-            break;
-          }
+          if (!OnePublication(t, first)) break;
           masks.push_back(std::to_string(static_cast<int64_t>(t.mask)));
         }
         DISMANTLE_PG_TRY(c.Run(
@@ -556,8 +567,7 @@ class PostgresStore final : public Store {
       return {};
     };
     const bool one_run = std::all_of(tasks.begin(), tasks.end(), [&](const CheckTask& t) {
-      return t.check_key == tasks[0].check_key && t.job_id == tasks[0].job_id &&
-             t.scene_id == tasks[0].scene_id && t.request_json == tasks[0].request_json;
+      return OnePublication(t, tasks[0]);
     });
     return one_run ? Use(publish) : Tx(publish);
   }
@@ -734,12 +744,8 @@ class PostgresStore final : public Store {
 
   Result<void> DeleteTasks(const std::string& job_id) override {
     return Use([&](Connection& c) -> Result<void> {
-      // The running ones stay for their workers' outcomes, without their plan: no child goes
-      // out with them (CompleteTasks) for a plan that ended.
-      DISMANTLE_PG_TRY(
-          c.Run("WITH gone AS (DELETE FROM tasks WHERE job_id = $1 AND state <> 'running') "
-                "UPDATE tasks SET job_id = '' WHERE job_id = $1 AND state = 'running'",
-                job_id));
+      static const std::string take = TakeTasksOfEndedPlans("SELECT $1::text AS id");
+      DISMANTLE_PG_TRY(c.Run(take, job_id));
       return {};
     });
   }

@@ -4,6 +4,8 @@
 
 #include <spdlog/spdlog.h>
 
+#include "core/graph/disassembly_graph.h"
+
 namespace dismantle {
 namespace {
 
@@ -187,7 +189,8 @@ void RemoteChecks::Apply(const std::vector<db::TaskOutcome>& outcomes) {
   if (children_) {
     for (size_t i = 0; i < outcomes.size(); ++i) {
       const db::TaskOutcome& o = outcomes[i];
-      if (!o.error.empty() || o.verdict != Verdict::kStable || (o.mask & (o.mask - 1)) == 0) {
+      if (!o.error.empty() || o.verdict != Verdict::kStable ||
+          DisassemblyGraph::IsTerminal(o.mask)) {
         continue;
       }
       for (uint64_t rest = o.mask; rest != 0; rest &= rest - 1) {

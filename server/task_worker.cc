@@ -8,6 +8,7 @@
 
 #include "api/planning.h"
 #include "api/service.h"
+#include "core/graph/disassembly_graph.h"
 #include "core/physics/stability.h"
 
 namespace dismantle {
@@ -398,7 +399,7 @@ std::optional<db::TaskOutcome> TaskWorker::Run(const db::CheckTask& task) {
     // out with this outcome, one round trip sooner than the plan would publish them and
     // without its statement (RemoteChecks::PublishChildrenOfStable).
     out.with_children = out.verdict == Verdict::kStable && ChecksEveryChildOfStable(p.request) &&
-                        (task.mask & (task.mask - 1)) != 0;
+                        !DisassemblyGraph::IsTerminal(task.mask);
   }
   out.check_ms = std::chrono::duration_cast<std::chrono::milliseconds>(
                      std::chrono::steady_clock::now() - start)

@@ -63,9 +63,14 @@ bool IsFinal(const std::string& s) {
   return s != "queued" && s != "running";
 }
 
+// Whether `server` was pointed at PostgreSQL (ServerProcess::UseDatabase).
+bool OnPostgres(const ServerProcess& server) {
+  return server.db_location() != server.db_path();
+}
+
 // The first value of `sql` (one column) in the server's database, read from outside.
 std::string Value(const ServerProcess& server, const std::string& sql) {
-  if (server.db_location() != server.db_path()) {
+  if (OnPostgres(server)) {
     Result<std::string> value = testing::PostgresQuery(server.db_location(), sql);
     return value ? *value : "error: " + value.error().ToString();
   }
@@ -76,7 +81,7 @@ std::string Value(const ServerProcess& server, const std::string& sql) {
 // "ok" when the database is intact: PRAGMA integrity_check on SQLite; on PostgreSQL, which
 // keeps its own files intact, that the jobs can be read.
 std::string IntegrityCheck(const ServerProcess& server) {
-  if (server.db_location() != server.db_path())
+  if (OnPostgres(server))
     return Value(server, "SELECT CASE WHEN count(*) >= 0 THEN 'ok' END FROM jobs");
   const auto rows = Sql(server.db_path(), "PRAGMA integrity_check");
   std::string out;

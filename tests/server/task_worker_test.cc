@@ -155,7 +155,12 @@ TEST(TaskWorkerTest, NoClaimIntoADrainedQueueUntilNewTasksCome) {
       tasks.push_back(db::CheckTask{std::string(64, k), wall.mask, "job1", "wall", request, 0});
     return static_cast<bool>((*mine)->PublishTasks(tasks));
   };
+  // Told before the worker starts: a notification of these tasks that came after its first
+  // claim would be news to it, and a claim in the window below.
+  uint64_t seen = 0;
+  (void)(*mine)->WaitForNewTasks(&seen, 0);
   ASSERT_TRUE(publish('a', 'f'));
+  ASSERT_TRUE((*mine)->WaitForNewTasks(&seen, 5000));
 
   // Up to 4 kept ahead of one thread, the last 2 left to others: the first claim takes 3 and
   // drains the queue; the thread runs one, two wait, room for two more.
