@@ -27,6 +27,10 @@
 //                 [--statements]   (counts each plan's statements, and lists those of the
 //                                   median 2-worker plan: pg_stat_statements, which slows them)
 //                 [--cold]         (no warm-up plan: new processes run the measured plan)
+//                 [--sharing examples/tower.json]  (instead: two users' plans on 2 workers, a
+//                                   small one posted 1 s into --scene's; see Sharing. With
+//                                   --scene examples/six_stacks.json --repeat 1: the queue holds
+//                                   about a thousand of the big plan's tasks by then)
 // Exit code 0 when every plan succeeded with the same graph; 1 otherwise; 2 for a failed setup.
 
 #include <fcntl.h>
@@ -67,8 +71,9 @@ std::string ReadFile(const std::string& path) {
   return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
 }
 
-// Processor seconds (user and system) that process `pid` has used, or 0 when it is gone.
-double CpuSeconds(pid_t pid) {
+// Processor seconds (user and system) that process `pid` has used, or 0 when it is gone; with
+// `reaped`, also those of its children that ended and that it waited for.
+double CpuSeconds(pid_t pid, bool reaped = false) {
   std::ifstream in("/proc/" + std::to_string(pid) + "/stat");
   std::string stat((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   const size_t paren = stat.rfind(')');  // the name may hold spaces
@@ -76,8 +81,9 @@ double CpuSeconds(pid_t pid) {
   std::istringstream fields(stat.substr(paren + 2));
   std::string f;
   double ticks = 0;
-  for (int i = 3; i <= 15 && fields >> f; ++i)
-    if (i >= 14) ticks += std::atof(f.c_str());  // utime, stime
+  const int last = reaped ? 17 : 15;
+  for (int i = 3; i <= last && fields >> f; ++i)
+    if (i >= 14) ticks += std::atof(f.c_str());  // utime, stime (, cutime, cstime)
   return ticks / static_cast<double>(::sysconf(_SC_CLK_TCK));
 }
 
@@ -171,7 +177,9 @@ struct Cpu {
   }
   double PostgresSeconds() const {
     if (postmaster <= 0) return 0;
-    double s = CpuSeconds(postmaster);
+    // The postmaster's ended children (a backend of a closed connection, an autovacuum worker)
+    // count too.
+    double s = CpuSeconds(postmaster, true);
     for (pid_t p : Children(postmaster))
       s += CpuSeconds(p);
     return s;
@@ -193,8 +201,9 @@ struct Run {
   std::string statements;  // PostgreSQL's statements during the plan, by kind (pg_stat_statements)
   std::string statement_list;  // every statement kind (--statements)
   std::string scene_id;
-  std::string cpu_by_process;  // PostgreSQL's processor time by process during the plan
-  std::string connections;     // the connections' last statements (--statements)
+  std::string cpu_by_process;     // PostgreSQL's processor time by process during the plan
+  std::string dismantle_threads;  // each dismantle process's check thread and other threads
+  std::string connections;        // the connections' last statements (--statements)
 };
 
 // `select` over what PostgreSQL ran on the database at `url` since its last
@@ -237,6 +246,9 @@ Run Plan(const std::string& name, int port, const std::string& scene, const std:
   const double dismantle_before = cpu.DismantleSeconds();
   const double postgres_before = cpu.PostgresSeconds();
   const auto threads_before = cpu.WorkerThreads();
+  std::vector<std::map<pid_t, ThreadTime>> all_before;
+  for (pid_t p : cpu.dismantle)
+    all_before.push_back(ThreadTimes(p));
   const auto processes_before = cpu.PostgresProcesses();
   HttpReply created = http.Post("/v1/scenes", scene);
   const std::string scene_id = json::parse(created.body, nullptr, false).value("id", "");
@@ -270,6 +282,26 @@ Run Plan(const std::string& name, int port, const std::string& scene, const std:
                     now.first.c_str());
       run.cpu_by_process += line;
     }
+  }
+  for (size_t i = 0; i < cpu.dismantle.size(); ++i) {
+    // The busiest thread of a worker is its check thread; the server has none.
+    double most = 0, rest = 0;
+    int busy = 0;
+    for (const auto& [tid, t] : ThreadTimes(cpu.dismantle[i])) {
+      auto it = all_before[i].find(tid);
+      const double used = t.run - (it == all_before[i].end() ? 0 : it->second.run);
+      if (used > 0.001) ++busy;
+      if (i > 0 && used > most) {
+        rest += most;
+        most = used;
+      } else {
+        rest += used;
+      }
+    }
+    char line[160];
+    std::snprintf(line, sizeof line, "| %s | %.3f | %.3f | %d |\n",
+                  i == 0 ? "server" : ("worker " + std::to_string(i)).c_str(), most, rest, busy);
+    run.dismantle_threads += line;
   }
   if (job.value("state", "") != "succeeded") {
     std::fprintf(stderr, "%s: %s\n", name.c_str(), job.dump().c_str());
@@ -330,6 +362,117 @@ double PlanProcesses(int count, const std::string& scene_path, const std::string
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
+// Uploads `scene` and asks for its plan; the job's id, or "" when refused. With `scene_id`, the
+// upload's id.
+std::string PostPlan(HttpClient& http, const std::string& scene, const std::string& request,
+                     std::string* scene_id = nullptr) {
+  HttpReply created = http.Post("/v1/scenes", scene);
+  const std::string id = json::parse(created.body, nullptr, false).value("id", "");
+  if (scene_id != nullptr) *scene_id = id;
+  HttpReply accepted = http.Post("/v1/scenes/" + id + "/plans", request);
+  return json::parse(accepted.body, nullptr, false).value("id", "");
+}
+
+// Seconds from `posted` until job `job_id` succeeded (polled every 10 ms), or -1 when it
+// failed or took longer than `limit`.
+double SecondsUntilDone(HttpClient& http, const std::string& job_id,
+                        std::chrono::steady_clock::time_point posted,
+                        std::chrono::seconds limit = std::chrono::minutes(30)) {
+  const auto deadline = posted + limit;
+  while (!job_id.empty() && std::chrono::steady_clock::now() < deadline) {
+    const json job = json::parse(http.Get("/v1/jobs/" + job_id).body, nullptr, false);
+    const std::string state = job.value("state", "");
+    if (state == "succeeded")
+      return std::chrono::duration<double>(std::chrono::steady_clock::now() - posted).count();
+    if (state != "queued" && state != "running") return -1;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  return -1;
+}
+
+// Two users on one cluster (--sharing): a small plan's time alone and when it is posted 1 s
+// after a big plan, on 2 worker processes, with the queue shared by turns (migration 5) and
+// first come first served as before it (a trigger sets every task's turn to 0). Each row on its
+// own new database and processes, the rows taken in turn, the medians printed. Every measured
+// plan checks its configurations: the scenes of the plans before are deleted, and their
+// remembered verdicts with them.
+int Sharing(const std::string& big, const std::string& small, const std::string& request,
+            int repeat) {
+  struct Times {
+    std::vector<double> alone, during, big;
+  };
+  std::map<bool, Times> rows;  // by first come first served
+  for (int r = 0; r < repeat; ++r) {
+    for (bool fifo : {true, false}) {
+      auto url = dismantle::testing::CreateTestDatabase();
+      if (!url) return 2;
+      ServerProcess server;
+      server.UseDatabase(*url);
+      if (!server.Start({"--workers", "0"})) return 2;
+      std::vector<std::unique_ptr<WorkerProcess>> procs;
+      for (int i = 0; i < 2; ++i) {
+        procs.push_back(std::make_unique<WorkerProcess>());
+        if (!procs.back()->Start(*url, {"--threads", "1"})) return 2;
+      }
+      if (fifo) {
+        (void)dismantle::testing::PostgresQuery(
+            *url,
+            "CREATE FUNCTION no_turns() RETURNS trigger LANGUAGE plpgsql AS "
+            "$$ BEGIN NEW.turn := 0; RETURN NEW; END $$; "
+            "CREATE TRIGGER no_turns BEFORE INSERT ON tasks FOR EACH ROW "
+            "EXECUTE FUNCTION no_turns()");
+      }
+      HttpClient http(server.port(), 600);
+      Times& t = rows[fifo];
+      // Warm processes, as in a deployment; the warm-up's scene is deleted, and its verdicts
+      // with it, so that the measured plans check every configuration.
+      auto posted = std::chrono::steady_clock::now();
+      std::string warm_scene;
+      if (SecondsUntilDone(http, PostPlan(http, small, request, &warm_scene), posted) < 0 ||
+          http.Request("DELETE", "/v1/scenes/" + warm_scene).status != 204) {
+        return 1;
+      }
+      posted = std::chrono::steady_clock::now();
+      std::string alone_scene;
+      t.alone.push_back(
+          SecondsUntilDone(http, PostPlan(http, small, request, &alone_scene), posted));
+      if (http.Request("DELETE", "/v1/scenes/" + alone_scene).status != 204) return 1;
+      const auto big_posted = std::chrono::steady_clock::now();
+      const std::string big_job = PostPlan(http, big, request);
+      std::this_thread::sleep_for(std::chrono::seconds(1));
+      posted = std::chrono::steady_clock::now();
+      t.during.push_back(SecondsUntilDone(http, PostPlan(http, small, request), posted));
+      // A big plan that would take long (a scene of many bodies) is cancelled after 20 s: the
+      // small plan's time is what this measures.
+      t.big.push_back(SecondsUntilDone(http, big_job, big_posted, std::chrono::seconds(20)));
+      if (t.big.back() < 0) (void)http.Post("/v1/jobs/" + big_job + ":cancel", "");
+    }
+  }
+  const auto median = [](std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v.empty() || v.front() < 0 ? -1.0 : v[v.size() / 2];
+  };
+  const auto seconds = [](double s) {
+    char text[32];
+    std::snprintf(text, sizeof text, s < 0 ? "over 20 (cancelled)" : "%.2f", s);
+    return std::string(text);
+  };
+  std::printf(
+      "| queue | small plan alone s | small plan during the big one s | big plan s |\n"
+      "|---|---:|---:|---:|\n");
+  bool ok = true;
+  for (bool fifo : {true, false}) {
+    const Times& t = rows[fifo];
+    const double a = median(t.alone), d = median(t.during), b = median(t.big);
+    ok = ok && a > 0 && d > 0;
+    std::printf("| %s | %.2f | %.2f | %s |\n", fifo ? "first come first served" : "by turns", a, d,
+                seconds(b).c_str());
+  }
+  std::printf("(%d rounds; times from the plan's POST until the client saw it succeeded)\n",
+              repeat);
+  return ok ? 0 : 1;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -338,6 +481,7 @@ int main(int argc, char** argv) {
   int repeat = 3;
   bool list_statements = false;
   bool cold = false;
+  std::string sharing;  // the small plan's scene
   for (int i = 1; i < argc; ++i) {
     if (std::strcmp(argv[i], "--scene") == 0 && i + 1 < argc) {
       scene_path = argv[++i];
@@ -349,10 +493,12 @@ int main(int argc, char** argv) {
       list_statements = true;
     } else if (std::strcmp(argv[i], "--cold") == 0) {
       cold = true;
+    } else if (std::strcmp(argv[i], "--sharing") == 0 && i + 1 < argc) {
+      sharing = argv[++i];
     } else {
       std::fprintf(stderr,
                    "usage: cluster_bench [--scene FILE] [--optimizations LETTERS] [--repeat N] "
-                   "[--statements] [--cold]\n");
+                   "[--statements] [--cold] [--sharing SMALL_SCENE]\n");
       return 2;
     }
   }
@@ -383,6 +529,14 @@ int main(int argc, char** argv) {
     std::string command;
     ~StopPostgres() { (void)std::system(command.c_str()); }
   } stop{script + " stop " + state + " >/dev/null; rm -rf " + state};
+  if (!sharing.empty()) {
+    const std::string small = ReadFile(sharing);
+    if (small.empty()) {
+      std::fprintf(stderr, "cannot read %s\n", sharing.c_str());
+      return 2;
+    }
+    return Sharing(scene, small, request, repeat);
+  }
   pid_t postmaster = -1;
   {
     std::string data = ReadFile(std::string(state) + "/datadir");
@@ -525,6 +679,10 @@ int main(int argc, char** argv) {
           "PostgreSQL's processes in that plan:\n| CPU s | pid | process |\n|---:|---:|---|"
           "\n%s\n",
           runs[2].cpu_by_process.c_str());
+      std::printf(
+          "dismantle's processes in that plan (CPU s):\n| process | check thread | other "
+          "threads | threads that ran |\n|---|---:|---:|---:|\n%s\n",
+          runs[2].dismantle_threads.c_str());
       std::printf("%s\n\n", runs[2].connections.c_str());
     }
     std::printf("2 workers against 1: %.2fx; remembered against first: %.1fx faster\n",

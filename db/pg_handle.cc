@@ -113,7 +113,7 @@ Error PgError(PGconn* conn, const PGresult* result, std::string_view what) {
   return Error{code, std::move(text), {}};
 }
 
-Result<Connection> Connection::Connect(const std::string& url) {
+Result<Connection> Connection::Connect(const std::string& url, const std::string& server_options) {
   // Keywords before dbname are defaults that the URL may override; a dead peer is noticed by
   // TCP keepalives within about 25 s.
   const char* keys[] = {"connect_timeout",
@@ -121,9 +121,11 @@ Result<Connection> Connection::Connect(const std::string& url) {
                         "keepalives_interval",
                         "keepalives_count",
                         "application_name",
+                        "options",
                         "dbname",
                         nullptr};
-  const char* values[] = {"5", "10", "5", "3", "dismantle", url.c_str(), nullptr};
+  const char* values[] = {"5",         "10",   "5", "3", "dismantle", server_options.c_str(),
+                          url.c_str(), nullptr};
   PGconn* conn = PQconnectdbParams(keys, values, 1);
   if (conn == nullptr) return Fail(ErrorCode::kUnavailable, "out of memory connecting");
   Connection c(conn);

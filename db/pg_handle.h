@@ -103,7 +103,9 @@ Error PgError(PGconn* conn, const PGresult* result, std::string_view what);
 class Connection {
  public:
   /// Connects to `url` (a postgresql:// URL or a key=value string). Errors: kUnavailable.
-  static Result<Connection> Connect(const std::string& url);
+  /// `server_options` are PostgreSQL's `options` (e.g. "-c plan_cache_mode=..."), a default
+  /// that an `options` parameter of the URL replaces; they hold across Reset.
+  static Result<Connection> Connect(const std::string& url, const std::string& server_options = "");
 
   /// Runs `sql` with `params`, as a statement prepared on this connection the first time it
   /// is seen (the server parses and plans it once). Errors: PgError.

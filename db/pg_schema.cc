@@ -163,8 +163,19 @@ CREATE INDEX scene_checks_by_key ON scene_checks (check_key);
 DELETE FROM verdicts;
 )sql";
 
-constexpr std::array<const char*, 4> kMigrations = {kMigration1, kMigration2, kMigration3,
-                                                    kMigration4};
+// Plans share the queue by turns: a plan's tasks are numbered on from its last turn or from the
+// queue's head, whichever is later, and claims go by turn (then by publication). A plan that
+// comes while another one's long level is queued has its tasks claimed between that level's.
+constexpr const char* kMigration5 = R"sql(
+ALTER TABLE tasks ADD COLUMN turn BIGINT NOT NULL DEFAULT 0;
+DROP INDEX tasks_ready;
+CREATE INDEX tasks_ready ON tasks (turn, seq) WHERE state = 'queued';
+DROP INDEX tasks_by_job;
+CREATE INDEX tasks_by_job ON tasks (job_id, turn);
+)sql";
+
+constexpr std::array<const char*, 5> kMigrations = {kMigration1, kMigration2, kMigration3,
+                                                    kMigration4, kMigration5};
 
 // Any 64-bit number the project owns: the advisory lock that serialises migrations.
 constexpr const char* kMigrationLock = "SELECT pg_advisory_xact_lock(7420190001)";

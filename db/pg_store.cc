@@ -47,6 +47,17 @@ using pg::TextOrNull;
 // limits count, then insert).
 constexpr const char* kJobChannel = "dismantle_jobs";
 constexpr const char* kTaskChannel = "dismantle_tasks";
+
+// The turn before the first of the tasks a plan publishes now, an SQL expression of the plan's
+// id `job`: on from the plan's last turn, or from the queue's head, whichever is later. A plan
+// that comes while another's long level is queued takes turns with it from the head on; one
+// that publishes more of a level, or children, goes behind what is queued (the tasks of one
+// turn are claimed by publication).
+std::string FirstTurn(std::string_view job) {
+  return "greatest((SELECT coalesce(max(turn), 0) FROM tasks WHERE tasks.job_id = " +
+         std::string(job) +
+         "), (SELECT coalesce(min(turn) - 1, 0) FROM tasks WHERE state = 'queued'))";
+}
 // A worker with a free check thread found no task (Store::TellHungry).
 constexpr const char* kHungerChannel = "dismantle_hunger";
 
@@ -554,14 +565,16 @@ class PostgresStore final : public Store {
           if (!OnePublication(t, first)) break;
           masks.push_back(std::to_string(static_cast<int64_t>(t.mask)));
         }
-        DISMANTLE_PG_TRY(c.Run(
+        static const std::string kPublish =
             "WITH added AS (INSERT INTO tasks (check_key, mask, job_id, scene_id, request_json, "
-            "created_at_ms) SELECT $1, m, $3, $4, $5, $6 FROM unnest($2::bigint[]) "
-            "WITH ORDINALITY AS u (m, n) ORDER BY n "
+            "created_at_ms, turn) SELECT $1, m, $3, $4, $5, $6, first.turn + n "
+            "FROM unnest($2::bigint[]) WITH ORDINALITY AS u (m, n), (SELECT " +
+            FirstTurn("$3") +
+            " AS turn) AS first ORDER BY n "
             "ON CONFLICT (check_key, mask) DO NOTHING RETURNING 1) "
-            "SELECT pg_notify($7, '') WHERE EXISTS (SELECT 1 FROM added)",
-            first.check_key, TextArray{&masks}, first.job_id, first.scene_id, first.request_json,
-            now, kTaskChannel));
+            "SELECT pg_notify($7, '') WHERE EXISTS (SELECT 1 FROM added)";
+        DISMANTLE_PG_TRY(c.Run(kPublish, first.check_key, TextArray{&masks}, first.job_id,
+                               first.scene_id, first.request_json, now, kTaskChannel));
         begin = end;
       }
       return {};
@@ -584,7 +597,7 @@ class PostgresStore final : public Store {
           // second part runs only when the first found too few.
           "WITH expired AS (SELECT check_key, mask FROM tasks WHERE state = 'running' AND "
           "lease_until_ms < $1 ORDER BY lease_until_ms LIMIT $2 FOR UPDATE SKIP LOCKED), "
-          "queued AS (SELECT check_key, mask FROM tasks WHERE state = 'queued' ORDER BY seq "
+          "queued AS (SELECT check_key, mask FROM tasks WHERE state = 'queued' ORDER BY turn, seq "
           "LIMIT (SELECT greatest(least($6, count(*)), least($2, count(*) - $5)) FROM (SELECT 1 "
           "FROM tasks "
           "WHERE state = 'queued' LIMIT $2 + $5) AS depth) FOR UPDATE SKIP LOCKED), "
@@ -592,13 +605,14 @@ class PostgresStore final : public Store {
           "UPDATE tasks t SET state = 'running', worker = $3, lease_until_ms = $4, "
           "attempts = t.attempts + 1 FROM next "
           "WHERE t.check_key = next.check_key AND t.mask = next.mask "
-          "RETURNING t.check_key, t.mask, t.job_id, t.scene_id, t.request_json, t.attempts, t.seq",
+          "RETURNING t.check_key, t.mask, t.job_id, t.scene_id, t.request_json, t.attempts, "
+          "t.turn, t.seq",
           now, max, options_.worker_id, now + options_.lease_ms, leave, at_least);
       if (!r) return tl::unexpected(r.error());
-      // In the order they were published (RETURNING follows the join's).
-      std::vector<std::pair<int64_t, CheckTask>> claimed;
+      // In the queue's order, by turn and publication (RETURNING follows the join's).
+      std::vector<std::pair<std::pair<int64_t, int64_t>, CheckTask>> claimed;
       for (int i = 0; i < r->size(); ++i) {
-        claimed.emplace_back(r->Int64(i, 6),
+        claimed.emplace_back(std::make_pair(r->Int64(i, 6), r->Int64(i, 7)),
                              CheckTask{r->Text(i, 0), static_cast<uint64_t>(r->Int64(i, 1)),
                                        r->Text(i, 2), r->Text(i, 3), r->Text(i, 4), r->Int(i, 5)});
       }
@@ -606,7 +620,7 @@ class PostgresStore final : public Store {
         return x.first < y.first;
       });
       std::vector<CheckTask> tasks;
-      for (auto& [seq, task] : claimed)
+      for (auto& [order, task] : claimed)
         tasks.push_back(std::move(task));
       return tasks;
     });
@@ -669,46 +683,51 @@ class PostgresStore final : public Store {
     // published because its outcome is known (remembered, or a task that ended) is told with
     // its parent (one payload per parent, at most 63 outcomes): its plan awaits it as published
     // and may not have known it (another plan of the same geometry found it meanwhile).
+    static const std::string kComplete =
+        "WITH o AS (SELECT * FROM unnest($1::text[], $2::bigint[], $3::text[], "
+        "$4::smallint[], $5::boolean[], $6::text[], $13::boolean[]) AS o (k, m, st, v, s, e, "
+        "c)), "
+        "ended AS (UPDATE tasks t SET state = o.st, verdict = o.v, statics = o.s, error = o.e, "
+        "lease_until_ms = 0 FROM o WHERE t.check_key = o.k AND t.mask = o.m "
+        "AND t.state = 'running' RETURNING t.check_key, t.mask, t.seq, t.job_id, t.scene_id, "
+        "t.request_json, o.c), "
+        "kids AS (SELECT p.check_key AS k, p.mask & ~(1::bigint << b) AS m, p.mask AS pm, "
+        "p.job_id, p.scene_id, p.request_json, p.seq, b FROM ended p, generate_series(0, 63) "
+        "AS b WHERE p.c AND p.job_id <> '' AND p.mask & (1::bigint << b) <> 0 "
+        "AND p.mask & ~(1::bigint << b) <> 0), "
+        "near AS (SELECT kids.*, r.verdict AS rv, r.statics AS rs, t.state AS ts, "
+        "t.verdict AS tv, t.statics AS tst FROM kids "
+        "LEFT JOIN verdicts r ON r.check_key = kids.k AND r.mask = kids.m "
+        "LEFT JOIN tasks t ON t.check_key = kids.k AND t.mask = kids.m), "
+        "fresh AS (SELECT * FROM near WHERE rv IS NULL AND ts IS NULL), "
+        "firsts AS (SELECT j.job_id, " +
+        FirstTurn("j.job_id") +
+        " AS turn FROM (SELECT DISTINCT job_id FROM fresh) AS j), "
+        "added AS (INSERT INTO tasks (check_key, mask, job_id, scene_id, request_json, "
+        "created_at_ms, turn) SELECT k, m, fresh.job_id, scene_id, request_json, $7, "
+        "firsts.turn + row_number() OVER (PARTITION BY fresh.job_id ORDER BY seq, b) "
+        "FROM fresh JOIN firsts ON firsts.job_id = fresh.job_id "
+        "ORDER BY seq, b ON CONFLICT (check_key, mask) DO NOTHING RETURNING 1), "
+        "kept AS (INSERT INTO verdicts (check_key, mask, verdict, statics, created_at_ms) "
+        "SELECT k, m, v, s, $7 FROM o WHERE st = 'done' AND v <> 2 "
+        "AND EXISTS (SELECT 1 FROM scene_checks WHERE check_key = o.k) "
+        "ON CONFLICT (check_key, mask) DO NOTHING), "
+        "counted AS (INSERT INTO workers (id, tasks_done, check_ms, last_seen_ms) "
+        "VALUES ($8, $9, $10, $7) ON CONFLICT (id) DO UPDATE SET "
+        "tasks_done = workers.tasks_done + excluded.tasks_done, "
+        "check_ms = workers.check_ms + excluded.check_ms, "
+        "last_seen_ms = excluded.last_seen_ms), "
+        "told AS (SELECT k || ':' || string_agg(m::text || '.' || coalesce(rv, tv)::text || "
+        "CASE WHEN coalesce(rs, tst) THEN '1' ELSE '0' END, ',' ORDER BY m) AS p FROM near "
+        "WHERE rv IS NOT NULL OR ts = 'done' GROUP BY k, pm) "
+        "SELECT pg_notify($11, p) FROM unnest($12::text[]) AS p "
+        "UNION ALL SELECT pg_notify($11, '') WHERE EXISTS (SELECT 1 FROM added) "
+        "UNION ALL SELECT pg_notify($11, p) FROM told";
     return Use([&](Connection& c) -> Result<void> {
-      DISMANTLE_PG_TRY(c.Run(
-          "WITH o AS (SELECT * FROM unnest($1::text[], $2::bigint[], $3::text[], "
-          "$4::smallint[], $5::boolean[], $6::text[], $13::boolean[]) AS o (k, m, st, v, s, e, "
-          "c)), "
-          "ended AS (UPDATE tasks t SET state = o.st, verdict = o.v, statics = o.s, error = o.e, "
-          "lease_until_ms = 0 FROM o WHERE t.check_key = o.k AND t.mask = o.m "
-          "AND t.state = 'running' RETURNING t.check_key, t.mask, t.seq, t.job_id, t.scene_id, "
-          "t.request_json, o.c), "
-          "kids AS (SELECT p.check_key AS k, p.mask & ~(1::bigint << b) AS m, p.mask AS pm, "
-          "p.job_id, p.scene_id, p.request_json, p.seq, b FROM ended p, generate_series(0, 63) "
-          "AS b WHERE p.c AND p.job_id <> '' AND p.mask & (1::bigint << b) <> 0 "
-          "AND p.mask & ~(1::bigint << b) <> 0), "
-          "near AS (SELECT kids.*, r.verdict AS rv, r.statics AS rs, t.state AS ts, "
-          "t.verdict AS tv, t.statics AS tst FROM kids "
-          "LEFT JOIN verdicts r ON r.check_key = kids.k AND r.mask = kids.m "
-          "LEFT JOIN tasks t ON t.check_key = kids.k AND t.mask = kids.m), "
-          "added AS (INSERT INTO tasks (check_key, mask, job_id, scene_id, request_json, "
-          "created_at_ms) SELECT k, m, job_id, scene_id, request_json, $7 FROM near "
-          "WHERE rv IS NULL AND ts IS NULL "
-          "ORDER BY seq, b ON CONFLICT (check_key, mask) DO NOTHING RETURNING 1), "
-          "kept AS (INSERT INTO verdicts (check_key, mask, verdict, statics, created_at_ms) "
-          "SELECT k, m, v, s, $7 FROM o WHERE st = 'done' AND v <> 2 "
-          "AND EXISTS (SELECT 1 FROM scene_checks WHERE check_key = o.k) "
-          "ON CONFLICT (check_key, mask) DO NOTHING), "
-          "counted AS (INSERT INTO workers (id, tasks_done, check_ms, last_seen_ms) "
-          "VALUES ($8, $9, $10, $7) ON CONFLICT (id) DO UPDATE SET "
-          "tasks_done = workers.tasks_done + excluded.tasks_done, "
-          "check_ms = workers.check_ms + excluded.check_ms, "
-          "last_seen_ms = excluded.last_seen_ms), "
-          "told AS (SELECT k || ':' || string_agg(m::text || '.' || coalesce(rv, tv)::text || "
-          "CASE WHEN coalesce(rs, tst) THEN '1' ELSE '0' END, ',' ORDER BY m) AS p FROM near "
-          "WHERE rv IS NOT NULL OR ts = 'done' GROUP BY k, pm) "
-          "SELECT pg_notify($11, p) FROM unnest($12::text[]) AS p "
-          "UNION ALL SELECT pg_notify($11, '') WHERE EXISTS (SELECT 1 FROM added) "
-          "UNION ALL SELECT pg_notify($11, p) FROM told",
-          TextArray{&keys}, TextArray{&masks}, TextArray{&states}, TextArray{&verdicts},
-          TextArray{&statics}, TextArray{&errors}, now, options_.worker_id,
-          static_cast<int64_t>(outcomes.size()), check_ms, kTaskChannel, TextArray{&notices},
-          TextArray{&children}));
+      DISMANTLE_PG_TRY(c.Run(kComplete, TextArray{&keys}, TextArray{&masks}, TextArray{&states},
+                             TextArray{&verdicts}, TextArray{&statics}, TextArray{&errors}, now,
+                             options_.worker_id, static_cast<int64_t>(outcomes.size()), check_ms,
+                             kTaskChannel, TextArray{&notices}, TextArray{&children}));
       return {};
     });
   }
@@ -1372,7 +1391,9 @@ Result<std::unique_ptr<Store>> Store::OpenPostgres(const std::string& url,
   if (options.lease_ms < 1000) {
     return Fail(ErrorCode::kInvalidArgument, "lease_ms must be at least 1000");
   }
-  auto first = Connection::Connect(url);
+  const std::string server_options =
+      options.generic_plans ? "-c plan_cache_mode=force_generic_plan" : "";
+  auto first = Connection::Connect(url, server_options);
   if (!first) return tl::unexpected(first.error());
   auto version = pg::Migrate(*first);
   if (!version) return tl::unexpected(version.error());
@@ -1380,7 +1401,7 @@ Result<std::unique_ptr<Store>> Store::OpenPostgres(const std::string& url,
   store->AddConnection(std::move(*first));
   // One connection more than SQLite's readers: PostgreSQL has no separate writer.
   for (int i = 0; i < options.reader_connections; ++i) {
-    auto conn = Connection::Connect(url);
+    auto conn = Connection::Connect(url, server_options);
     if (!conn) return tl::unexpected(conn.error());
     store->AddConnection(std::move(*conn));
   }

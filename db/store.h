@@ -186,6 +186,13 @@ struct StoreOptions {
   /// for how long a lease lasts without renewal.
   std::string worker_id;
   int64_t lease_ms = 30000;
+  /// PostgreSQL: each statement is planned once per connection (plan_cache_mode
+  /// force_generic_plan) instead of for its parameters at first and whenever the planner
+  /// prefers. For processes whose statements are all lookups by key (`dismantle worker`): it
+  /// took the binding of a check worker's outcome writes from 9-20 ms to 1.5-4 ms of
+  /// PostgreSQL's processor time per plan of experiment 1 (cluster_bench, log_statement_stats).
+  /// Not for servers: a listing's best plan depends on its page size and position.
+  bool generic_plans = false;
 };
 
 /// A remembered stability check: the verdict of configuration `mask` (a stable or unstable

@@ -1,5 +1,6 @@
 #include "server/job_runner.h"
 
+#include <algorithm>
 #include <chrono>
 #include <exception>
 #include <new>
@@ -36,6 +37,22 @@ void JobRunner::Start() {
     keeper_ = std::thread([this] {
       KeeperLoop();
     });
+    watcher_ = std::thread([this] {
+      WatchJobs();
+    });
+  }
+}
+
+void JobRunner::WatchJobs() {
+  uint64_t seen = 0;
+  (void)store_.WaitForJobChange(&seen, 0);  // from now on
+  for (;;) {
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      if (stopping_) return;
+    }
+    // Any change, not only a new job: a claim that finds nothing costs one short statement.
+    if (store_.WaitForJobChange(&seen, 200)) Wake();
   }
 }
 
@@ -111,12 +128,14 @@ void JobRunner::Stop() {
     t.join();
   threads_.clear();
   if (keeper_.joinable()) keeper_.join();
+  if (watcher_.joinable()) watcher_.join();
 }
 
 void JobRunner::Wake() {
   {
     std::lock_guard<std::mutex> lock(mu_);
-    ++wakes_;
+    // Each worker needs one to look again; more would only make claims that find nothing.
+    wakes_ = std::min(wakes_ + 1, std::max(1, options_.workers));
   }
   wake_.notify_one();
 }

@@ -59,7 +59,9 @@ class JobRunner final : public api::JobControl {
   ~JobRunner() override;
 
   /// Starts the workers (none when options.workers is 0: this process only serves) and, on a
-  /// shared store, the keeper of leases, remote cancels and lost jobs.
+  /// shared store, the keeper of leases, remote cancels and lost jobs, and a watcher that wakes
+  /// the workers when a job changes in any process (a job queued through another server starts
+  /// at once, not at the next poll).
   void Start();
   /// Stops taking jobs, cancels the running ones, puts them back in the queue (they run again
   /// at the next start) and joins the workers.
@@ -85,6 +87,8 @@ class JobRunner final : public api::JobControl {
   void WorkerLoop();
   // Shared stores: renews leases, applies cancels requested elsewhere, recovers lost jobs.
   void KeeperLoop();
+  // Shared stores: Wake() on every job change another process told (WaitForJobChange).
+  void WatchJobs();
   // The threads of a plan that asked for `requested`.
   int PlanThreads(int requested) const;
   void RunJob(const db::JobRecord& job);
@@ -103,6 +107,7 @@ class JobRunner final : public api::JobControl {
   std::map<std::string, Running> running_;
   std::vector<std::thread> threads_;
   std::thread keeper_;
+  std::thread watcher_;
   std::atomic<std::chrono::steady_clock::time_point> last_checkpoint_{
       std::chrono::steady_clock::now()};
 };

@@ -51,6 +51,7 @@ int RunWorker(const WorkerConfig& config) {
   db::StoreOptions store_options;
   store_options.lease_ms = static_cast<int64_t>(config.lease_s * 1000);
   store_options.worker_id = ProcessWorkerId();
+  store_options.generic_plans = true;  // a worker's statements are lookups by key
   auto store = OpenWithBackoff(config.db, store_options, signals);
   if (!store) {
     std::fprintf(stderr, "dismantle worker: %s\n", store.error().ToString().c_str());

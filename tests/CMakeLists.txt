@@ -63,7 +63,7 @@ dismantle_test(motion_tests
   LIBS dismantle_motion dismantle_api nlohmann_json::nlohmann_json)
 dismantle_test(db_tests POSTGRES
   SOURCES db/*_test.cc
-  LIBS dismantle_db SQLite::SQLite3)
+  LIBS dismantle_db SQLite::SQLite3 PkgConfig::PQ)
 dismantle_test(cli_tests
   SOURCES cli/*_test.cc
   LIBS dismantle_core nlohmann_json::nlohmann_json)

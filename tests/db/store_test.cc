@@ -832,7 +832,7 @@ TEST_F(PostgresStoreTest, SeveralProcessesShareOneDatabase) {
   for (int i = 0; i < 3; ++i)
     others.push_back(Other());
   ASSERT_TRUE(others.back());
-  EXPECT_EQ(dut_->schema_version(), 4);  // tasks and workers; tasks unlogged; scene_checks
+  EXPECT_EQ(dut_->schema_version(), 5);  // tasks and workers; unlogged; scene_checks; turns
   EXPECT_EQ(Raw("SELECT relpersistence FROM pg_class WHERE relname = 'tasks'"), "u");
   EXPECT_EQ(Raw("SELECT count(*) FROM schema_version"), "1");
   DB_ASSERT_OK(dut_->PutScene(MakeScene("s1")));
@@ -1097,6 +1097,79 @@ TEST_F(PostgresStoreTest, ABatchOfSeveralPlansIsPublishedAtOnce) {
   EXPECT_EQ(Raw("SELECT count(*) FROM inserts"), "3");  // a statement for each
   EXPECT_EQ(Raw("SELECT count(DISTINCT tx) FROM inserts"), "1");
   EXPECT_EQ(Raw("SELECT count(*) FROM tasks WHERE state = 'queued'"), "3");
+}
+
+// Plans share the queue by turns, not first come first served: a plan published after another
+// one's long level has its tasks claimed between that level's, and later tasks of the first
+// plan (more of its level, its children) go behind what is queued already.
+TEST_F(PostgresStoreTest, PlansTakeTurnsInTheQueue) {
+  const std::string big(64, 'f'), small(64, 'g');
+  std::vector<CheckTask> level;
+  for (uint64_t m = 1; m <= 40; ++m)
+    level.push_back(CheckTask{big, m, "job1", "s1", "{}", 0});
+  DB_ASSERT_OK(dut_->PublishTasks(level));
+  DB_ASSERT_OK_AND_ASSIGN(first, dut_->ClaimTasks(4));  // the first plan has begun
+  ASSERT_EQ(first.size(), 4u);
+  std::vector<CheckTask> other;
+  for (uint64_t m = 1; m <= 5; ++m)
+    other.push_back(CheckTask{small, m, "job2", "s2", "{}", 0});
+  DB_ASSERT_OK(dut_->PublishTasks(other));
+  DB_ASSERT_OK(dut_->PublishTasks({CheckTask{big, 100, "job1", "s1", "{}", 0}}));
+  DB_ASSERT_OK_AND_ASSIGN(next, dut_->ClaimTasks(10));
+  ASSERT_EQ(next.size(), 10u);
+  std::vector<std::string> plans;
+  for (const CheckTask& t : next)
+    plans.push_back(t.job_id);
+  // Turn by turn, the second plan's first task with the first plan's fifth.
+  EXPECT_EQ(plans, (std::vector<std::string>{"job1", "job2", "job1", "job2", "job1", "job2", "job1",
+                                             "job2", "job1", "job2"}));
+  EXPECT_EQ(next[0].mask, 5u);
+  EXPECT_EQ(next[1].mask, 1u);
+  DB_ASSERT_OK_AND_ASSIGN(rest, dut_->ClaimTasks(100));
+  ASSERT_EQ(rest.size(), 32u);
+  EXPECT_EQ(rest.back().mask, 100u);  // behind the rest of its level
+}
+
+// A database of version 4 (before turns) keeps its queued tasks: they have turn 0, first.
+TEST_F(PostgresStoreTest, TasksQueuedBeforeTurnsAreClaimedFirst) {
+  const std::string key(64, 'j');
+  PublishMasks(key, 2);
+  Raw("DROP INDEX tasks_ready; DROP INDEX tasks_by_job; ALTER TABLE tasks DROP COLUMN turn; "
+      "CREATE INDEX tasks_ready ON tasks (seq) WHERE state = 'queued'; "
+      "CREATE INDEX tasks_by_job ON tasks (job_id); UPDATE schema_version SET version = 4");
+  Reopen();
+  EXPECT_EQ(dut_->schema_version(), 5);
+  DB_ASSERT_OK(dut_->PublishTasks({CheckTask{key, 9, "job2", "s1", "{}", 0}}));
+  DB_ASSERT_OK_AND_ASSIGN(claimed, dut_->ClaimTasks(3));
+  ASSERT_EQ(claimed.size(), 3u);
+  EXPECT_EQ(claimed[0].mask, 1u);
+  EXPECT_EQ(claimed[1].mask, 2u);
+  EXPECT_EQ(claimed[2].mask, 9u);
+}
+
+// The children a worker publishes take their plan's turns too: they do not go ahead of another
+// plan's queued tasks.
+TEST_F(PostgresStoreTest, ChildrenTakeTheirPlansTurns) {
+  const std::string a(64, 'h'), b(64, 'i');
+  DB_ASSERT_OK(dut_->PublishTasks({CheckTask{a, 0b111, "job1", "s1", "{}", 0}}));
+  DB_ASSERT_OK_AND_ASSIGN(parent, dut_->ClaimTasks(1));
+  ASSERT_EQ(parent.size(), 1u);
+  std::vector<CheckTask> queued;
+  for (uint64_t m = 1; m <= 4; ++m)
+    queued.push_back(CheckTask{b, m, "job2", "s2", "{}", 0});
+  DB_ASSERT_OK(dut_->PublishTasks(queued));
+  TaskOutcome stable{a, 0b111, Verdict::kStable, false, "", 1};
+  stable.with_children = true;
+  DB_ASSERT_OK(dut_->CompleteTasks({stable}));  // 110, 101 and 011
+  DB_ASSERT_OK_AND_ASSIGN(next, dut_->ClaimTasks(7));
+  std::vector<std::string> plans;
+  for (const CheckTask& t : next)
+    plans.push_back(t.job_id);
+  // The first plan's first turn went to the parent; from the second on, the plans alternate
+  // (first come first served within a turn). First come first served alone would give job2
+  // four times, then job1.
+  EXPECT_EQ(plans,
+            (std::vector<std::string>{"job2", "job2", "job1", "job2", "job1", "job2", "job1"}));
 }
 
 // A claim ahead of free threads leaves the queue's last tasks to others; a claim for a free
