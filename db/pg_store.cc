@@ -144,8 +144,13 @@ Result<JobRecord> LoadExistingJob(Connection& c, const std::string& id, bool loc
   return std::move(**job);
 }
 
-Result<void> Notify(Connection& c, const std::string& job_id) {
-  auto r = c.Run("SELECT pg_notify($1, $2)", kJobChannel, job_id);
+// A job notification's payload is the job's id, after "queued " when the job may have become
+// queued (new, requeued): only those wake idle job runners (Store::WaitForQueuedJob).
+constexpr std::string_view kQueuedMark = "queued ";
+
+Result<void> Notify(Connection& c, const std::string& job_id, bool queued = false) {
+  auto r = c.Run("SELECT pg_notify($1, $2)", kJobChannel,
+                 queued ? std::string(kQueuedMark) + job_id : job_id);
   if (!r) return tl::unexpected(r.error());
   return {};
 }
@@ -277,8 +282,16 @@ class Listener {
     ::close(wake_);
   }
 
-  // kNewTasks counts the task notifications without outcomes (tasks published or given back).
-  enum Channel { kJobs = 0, kTasks = 1, kHunger = 2, kNewTasks = 3, kChannels = 4 };
+  // kNewTasks counts the task notifications without outcomes (tasks published or given back),
+  // kQueuedJobs the job notifications of jobs that became queued.
+  enum Channel {
+    kJobs = 0,
+    kTasks = 1,
+    kHunger = 2,
+    kNewTasks = 3,
+    kQueuedJobs = 4,
+    kChannels = 5
+  };
 
   uint64_t Subscribe(const std::string& check_key) {
     std::lock_guard lock(mutex_);
@@ -352,7 +365,7 @@ class Listener {
         if (listening) {
           backoff_ms = 100;
           // Reconnected: whatever changed meanwhile was not told; waiters look again.
-          const bool missed[kChannels] = {true, true, false, true};
+          const bool missed[kChannels] = {true, true, false, true, true};
           Bump(missed, {}, true);
           Listen(*conn);
         }
@@ -388,6 +401,9 @@ class Listener {
             }
           } else {
             told[kJobs] = true;
+            told[kQueuedJobs] =
+                told[kQueuedJobs] || (note->extra != nullptr &&
+                                      std::string_view(note->extra).rfind(kQueuedMark, 0) == 0);
           }
           PQfreemem(note);
         }
@@ -492,7 +508,7 @@ class PostgresStore final : public Store {
           "SELECT id FROM jobs WHERE id = ANY($1) AND state IN ('failed', 'cancelled')");
       DISMANTLE_PG_TRY(c.Run(take, list));
       for (const std::string& id : ids)
-        DISMANTLE_PG_TRY(Notify(c, id));
+        DISMANTLE_PG_TRY(Notify(c, id, true));  // some may be queued again
       report.cancelled = static_cast<int>(cancelled->affected());
       report.failed = static_cast<int>(failed->affected());
       report.requeued = static_cast<int>(requeued->affected());
@@ -521,6 +537,9 @@ class PostgresStore final : public Store {
 
   bool WaitForJobChange(uint64_t* seen, int timeout_ms) override {
     return listener_->Wait(Listener::kJobs, seen, timeout_ms);
+  }
+  bool WaitForQueuedJob(uint64_t* seen, int timeout_ms) override {
+    return listener_->Wait(Listener::kQueuedJobs, seen, timeout_ms);
   }
   bool WaitForTaskChange(uint64_t* seen, int timeout_ms) override {
     return listener_->Wait(Listener::kTasks, seen, timeout_ms);
@@ -1006,7 +1025,7 @@ class PostgresStore final : public Store {
           "$9)",
           rec.id, rec.kind, rec.scene_id, TextOrNull{rec.graph_id}, rec.request_json,
           TextOrNull{rec.idempotency_key}, rec.request_hash, rec.created_at_ms, rec.owner));
-      DISMANTLE_PG_TRY(Notify(c, rec.id));
+      DISMANTLE_PG_TRY(Notify(c, rec.id, true));
       return rec;
     });
   }
@@ -1165,7 +1184,7 @@ class PostgresStore final : public Store {
             "job " + id + " is " + JobStateName(job->state) +
                 (job->state == JobState::kRunning ? " by another worker" : ", not running"));
       }
-      DISMANTLE_PG_TRY(Notify(c, id));
+      DISMANTLE_PG_TRY(Notify(c, id, !job->cancel_requested));
       if (job->cancel_requested) {
         DISMANTLE_PG_TRY(
             c.Run("UPDATE jobs SET state = 'cancelled', finished_at_ms = $1, lease_owner = '' "

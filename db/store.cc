@@ -301,6 +301,9 @@ class SqliteStore final : public Store {
     std::this_thread::sleep_for(std::chrono::milliseconds(std::max(0, timeout_ms)));
     return false;
   }
+  bool WaitForQueuedJob(uint64_t* seen, int timeout_ms) override {
+    return WaitForJobChange(seen, timeout_ms);
+  }
 
   // One process: its plans run their checks on its own threads; no task table.
   Result<void> PublishTasks(const std::vector<CheckTask>&) override { return NoTasks(); }

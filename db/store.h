@@ -250,6 +250,9 @@ class Store {
   /// `*seen` is the caller's last change count and is updated. Returns true if a change came.
   /// SQLite (no other process): waits the timeout.
   virtual bool WaitForJobChange(uint64_t* seen, int timeout_ms) = 0;
+  /// As WaitForJobChange, for jobs that became queued (new, or back in the queue): what an idle
+  /// job runner waits for. Progress and ends, which every running job writes, do not count.
+  virtual bool WaitForQueuedJob(uint64_t* seen, int timeout_ms) = 0;
 
   // Meshes. PutMesh is idempotent: the same id again keeps the first record; returns true if
   // it was new.

@@ -45,14 +45,13 @@ void JobRunner::Start() {
 
 void JobRunner::WatchJobs() {
   uint64_t seen = 0;
-  (void)store_.WaitForJobChange(&seen, 0);  // from now on
+  (void)store_.WaitForQueuedJob(&seen, 0);  // from now on
   for (;;) {
     {
       std::lock_guard<std::mutex> lock(mu_);
       if (stopping_) return;
     }
-    // Any change, not only a new job: a claim that finds nothing costs one short statement.
-    if (store_.WaitForJobChange(&seen, 200)) Wake();
+    if (store_.WaitForQueuedJob(&seen, 200)) Wake();
   }
 }
 

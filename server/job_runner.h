@@ -60,8 +60,8 @@ class JobRunner final : public api::JobControl {
 
   /// Starts the workers (none when options.workers is 0: this process only serves) and, on a
   /// shared store, the keeper of leases, remote cancels and lost jobs, and a watcher that wakes
-  /// the workers when a job changes in any process (a job queued through another server starts
-  /// at once, not at the next poll).
+  /// the workers when any process queues a job (a job posted to another server starts at
+  /// once, not at the next poll).
   void Start();
   /// Stops taking jobs, cancels the running ones, puts them back in the queue (they run again
   /// at the next start) and joins the workers.
@@ -87,7 +87,7 @@ class JobRunner final : public api::JobControl {
   void WorkerLoop();
   // Shared stores: renews leases, applies cancels requested elsewhere, recovers lost jobs.
   void KeeperLoop();
-  // Shared stores: Wake() on every job change another process told (WaitForJobChange).
+  // Shared stores: Wake() when any process told that a job became queued (WaitForQueuedJob).
   void WatchJobs();
   // The threads of a plan that asked for `requested`.
   int PlanThreads(int requested) const;

@@ -973,6 +973,27 @@ TEST_F(PostgresStoreTest, JobChangesAreNotified) {
   EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(5));
 }
 
+// Jobs that become queued (new, or requeued) are told apart from the other changes: idle job
+// runners wait for those only, not for the progress every running job writes.
+TEST_F(PostgresStoreTest, QueuedJobsAreToldApart) {
+  std::unique_ptr<Store> other = Other();
+  ASSERT_TRUE(other);
+  AddScene("s1");
+  uint64_t queued = 0, any = 0;
+  other->WaitForQueuedJob(&queued, 200);  // settle: the listener is connected
+  other->WaitForJobChange(&any, 0);
+  DB_ASSERT_OK_AND_ASSIGN(job, dut_->EnqueueJob(MakeJob("s1")));
+  EXPECT_TRUE(other->WaitForQueuedJob(&queued, 5000));
+  DB_ASSERT_OK_AND_ASSIGN(claimed, dut_->ClaimNextJob());
+  ASSERT_TRUE(claimed);
+  DB_ASSERT_OK(dut_->UpdateJobProgress(job.id, R"({"level":1})"));
+  EXPECT_TRUE(other->WaitForJobChange(&any, 5000));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // both notifications came
+  EXPECT_FALSE(other->WaitForQueuedJob(&queued, 0));
+  DB_ASSERT_OK(dut_->RequeueJob(job.id));
+  EXPECT_TRUE(other->WaitForQueuedJob(&queued, 5000));
+}
+
 // The task queue of one plan's checks: publishing twice keeps one task; claims take the oldest
 // first and a task once; an expired lease is claimed again by another worker, before queued
 // tasks; ends are read by the table and carried to subscribers by the notifications; given-back
