@@ -415,12 +415,16 @@ int Sharing(const std::string& big, const std::string& small, const std::string&
         if (!procs.back()->Start(*url, {"--threads", "1"})) return 2;
       }
       if (fifo) {
-        (void)dismantle::testing::PostgresQuery(
+        auto trigger = dismantle::testing::PostgresQuery(
             *url,
             "CREATE FUNCTION no_turns() RETURNS trigger LANGUAGE plpgsql AS "
             "$$ BEGIN NEW.turn := 0; RETURN NEW; END $$; "
             "CREATE TRIGGER no_turns BEFORE INSERT ON tasks FOR EACH ROW "
             "EXECUTE FUNCTION no_turns()");
+        if (!trigger) {
+          std::fprintf(stderr, "%s\n", trigger.error().ToString().c_str());
+          return 2;
+        }
       }
       HttpClient http(server.port(), 600);
       Times& t = rows[fifo];

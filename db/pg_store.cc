@@ -48,16 +48,6 @@ using pg::TextOrNull;
 constexpr const char* kJobChannel = "dismantle_jobs";
 constexpr const char* kTaskChannel = "dismantle_tasks";
 
-// The turn before the first of the tasks a plan publishes now, an SQL expression of the plan's
-// id `job`: on from the plan's last turn, or from the queue's head, whichever is later. A plan
-// that comes while another's long level is queued takes turns with it from the head on; one
-// that publishes more of a level, or children, goes behind what is queued (the tasks of one
-// turn are claimed by publication).
-std::string FirstTurn(std::string_view job) {
-  return "greatest((SELECT coalesce(max(turn), 0) FROM tasks WHERE tasks.job_id = " +
-         std::string(job) +
-         "), (SELECT coalesce(min(turn) - 1, 0) FROM tasks WHERE state = 'queued'))";
-}
 // A worker with a free check thread found no task (Store::TellHungry).
 constexpr const char* kHungerChannel = "dismantle_hunger";
 
@@ -84,6 +74,17 @@ std::string TakeTasksOfEndedPlans(const std::string& ended) {
          "), gone AS (DELETE FROM tasks WHERE state <> 'running' AND job_id IN (SELECT id FROM "
          "ended)) UPDATE tasks SET job_id = '' WHERE state = 'running' AND job_id IN (SELECT id "
          "FROM ended)";
+}
+
+// The turn before the first of the tasks a plan publishes now, an SQL expression of the plan's
+// id `job`: on from the plan's last turn, or from the queue's head, whichever is later. A plan
+// that comes while another's long level is queued takes turns with it from the head on; one
+// that publishes more of a level, or children, goes behind what is queued (the tasks of one
+// turn are claimed by publication).
+std::string FirstTurn(std::string_view job) {
+  return "greatest((SELECT coalesce(max(turn), 0) FROM tasks WHERE tasks.job_id = " +
+         std::string(job) +
+         "), (SELECT coalesce(min(turn) - 1, 0) FROM tasks WHERE state = 'queued'))";
 }
 
 constexpr int64_t kEnqueueLock = 7420190002;

@@ -188,10 +188,9 @@ struct StoreOptions {
   int64_t lease_ms = 30000;
   /// PostgreSQL: each statement is planned once per connection (plan_cache_mode
   /// force_generic_plan) instead of for its parameters at first and whenever the planner
-  /// prefers. For processes whose statements are all lookups by key (`dismantle worker`): it
-  /// took the binding of a check worker's outcome writes from 9-20 ms to 1.5-4 ms of
-  /// PostgreSQL's processor time per plan of experiment 1 (cluster_bench, log_statement_stats).
-  /// Not for servers: a listing's best plan depends on its page size and position.
+  /// prefers. For processes whose statements are all lookups by key (`dismantle worker`; see
+  /// the README's Several machines for what it saved). Not for servers: a listing's best plan
+  /// depends on its page size and position.
   bool generic_plans = false;
 };
 
