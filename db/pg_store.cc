@@ -574,35 +574,40 @@ class PostgresStore final : public Store {
     const int64_t now = Now();
     // One statement for each run of tasks of the same plan (a level's checks: one round trip),
     // with one notification when any of them was new. Several runs are one transaction: a
-    // claimer told of the first sees them all (not a part of the batch).
+    // claimer told of the first sees them all (not a part of the batch). Turns follow the
+    // publication's order; rows go in by (check key, mask), the order every writer of tasks
+    // keeps (see CompleteTasks), so that no two writers wait for each other. (Not quite: two
+    // plans of one geometry in one batch go in one after the other, each by mask. A cycle that
+    // forms there is broken by PostgreSQL after deadlock_timeout, and the plans publish again.)
+    std::vector<std::pair<size_t, size_t>> runs;
+    for (size_t begin = 0, end = 0; begin < tasks.size(); begin = end) {
+      for (end = begin; end < tasks.size() && OnePublication(tasks[end], tasks[begin]); ++end) {
+      }
+      runs.emplace_back(begin, end);
+    }
+    std::stable_sort(runs.begin(), runs.end(), [&](const auto& x, const auto& y) {
+      return tasks[x.first].check_key < tasks[y.first].check_key;
+    });
     const auto publish = [&](Connection& c) -> Result<void> {
-      for (size_t begin = 0; begin < tasks.size();) {
+      for (const auto& [begin, end] : runs) {
         const CheckTask& first = tasks[begin];
         std::vector<std::string> masks;
-        size_t end = begin;
-        for (; end < tasks.size(); ++end) {
-          const CheckTask& t = tasks[end];
-          if (!OnePublication(t, first)) break;
-          masks.push_back(std::to_string(static_cast<int64_t>(t.mask)));
-        }
+        for (size_t i = begin; i < end; ++i)
+          masks.push_back(std::to_string(static_cast<int64_t>(tasks[i].mask)));
         static const std::string kPublish =
             "WITH added AS (INSERT INTO tasks (check_key, mask, job_id, scene_id, request_json, "
             "created_at_ms, turn) SELECT $1, m, $3, $4, $5, $6, first.turn + n "
             "FROM unnest($2::bigint[]) WITH ORDINALITY AS u (m, n), (SELECT " +
             FirstTurn("$3") +
-            " AS turn) AS first ORDER BY n "
+            " AS turn) AS first ORDER BY m "
             "ON CONFLICT (check_key, mask) DO NOTHING RETURNING 1) "
             "SELECT pg_notify($7, '') WHERE EXISTS (SELECT 1 FROM added)";
         DISMANTLE_PG_TRY(c.Run(kPublish, first.check_key, TextArray{&masks}, first.job_id,
                                first.scene_id, first.request_json, now, kTaskChannel));
-        begin = end;
       }
       return {};
     };
-    const bool one_run = std::all_of(tasks.begin(), tasks.end(), [&](const CheckTask& t) {
-      return OnePublication(t, tasks[0]);
-    });
-    return one_run ? Use(publish) : Tx(publish);
+    return runs.size() == 1 ? Use(publish) : Tx(publish);
   }
 
   Result<std::vector<CheckTask>> ClaimTasks(int max, int leave, int at_least) override {
@@ -653,9 +658,14 @@ class PostgresStore final : public Store {
     KeysAndMasks(tasks, &keys, &masks);
     return Use([&](Connection& c) -> Result<void> {
       DISMANTLE_PG_TRY(
-          c.Run("UPDATE tasks t SET lease_until_ms = $1 FROM unnest($2::text[], $3::bigint[]) "
-                "AS h (k, m) WHERE t.check_key = h.k AND t.mask = h.m AND t.state = 'running' "
-                "AND t.worker = $4",
+          // A task whose row is locked is being ended (or released): it needs no lease, and
+          // waiting for it could close a cycle with the statement that holds it.
+          c.Run("WITH held AS (SELECT t.check_key, t.mask FROM tasks t, "
+                "unnest($2::text[], $3::bigint[]) AS h (k, m) WHERE t.check_key = h.k "
+                "AND t.mask = h.m AND t.state = 'running' AND t.worker = $4 "
+                "FOR UPDATE OF t SKIP LOCKED) "
+                "UPDATE tasks t SET lease_until_ms = $1 FROM held "
+                "WHERE t.check_key = held.check_key AND t.mask = held.mask",
                 now + options_.lease_ms, TextArray{&keys}, TextArray{&masks}, options_.worker_id));
       return {};
     });
@@ -697,12 +707,18 @@ class PostgresStore final : public Store {
     // The notifications carry the outcomes: the plans waiting for them need no query.
     const std::vector<std::string> notices = EncodeTaskNotices(outcomes);
     // One statement for the batch (atomic, one round trip): the tasks' ends, the children of
-    // stable ones that asked for them (published in the plan's order: by parent, then by the
+    // stable ones that asked for them (their turns in the plan's order: by parent, then by the
     // body left out, lowest first), the remembered verdicts (stable and unstable ones), the
     // worker's totals and the notifications (one more when a child was new). A child not
     // published because its outcome is known (remembered, or a task that ended) is told with
     // its parent (one payload per parent, at most 63 outcomes): its plan awaits it as published
     // and may not have known it (another plan of the same geometry found it meanwhile).
+    // Each child is looked up by its key (LATERAL ... LIMIT 1 keeps the look-ups index probes:
+    // a join may hash whole tables, which grow with the remembered verdicts and the dead rows
+    // of ended plans). Rows are inserted in one order for every writer, by (check key, mask): two
+    // workers whose children cross each wait for the other's uncommitted child otherwise, a
+    // deadlock that PostgreSQL breaks only after deadlock_timeout (1 s of a stalled plan, then a
+    // retry).
     static const std::string kComplete =
         "WITH o AS (SELECT * FROM unnest($1::text[], $2::bigint[], $3::text[], "
         "$4::smallint[], $5::boolean[], $6::text[], $13::boolean[]) AS o (k, m, st, v, s, e, "
@@ -717,21 +733,24 @@ class PostgresStore final : public Store {
         "AND p.mask & ~(1::bigint << b) <> 0), "
         "near AS (SELECT kids.*, r.verdict AS rv, r.statics AS rs, t.state AS ts, "
         "t.verdict AS tv, t.statics AS tst FROM kids "
-        "LEFT JOIN verdicts r ON r.check_key = kids.k AND r.mask = kids.m "
-        "LEFT JOIN tasks t ON t.check_key = kids.k AND t.mask = kids.m), "
+        "LEFT JOIN LATERAL (SELECT verdict, statics FROM verdicts WHERE check_key = kids.k "
+        "AND mask = kids.m LIMIT 1) AS r ON true "
+        "LEFT JOIN LATERAL (SELECT state, verdict, statics FROM tasks WHERE check_key = kids.k "
+        "AND mask = kids.m LIMIT 1) AS t ON true), "
         "fresh AS (SELECT * FROM near WHERE rv IS NULL AND ts IS NULL), "
         "firsts AS (SELECT j.job_id, " +
         FirstTurn("j.job_id") +
         " AS turn FROM (SELECT DISTINCT job_id FROM fresh) AS j), "
+        "numbered AS (SELECT k, m, fresh.job_id, scene_id, request_json, "
+        "firsts.turn + row_number() OVER (PARTITION BY fresh.job_id ORDER BY seq, b) AS turn "
+        "FROM fresh JOIN firsts ON firsts.job_id = fresh.job_id), "
         "added AS (INSERT INTO tasks (check_key, mask, job_id, scene_id, request_json, "
-        "created_at_ms, turn) SELECT k, m, fresh.job_id, scene_id, request_json, $7, "
-        "firsts.turn + row_number() OVER (PARTITION BY fresh.job_id ORDER BY seq, b) "
-        "FROM fresh JOIN firsts ON firsts.job_id = fresh.job_id "
-        "ORDER BY seq, b ON CONFLICT (check_key, mask) DO NOTHING RETURNING 1), "
+        "created_at_ms, turn) SELECT k, m, job_id, scene_id, request_json, $7, turn "
+        "FROM numbered ORDER BY k, m ON CONFLICT (check_key, mask) DO NOTHING RETURNING 1), "
         "kept AS (INSERT INTO verdicts (check_key, mask, verdict, statics, created_at_ms) "
         "SELECT k, m, v, s, $7 FROM o WHERE st = 'done' AND v <> 2 "
         "AND EXISTS (SELECT 1 FROM scene_checks WHERE check_key = o.k) "
-        "ON CONFLICT (check_key, mask) DO NOTHING), "
+        "ORDER BY k, m ON CONFLICT (check_key, mask) DO NOTHING), "
         "counted AS (INSERT INTO workers (id, tasks_done, check_ms, last_seen_ms) "
         "VALUES ($8, $9, $10, $7) ON CONFLICT (id) DO UPDATE SET "
         "tasks_done = workers.tasks_done + excluded.tasks_done, "

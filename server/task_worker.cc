@@ -262,6 +262,8 @@ void TaskWorker::WriteLoop() {
     if (!outcomes.empty()) {
       Result<void> written = store_.CompleteTasks(outcomes);
       for (int attempt = 1; !written && attempt < 3; ++attempt) {
+        spdlog::info("storing {} check outcomes failed (try {} of 3), trying again: {}",
+                     outcomes.size(), attempt, written.error().ToString());
         std::this_thread::sleep_for(std::chrono::milliseconds(200 * attempt));
         written = store_.CompleteTasks(outcomes);
       }

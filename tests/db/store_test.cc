@@ -12,6 +12,7 @@
 #include <gtest/gtest.h>
 #include <sqlite3.h>
 
+#include "db/pg_handle.h"
 #include "tests/db/store_test_util.h"
 #include "tests/db/temp_dir.h"
 #include "tests/support/test_postgres.h"
@@ -1253,6 +1254,34 @@ TEST_F(PostgresStoreTest, RenewedLeasesKeepTheTasks) {
   EXPECT_EQ(Raw("SELECT worker FROM tasks WHERE mask = 1"), dut_->worker_id());
 }
 
+// A renewal passes over a task whose row another statement holds (the worker's own outcome
+// write ends it): it neither waits for it nor holds up the other tasks' leases.
+TEST_F(PostgresStoreTest, RenewalsDoNotWaitForTasksBeingEnded) {
+  const std::string key(64, 'q');
+  PublishMasks(key, 2);
+  DB_ASSERT_OK_AND_ASSIGN(mine, dut_->ClaimTasks(2));
+  ASSERT_EQ(mine.size(), 2u);
+  DB_ASSERT_OK_AND_ASSIGN(holder, pg::Connection::Connect(location_));
+  DB_ASSERT_OK(holder.Run("BEGIN"));
+  DB_ASSERT_OK(holder.Run("SELECT 1 FROM tasks WHERE mask = 1 FOR UPDATE"));
+  const std::string before = Raw("SELECT lease_until_ms FROM tasks WHERE mask = 1");
+  clock_ += 1000;
+  std::atomic<bool> renewed{false};
+  std::thread renew([&] {
+    EXPECT_TRUE(dut_->RenewTaskLeases(mine));
+    renewed = true;
+  });
+  for (int i = 0; i < 500 && !renewed; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  const bool in_time = renewed;
+  DB_ASSERT_OK(holder.Run("ROLLBACK"));
+  renew.join();
+  EXPECT_TRUE(in_time) << "the renewal waited for the held row";
+  EXPECT_EQ(Raw("SELECT lease_until_ms FROM tasks WHERE mask = 1"), before);
+  EXPECT_EQ(Raw("SELECT lease_until_ms FROM tasks WHERE mask = 2"),
+            std::to_string(clock_.load() + Options().lease_ms));
+}
+
 // A worker that found no task waits for tasks published or given back; other workers' ends
 // (which plans wait for) do not wake it.
 TEST_F(PostgresStoreTest, NewTasksWakeTheClaimersAndEndsDoNot) {
@@ -1327,6 +1356,81 @@ TEST_F(PostgresStoreTest, AStableOutcomePublishesItsChildren) {
   DB_ASSERT_OK_AND_ASSIGN(ended, dut_->EndedTasks(key, {0b110000}));
   ASSERT_EQ(ended.size(), 1u);
   EXPECT_EQ(ended[0].verdict, Verdict::kStable);
+}
+
+// Two workers whose outcomes have children in common insert them in one order, by mask, and
+// never wait for each other in a cycle. Here worker A's parents come first in the queue and
+// give children X, then W, then Y (by parent, then by body); worker B's give Y, then X. An
+// open transaction holds W, so A stops after X; B goes in meanwhile. In the plan's order, B
+// would take Y and wait for A's X, A would then wait for B's Y: PostgreSQL would break that
+// deadlock after deadlock_timeout (1 s) and fail one of the writes.
+TEST_F(PostgresStoreTest, CrossingChildrenOfTwoWorkersDoNotDeadlock) {
+  std::unique_ptr<Store> other = Other();
+  ASSERT_TRUE(other);
+  const std::string key(64, 'x');
+  const uint64_t x = 0b00011, y = 0b01100, w = 0b10100;
+  // Every other child of the four parents is remembered already: not published.
+  std::vector<StoredVerdict> known;
+  for (uint64_t m : {0b00110, 0b00101, 0b11000, 0b01001, 0b01010})
+    known.push_back(StoredVerdict{m, Verdict::kUnstable, false});
+  DB_ASSERT_OK(dut_->PutVerdicts(key, known));
+  std::vector<CheckTask> parents;
+  for (uint64_t m : {0b00111, 0b11100, 0b01101, 0b01011})  // A's two, then B's two
+    parents.push_back(CheckTask{key, m, "job1", "s1", "{}", 0});
+  DB_ASSERT_OK(dut_->PublishTasks(parents));
+  DB_ASSERT_OK_AND_ASSIGN(a_claimed, dut_->ClaimTasks(2));
+  DB_ASSERT_OK_AND_ASSIGN(b_claimed, other->ClaimTasks(2));
+  ASSERT_EQ(a_claimed.size(), 2u);
+  ASSERT_EQ(b_claimed.size(), 2u);
+  const auto outcomes = [&](const std::vector<CheckTask>& claimed) {
+    std::vector<TaskOutcome> out;
+    for (const CheckTask& t : claimed) {
+      out.push_back(TaskOutcome{key, t.mask, Verdict::kStable, false, "", 1});
+      out.back().with_children = true;
+    }
+    return out;
+  };
+  EXPECT_EQ(a_claimed[0].mask, 0b00111u);
+
+  DB_ASSERT_OK_AND_ASSIGN(holder, pg::Connection::Connect(location_));
+  DB_ASSERT_OK(holder.Run("BEGIN"));
+  DB_ASSERT_OK(
+      holder.Run("INSERT INTO tasks (check_key, mask, job_id, scene_id, request_json, "
+                 "created_at_ms) VALUES ($1, $2, 'job1', 's1', '{}', 0)",
+                 key, static_cast<int64_t>(w)));
+  // Waits until `count` other backends wait for a lock (at most 10 s).
+  const auto waiting = [&](int count) {
+    for (int i = 0; i < 1000; ++i) {
+      if (Raw("SELECT count(*) FROM pg_stat_activity WHERE wait_event_type = 'Lock'") ==
+          std::to_string(count)) {
+        return true;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    return false;
+  };
+  Result<void> a_written, b_written;
+  std::thread a([&] {
+    a_written = dut_->CompleteTasks(outcomes(a_claimed));
+  });
+  const bool a_waits = waiting(1);
+  std::thread b([&] {
+    b_written = other->CompleteTasks(outcomes(b_claimed));
+  });
+  const bool b_waits = waiting(2);
+  DB_ASSERT_OK(holder.Run("ROLLBACK"));
+  a.join();
+  b.join();
+  EXPECT_TRUE(a_waits);
+  EXPECT_TRUE(b_waits);
+  EXPECT_TRUE(a_written) << a_written.error().ToString();
+  EXPECT_TRUE(b_written) << b_written.error().ToString();
+  // Each child is queued once, in its plan's order of turns: A's X, W, Y, then B's (none new).
+  DB_ASSERT_OK_AND_ASSIGN(children, dut_->ClaimTasks(10));
+  std::vector<uint64_t> masks;
+  for (const CheckTask& t : children)
+    masks.push_back(t.mask);
+  EXPECT_EQ(masks, (std::vector<uint64_t>{x, w, y}));
 }
 
 // A child whose outcome is known (remembered, or the ended task of another plan, still in the
