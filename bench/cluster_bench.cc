@@ -230,7 +230,8 @@ std::string StatementsOf(const std::string& url) {
 std::string StatementListOf(const std::string& url) {
   return FromStatements(
       url,
-      "string_agg(format('| %s | %s | %s | %s | %s |', calls, plans, "
+      "string_agg(format('| %s | %s | %s | %s | %s | %s |', calls, plans, "
+      "round(total_plan_time::numeric, 1), "
       "round(mean_exec_time::numeric, 3), round(total_exec_time::numeric, 1), "
       "replace(left(regexp_replace(query, '[[:space:]]+', ' ', 'g'), 90), '|', '/')), E'\n' "
       "ORDER BY calls DESC)");
@@ -390,6 +391,15 @@ double SecondsUntilDone(HttpClient& http, const std::string& job_id,
   return -1;
 }
 
+// Drops a run's database once its processes have stopped (declared before them, it is destroyed
+// after them). PostgreSQL's autovacuum visits every database in turn, one worker each
+// autovacuum_naptime / databases: the databases of earlier runs, left, added their workers to
+// the measured plans' PostgreSQL time (a deployment has one database).
+struct DroppedAtEnd {
+  std::string url;
+  ~DroppedAtEnd() { (void)dismantle::testing::DropTestDatabase(url); }
+};
+
 // Two users on one cluster (--sharing): a small plan's time alone and when it is posted 1 s
 // after a big plan, on 2 worker processes, with the queue shared by turns (migration 5) and
 // first come first served as before it (a trigger sets every task's turn to 0). Each row on its
@@ -406,6 +416,7 @@ int Sharing(const std::string& big, const std::string& small, const std::string&
     for (bool fifo : {true, false}) {
       auto url = dismantle::testing::CreateTestDatabase();
       if (!url) return 2;
+      DroppedAtEnd dropped{*url};
       ServerProcess server;
       server.UseDatabase(*url);
       if (!server.Start({"--workers", "0"})) return 2;
@@ -523,7 +534,10 @@ int main(int argc, char** argv) {
   // options are given). Only then: in one side-by-side run it raised PostgreSQL's processor
   // time per 2-worker plan from 0.12 s to 0.14 s.
   if (list_statements)
-    ::setenv("DISMANTLE_PG_OPTIONS", "-c shared_preload_libraries=pg_stat_statements", 0);
+    ::setenv("DISMANTLE_PG_OPTIONS",
+             "-c shared_preload_libraries=pg_stat_statements "
+             "-c pg_stat_statements.track_planning=on",
+             0);
   if (std::system((script + " start " + state + " >/dev/null").c_str()) != 0) {
     std::fprintf(stderr, "cannot start PostgreSQL (%s)\n", script.c_str());
     return 2;
@@ -565,6 +579,7 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "%s\n", url.error().ToString().c_str());
       return;
     }
+    DroppedAtEnd dropped{*url};
     if (list_statements)
       (void)dismantle::testing::PostgresQuery(*url, "CREATE EXTENSION pg_stat_statements");
     ServerProcess server;
@@ -676,8 +691,8 @@ int main(int argc, char** argv) {
                   runs[i].statements.c_str());
     if (list_statements) {
       std::printf(
-          "\nstatements of the median 2-worker plan:\n| calls | plans | mean ms | total ms | "
-          "statement |\n|---:|---:|---:|---:|---|\n%s\n\n",
+          "\nstatements of the median 2-worker plan:\n| calls | plans | planning ms | mean ms | "
+          "total ms | statement |\n|---:|---:|---:|---:|---:|---|\n%s\n\n",
           runs[2].statement_list.c_str());
       std::printf(
           "PostgreSQL's processes in that plan:\n| CPU s | pid | process |\n|---:|---:|---|"

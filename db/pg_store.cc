@@ -619,17 +619,19 @@ class PostgresStore final : public Store {
       auto r = c.Run(
           // Expired leases first (their workers died), then the oldest queued tasks but the last
           // `leave` ($5; the queue is counted up to max + leave), or at least $6 of them; the
-          // second part runs only when the first found too few.
-          "WITH expired AS (SELECT check_key, mask FROM tasks WHERE state = 'running' AND "
+          // second part runs only when the first found too few. Every part reads an index in
+          // its order, and the rows found (locked) are updated by their place (ctid): with a
+          // join, a plan made for a small table (workers plan once per connection) hashed the
+          // whole table on each claim once thousands of tasks were queued.
+          "WITH expired AS (SELECT ctid AS tid FROM tasks WHERE state = 'running' AND "
           "lease_until_ms < $1 ORDER BY lease_until_ms LIMIT $2 FOR UPDATE SKIP LOCKED), "
-          "queued AS (SELECT check_key, mask FROM tasks WHERE state = 'queued' ORDER BY turn, seq "
+          "queued AS (SELECT ctid AS tid FROM tasks WHERE state = 'queued' ORDER BY turn, seq "
           "LIMIT (SELECT greatest(least($6, count(*)), least($2, count(*) - $5)) FROM (SELECT 1 "
-          "FROM tasks "
-          "WHERE state = 'queued' LIMIT $2 + $5) AS depth) FOR UPDATE SKIP LOCKED), "
+          "FROM tasks WHERE state = 'queued' ORDER BY turn, seq LIMIT $2 + $5) AS depth) "
+          "FOR UPDATE SKIP LOCKED), "
           "next AS (SELECT * FROM expired UNION ALL SELECT * FROM queued LIMIT $2) "
           "UPDATE tasks t SET state = 'running', worker = $3, lease_until_ms = $4, "
-          "attempts = t.attempts + 1 FROM next "
-          "WHERE t.check_key = next.check_key AND t.mask = next.mask "
+          "attempts = t.attempts + 1 WHERE t.ctid = ANY (ARRAY(SELECT tid FROM next)) "
           "RETURNING t.check_key, t.mask, t.job_id, t.scene_id, t.request_json, t.attempts, "
           "t.turn, t.seq",
           now, max, options_.worker_id, now + options_.lease_ms, leave, at_least);
@@ -693,7 +695,16 @@ class PostgresStore final : public Store {
     const int64_t now = Now();
     std::vector<std::string> keys, masks, states, verdicts, statics, errors, children;
     int64_t check_ms = 0;
-    for (const TaskOutcome& o : outcomes) {
+    // By (check key, mask): the order the statement locks the tasks in (see below).
+    std::vector<const TaskOutcome*> sorted;
+    for (const TaskOutcome& o : outcomes)
+      sorted.push_back(&o);
+    std::sort(sorted.begin(), sorted.end(), [](const TaskOutcome* x, const TaskOutcome* y) {
+      return std::make_pair(std::string_view(x->check_key), static_cast<int64_t>(x->mask)) <
+             std::make_pair(std::string_view(y->check_key), static_cast<int64_t>(y->mask));
+    });
+    for (const TaskOutcome* p : sorted) {
+      const TaskOutcome& o = *p;
       keys.push_back(o.check_key);
       masks.push_back(std::to_string(static_cast<int64_t>(o.mask)));
       states.push_back(o.error.empty() ? "done" : "failed");
@@ -713,20 +724,24 @@ class PostgresStore final : public Store {
     // published because its outcome is known (remembered, or a task that ended) is told with
     // its parent (one payload per parent, at most 63 outcomes): its plan awaits it as published
     // and may not have known it (another plan of the same geometry found it meanwhile).
-    // Each child is looked up by its key (LATERAL ... LIMIT 1 keeps the look-ups index probes:
-    // a join may hash whole tables, which grow with the remembered verdicts and the dead rows
-    // of ended plans). Rows are inserted in one order for every writer, by (check key, mask): two
-    // workers whose children cross each wait for the other's uncommitted child otherwise, a
-    // deadlock that PostgreSQL breaks only after deadlock_timeout (1 s of a stalled plan, then a
-    // retry).
+    // Each task and child is looked up by its key (LATERAL ... LIMIT 1 keeps the look-ups
+    // index probes: a join may hash whole tables, which grow with the remembered verdicts and
+    // the dead rows of ended plans, or walk every running task; the state is tested outside,
+    // or the planner prefers the partial index of running tasks). The tasks are locked in
+    // the order of (check key, mask), as their children are inserted. Rows are inserted in one
+    // order for every writer, by (check key, mask): two workers whose children cross each wait for
+    // the other's uncommitted child otherwise, a deadlock that PostgreSQL breaks only after
+    // deadlock_timeout (1 s of a stalled plan, then a retry).
     static const std::string kComplete =
         "WITH o AS (SELECT * FROM unnest($1::text[], $2::bigint[], $3::text[], "
         "$4::smallint[], $5::boolean[], $6::text[], $13::boolean[]) AS o (k, m, st, v, s, e, "
         "c)), "
-        "ended AS (UPDATE tasks t SET state = o.st, verdict = o.v, statics = o.s, error = o.e, "
-        "lease_until_ms = 0 FROM o WHERE t.check_key = o.k AND t.mask = o.m "
-        "AND t.state = 'running' RETURNING t.check_key, t.mask, t.seq, t.job_id, t.scene_id, "
-        "t.request_json, o.c), "
+        "hit AS (SELECT x.tid, o.* FROM o CROSS JOIN LATERAL (SELECT ctid AS tid, state "
+        "FROM tasks WHERE check_key = o.k AND mask = o.m LIMIT 1 FOR UPDATE) AS x "
+        "WHERE x.state = 'running'), "
+        "ended AS (UPDATE tasks t SET state = hit.st, verdict = hit.v, statics = hit.s, "
+        "error = hit.e, lease_until_ms = 0 FROM hit WHERE t.ctid = hit.tid "
+        "RETURNING t.check_key, t.mask, t.seq, t.job_id, t.scene_id, t.request_json, hit.c), "
         "kids AS (SELECT p.check_key AS k, p.mask & ~(1::bigint << b) AS m, p.mask AS pm, "
         "p.job_id, p.scene_id, p.request_json, p.seq, b FROM ended p, generate_series(0, 63) "
         "AS b WHERE p.c AND p.job_id <> '' AND p.mask & (1::bigint << b) <> 0 "

@@ -1358,6 +1358,54 @@ TEST_F(PostgresStoreTest, AStableOutcomePublishesItsChildren) {
   EXPECT_EQ(ended[0].verdict, Verdict::kStable);
 }
 
+// A worker's claims and outcome writes read the rows they need through the indexes, whatever
+// the table holds (here 3,000 tasks, 2,000 of them running, and 2,000 verdicts): its statements are planned once per connection (generic
+// plans), and a join that hashes or scans the whole table costs each claim the queue's length.
+TEST_F(PostgresStoreTest, WorkersStatementsScanNoTable) {
+  StoreOptions options = Options();
+  options.generic_plans = true;
+  DB_ASSERT_OK_AND_ASSIGN(worker, Store::Open(location_, options));
+  const std::string key(64, 'z');
+  ASSERT_TRUE(dut_->PutScene(MakeScene("s1")));
+  std::vector<StoredVerdict> known;
+  for (uint64_t m = 1; m <= 2000; ++m)
+    known.push_back(StoredVerdict{m << 20, Verdict::kUnstable, false});
+  DB_ASSERT_OK(dut_->PutVerdicts(key, known));
+  std::vector<CheckTask> tasks;
+  for (uint64_t m = 1; m <= 3000; ++m)
+    tasks.push_back(CheckTask{key, (m << 8) | 0b111, "job1", "s1", "{}", 0});
+  DB_ASSERT_OK(dut_->PublishTasks(tasks));
+  // Another worker runs 2,000 of them.
+  for (int i = 0; i < 20; ++i)
+    DB_ASSERT_OK(dut_->ClaimTasks(100, 0, 0));
+  // The rows that statements read, by scans and through indexes.
+  const auto rows_read = [&] {
+    return std::stoll(
+        Raw("SELECT sum(seq_tup_read + coalesce(idx_tup_fetch, 0)) FROM pg_stat_user_tables "
+            "WHERE relname IN ('tasks', 'verdicts')"));
+  };
+  // Statistics are flushed by a backend when it ends: the stores' connections end with them.
+  dut_.reset();
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  const int64_t before = rows_read();
+  for (int round = 0; round < 5; ++round) {
+    DB_ASSERT_OK_AND_ASSIGN(claimed, worker->ClaimTasks(6, 2, 0));
+    ASSERT_EQ(claimed.size(), 6u);
+    std::vector<TaskOutcome> outcomes;
+    for (const CheckTask& t : claimed) {
+      outcomes.push_back(TaskOutcome{key, t.mask, Verdict::kStable, false, "", 1});
+      outcomes.back().with_children = true;
+    }
+    DB_ASSERT_OK(worker->CompleteTasks(outcomes));
+  }
+  worker.reset();
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  // 30 tasks claimed and ended, with 90 children looked up in both tables: a few hundred rows.
+  EXPECT_LT(rows_read() - before, 1000);
+  EXPECT_EQ(Raw("SELECT count(*) FROM tasks WHERE state = 'done'"), "30");
+  Open();
+}
+
 // Two workers whose outcomes have children in common insert them in one order, by mask, and
 // never wait for each other in a cycle. Here worker A's parents come first in the queue and
 // give children X, then W, then Y (by parent, then by body); worker B's give Y, then X. An

@@ -72,4 +72,16 @@ Result<std::string> CreateTestDatabase() {
   return url->substr(0, slash + 1) + name;
 }
 
+Result<void> DropTestDatabase(const std::string& database_url) {
+  auto url = TestPostgresUrl();
+  if (!url) return tl::unexpected(url.error());
+  const std::string name = database_url.substr(database_url.rfind('/') + 1);
+  if (name.empty() || name.find_first_not_of("0123456789abcdeft") != std::string::npos) {
+    return Fail(ErrorCode::kInvalidArgument, "not a test database: " + database_url);
+  }
+  auto dropped = PostgresQuery(*url, "DROP DATABASE IF EXISTS " + name + " WITH (FORCE)");
+  if (!dropped) return tl::unexpected(dropped.error());
+  return {};
+}
+
 }  // namespace dismantle::testing

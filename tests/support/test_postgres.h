@@ -17,6 +17,10 @@ Result<std::string> TestPostgresUrl();
 /// Creates a new, empty database on the tests' server and returns its URL.
 Result<std::string> CreateTestDatabase();
 
+/// Drops a database CreateTestDatabase made (its connections are ended first). Errors:
+/// kInvalidArgument for another URL, kUnavailable, kInternal.
+Result<void> DropTestDatabase(const std::string& database_url);
+
 /// The first column of the first row of `sql` on the database at `url` ("" if no row).
 /// Errors: kUnavailable, kInternal.
 Result<std::string> PostgresQuery(const std::string& url, const std::string& sql);
