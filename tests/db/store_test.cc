@@ -1359,8 +1359,9 @@ TEST_F(PostgresStoreTest, AStableOutcomePublishesItsChildren) {
 }
 
 // A worker's claims and outcome writes read the rows they need through the indexes, whatever
-// the table holds (here 3,000 tasks, 2,000 of them running, and 2,000 verdicts): its statements are planned once per connection (generic
-// plans), and a join that hashes or scans the whole table costs each claim the queue's length.
+// the table holds (here 3,000 tasks, 2,000 of them running, and 2,000 verdicts): its statements are
+// planned once per connection (generic plans), and a join that hashes or scans the whole table
+// costs each claim the queue's length.
 TEST_F(PostgresStoreTest, WorkersStatementsScanNoTable) {
   StoreOptions options = Options();
   options.generic_plans = true;
