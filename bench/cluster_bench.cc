@@ -31,6 +31,8 @@
 //                                   small one posted 1 s into --scene's; see Sharing. With
 //                                   --scene examples/six_stacks.json --repeat 1: the queue holds
 //                                   about a thousand of the big plan's tasks by then)
+//                 [--loop 100]     (instead: that many plans in a row on one database and 2
+//                                   workers, each scene deleted after its plan; see Loop)
 // Exit code 0 when every plan succeeded with the same graph; 1 otherwise; 2 for a failed setup.
 
 #include <fcntl.h>
@@ -488,6 +490,70 @@ int Sharing(const std::string& big, const std::string& small, const std::string&
   return ok ? 0 : 1;
 }
 
+// Plans one after the other on one database (--loop N), as a long-lived deployment sees them:
+// a server with --workers 0 and two workers, the plan posted N times (after one to warm the
+// processes), its scene deleted after each, and its verdicts with it, so that every plan checks
+// its configurations. Prints the plans' times (from the POST until the client saw it
+// succeeded), the medians of the first and the last tenth (a statement whose cost grows with
+// the dead rows of ended plans shows as a rise), the plans slower than 1.5 times the median,
+// and the deadlocks and lock waits over 1 s in PostgreSQL's log (`log_lock_waits`).
+int Loop(const std::string& scene, const std::string& request, int count,
+         const std::string& postgres_log) {
+  auto url = dismantle::testing::CreateTestDatabase();
+  if (!url) return 2;
+  DroppedAtEnd dropped{*url};
+  ServerProcess server;
+  server.UseDatabase(*url);
+  if (!server.Start({"--workers", "0"})) return 2;
+  std::vector<std::unique_ptr<WorkerProcess>> procs;
+  for (int i = 0; i < 2; ++i) {
+    procs.push_back(std::make_unique<WorkerProcess>());
+    if (!procs.back()->Start(*url, {"--threads", "1"})) return 2;
+  }
+  HttpClient http(server.port(), 600);
+  std::vector<double> times;
+  for (int i = 0; i <= count; ++i) {
+    std::string scene_id;
+    const auto posted = std::chrono::steady_clock::now();
+    const double seconds =
+        SecondsUntilDone(http, PostPlan(http, scene, request, &scene_id), posted);
+    if (seconds < 0 || http.Request("DELETE", "/v1/scenes/" + scene_id).status != 204) {
+      std::fprintf(stderr, "plan %d failed or its scene could not be deleted\n", i);
+      return 1;
+    }
+    if (i > 0) times.push_back(seconds);
+  }
+  const auto median = [](std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v[v.size() / 2];
+  };
+  std::vector<double> sorted = times;
+  std::sort(sorted.begin(), sorted.end());
+  const size_t tenth = std::max<size_t>(1, times.size() / 10);
+  const double middle = median(times);
+  const auto slow = std::count_if(times.begin(), times.end(), [&](double t) {
+    return t > 1.5 * middle;
+  });
+  const std::string log = ReadFile(postgres_log);
+  const auto occurrences = [&](const std::string& what) {
+    int n = 0;
+    for (size_t at = log.find(what); at != std::string::npos; at = log.find(what, at + 1))
+      ++n;
+    return n;
+  };
+  std::printf(
+      "| plans | median s | 90th percentile s | slowest s | first tenth s | last tenth s | "
+      "over 1.5x the median | deadlocks | lock waits over 1 s |\n"
+      "|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+  std::printf("| %zu | %.2f | %.2f | %.2f | %.2f | %.2f | %ld | %d | %d |\n", times.size(), middle,
+              sorted[sorted.size() * 9 / 10], sorted.back(),
+              median(std::vector<double>(times.begin(), times.begin() + static_cast<long>(tenth))),
+              median(std::vector<double>(times.end() - static_cast<long>(tenth), times.end())),
+              static_cast<long>(slow), occurrences("deadlock detected"),
+              occurrences("still waiting for"));
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -497,6 +563,7 @@ int main(int argc, char** argv) {
   bool list_statements = false;
   bool cold = false;
   std::string sharing;  // the small plan's scene
+  int loop = 0;         // plans in a row on one database
   for (int i = 1; i < argc; ++i) {
     if (std::strcmp(argv[i], "--scene") == 0 && i + 1 < argc) {
       scene_path = argv[++i];
@@ -510,10 +577,12 @@ int main(int argc, char** argv) {
       cold = true;
     } else if (std::strcmp(argv[i], "--sharing") == 0 && i + 1 < argc) {
       sharing = argv[++i];
+    } else if (std::strcmp(argv[i], "--loop") == 0 && i + 1 < argc) {
+      loop = std::max(1, std::atoi(argv[++i]));
     } else {
       std::fprintf(stderr,
                    "usage: cluster_bench [--scene FILE] [--optimizations LETTERS] [--repeat N] "
-                   "[--statements] [--cold] [--sharing SMALL_SCENE]\n");
+                   "[--statements] [--cold] [--sharing SMALL_SCENE] [--loop PLANS]\n");
       return 2;
     }
   }
@@ -538,6 +607,7 @@ int main(int argc, char** argv) {
              "-c shared_preload_libraries=pg_stat_statements "
              "-c pg_stat_statements.track_planning=on",
              0);
+  if (loop > 0) ::setenv("DISMANTLE_PG_OPTIONS", "-c log_lock_waits=on", 0);
   if (std::system((script + " start " + state + " >/dev/null").c_str()) != 0) {
     std::fprintf(stderr, "cannot start PostgreSQL (%s)\n", script.c_str());
     return 2;
@@ -555,13 +625,12 @@ int main(int argc, char** argv) {
     }
     return Sharing(scene, small, request, repeat);
   }
-  pid_t postmaster = -1;
-  {
-    std::string data = ReadFile(std::string(state) + "/datadir");
-    while (!data.empty() && (data.back() == '\n' || data.back() == ' '))
-      data.pop_back();
-    postmaster = static_cast<pid_t>(std::atol(ReadFile(data + "/pgdata/postmaster.pid").c_str()));
-  }
+  std::string data = ReadFile(std::string(state) + "/datadir");
+  while (!data.empty() && (data.back() == '\n' || data.back() == ' '))
+    data.pop_back();
+  if (loop > 0) return Loop(scene, request, loop, data + "/log");
+  const pid_t postmaster =
+      static_cast<pid_t>(std::atol(ReadFile(data + "/pgdata/postmaster.pid").c_str()));
 
   // Each row is the median of `repeat` plans, each on a new database (a plan again on the same
   // one would find its verdicts remembered); the rows alternate so that a slow phase of this

@@ -622,7 +622,9 @@ class PostgresStore final : public Store {
           // second part runs only when the first found too few. Every part reads an index in
           // its order, and the rows found (locked) are updated by their place (ctid): with a
           // join, a plan made for a small table (workers plan once per connection) hashed the
-          // whole table on each claim once thousands of tasks were queued.
+          // whole table on each claim once thousands of tasks were queued. A row changed by
+          // another statement since this one began is at a place it cannot see: it is not
+          // claimed, and stays as the other left it.
           "WITH expired AS (SELECT ctid AS tid FROM tasks WHERE state = 'running' AND "
           "lease_until_ms < $1 ORDER BY lease_until_ms LIMIT $2 FOR UPDATE SKIP LOCKED), "
           "queued AS (SELECT ctid AS tid FROM tasks WHERE state = 'queued' ORDER BY turn, seq "
@@ -728,7 +730,10 @@ class PostgresStore final : public Store {
     // index probes: a join may hash whole tables, which grow with the remembered verdicts and
     // the dead rows of ended plans, or walk every running task; the state is tested outside,
     // or the planner prefers the partial index of running tasks). The tasks are locked in
-    // the order of (check key, mask), as their children are inserted. Rows are inserted in one
+    // the order of (check key, mask), as their children are inserted, and updated by key: a
+    // row that a lease renewal changed after the statement began has a place (ctid) that the
+    // statement cannot see, and an update by place would miss it (the task would stay running
+    // until its lease ran out). Rows are inserted in one
     // order for every writer, by (check key, mask): two workers whose children cross each wait for
     // the other's uncommitted child otherwise, a deadlock that PostgreSQL breaks only after
     // deadlock_timeout (1 s of a stalled plan, then a retry).
@@ -736,11 +741,11 @@ class PostgresStore final : public Store {
         "WITH o AS (SELECT * FROM unnest($1::text[], $2::bigint[], $3::text[], "
         "$4::smallint[], $5::boolean[], $6::text[], $13::boolean[]) AS o (k, m, st, v, s, e, "
         "c)), "
-        "hit AS (SELECT x.tid, o.* FROM o CROSS JOIN LATERAL (SELECT ctid AS tid, state "
-        "FROM tasks WHERE check_key = o.k AND mask = o.m LIMIT 1 FOR UPDATE) AS x "
+        "hit AS (SELECT o.* FROM o CROSS JOIN LATERAL (SELECT state FROM tasks "
+        "WHERE check_key = o.k AND mask = o.m LIMIT 1 FOR UPDATE) AS x "
         "WHERE x.state = 'running'), "
         "ended AS (UPDATE tasks t SET state = hit.st, verdict = hit.v, statics = hit.s, "
-        "error = hit.e, lease_until_ms = 0 FROM hit WHERE t.ctid = hit.tid "
+        "error = hit.e, lease_until_ms = 0 FROM hit WHERE t.check_key = hit.k AND t.mask = hit.m "
         "RETURNING t.check_key, t.mask, t.seq, t.job_id, t.scene_id, t.request_json, hit.c), "
         "kids AS (SELECT p.check_key AS k, p.mask & ~(1::bigint << b) AS m, p.mask AS pm, "
         "p.job_id, p.scene_id, p.request_json, p.seq, b FROM ended p, generate_series(0, 63) "

@@ -1358,6 +1358,32 @@ TEST_F(PostgresStoreTest, AStableOutcomePublishesItsChildren) {
   EXPECT_EQ(ended[0].verdict, Verdict::kStable);
 }
 
+// An outcome write that waits for a task's row (its lease being renewed) ends the task once
+// the renewal committed, although the row it then finds is newer than the statement.
+TEST_F(PostgresStoreTest, AnOutcomeAfterARenewalEndsItsTask) {
+  const std::string key(64, 'r');
+  PublishMasks(key, 1);
+  DB_ASSERT_OK_AND_ASSIGN(mine, dut_->ClaimTasks(1));
+  ASSERT_EQ(mine.size(), 1u);
+  DB_ASSERT_OK_AND_ASSIGN(holder, pg::Connection::Connect(location_));
+  DB_ASSERT_OK(holder.Run("BEGIN"));
+  DB_ASSERT_OK(holder.Run("UPDATE tasks SET lease_until_ms = lease_until_ms + 1 WHERE mask = 1"));
+  Result<void> written;
+  std::thread write([&] {
+    written = dut_->CompleteTasks({TaskOutcome{key, 1, Verdict::kStable, false, "", 1}});
+  });
+  bool waits = false;
+  for (int i = 0; i < 1000 && !waits; ++i) {
+    waits = Raw("SELECT count(*) FROM pg_stat_activity WHERE wait_event_type = 'Lock'") == "1";
+    if (!waits) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  DB_ASSERT_OK(holder.Run("COMMIT"));
+  write.join();
+  EXPECT_TRUE(waits);
+  EXPECT_TRUE(written) << written.error().ToString();
+  EXPECT_EQ(Raw("SELECT state || ' ' || verdict FROM tasks WHERE mask = 1"), "done 0");  // stable
+}
+
 // A worker's claims and outcome writes read the rows they need through the indexes, whatever
 // the table holds (here 3,000 tasks, 2,000 of them running, and 2,000 verdicts): its statements are
 // planned once per connection (generic plans), and a join that hashes or scans the whole table
