@@ -269,8 +269,10 @@ class Pool {
 // them for WaitForJobChange.
 class Listener {
  public:
-  Listener(std::string url, std::string worker_id)
-      : url_(std::move(url)), worker_id_(std::move(worker_id)) {
+  // `tasks`: also the task and hunger channels (a process that runs no checks and no plans
+  // needs neither: every outcome write of the cluster notifies them).
+  Listener(std::string url, std::string worker_id, bool tasks)
+      : url_(std::move(url)), worker_id_(std::move(worker_id)), tasks_(tasks) {
     thread_ = std::thread([this] {
       Loop();
     });
@@ -362,7 +364,8 @@ class Listener {
       auto conn = Connection::Connect(url_);
       if (conn) {
         auto listening = conn->ExecScript(
-            "LISTEN dismantle_jobs; LISTEN dismantle_tasks; LISTEN dismantle_hunger");
+            tasks_ ? "LISTEN dismantle_jobs; LISTEN dismantle_tasks; LISTEN dismantle_hunger"
+                   : "LISTEN dismantle_jobs");
         if (listening) {
           backoff_ms = 100;
           // Reconnected: whatever changed meanwhile was not told; waiters look again.
@@ -421,6 +424,7 @@ class Listener {
   std::mutex mutex_;
   std::condition_variable changed_;
   uint64_t count_[kChannels] = {};
+  const bool tasks_;
   bool listening_ = false;  // a LISTEN took effect once
   // Outcomes carried by task notifications, for each subscription (a plan waiting for them).
   struct Inbox {
@@ -442,7 +446,7 @@ class PostgresStore final : public Store {
 
   void AddConnection(Connection conn) { pool_.Add(std::move(conn)); }
   void StartListening() {
-    listener_ = std::make_unique<Listener>(url_, options_.worker_id);
+    listener_ = std::make_unique<Listener>(url_, options_.worker_id, options_.task_notifications);
     // The database answered Open a moment ago, so this takes a connection's time; if it does
     // not come, the listener goes on trying with backoff and waiters look up what they missed.
     (void)listener_->WaitListening(std::chrono::seconds(5));

@@ -192,6 +192,10 @@ struct StoreOptions {
   /// the README's Several machines for what it saved). Not for servers: a listing's best plan
   /// depends on its page size and position.
   bool generic_plans = false;
+  /// PostgreSQL: false for a process that runs no checks and no plans (`serve --workers 0`):
+  /// it does not listen for task notifications (one per outcome write of the whole cluster),
+  /// and WaitForTaskChange, WaitForNewTasks and WaitForHunger only time out.
+  bool task_notifications = true;
 };
 
 /// A remembered stability check: the verdict of configuration `mask` (a stable or unstable

@@ -196,6 +196,7 @@ int RunServe(const ServeConfig& config) {
   store_options.max_bytes = config.max_db_bytes;
   store_options.lease_ms = static_cast<int64_t>(config.lease_s * 1000);
   store_options.worker_id = ProcessWorkerId();
+  store_options.task_notifications = config.workers > 0;  // no plans, no checks here
   auto store = db::Store::Open(config.db_path, store_options);
   if (!store) {
     std::fprintf(stderr, "dismantle serve: %s\n", store.error().ToString().c_str());

@@ -955,6 +955,23 @@ TEST_F(PostgresStoreTest, ConcurrentClaimsTakeEachJobOnce) {
 
 // A write by one process wakes another's WaitForJobChange (LISTEN/NOTIFY) well before its
 // timeout.
+// A process that runs no checks and no plans (serve --workers 0) hears of jobs, not of tasks.
+TEST_F(PostgresStoreTest, AStoreWithoutTaskNotificationsHearsOnlyOfJobs) {
+  StoreOptions options = Options();
+  options.task_notifications = false;
+  DB_ASSERT_OK_AND_ASSIGN(api, Store::Open(location_, options));
+  AddScene("s1");
+  uint64_t fresh = 0, changed = 0, jobs = 0;
+  api->WaitForNewTasks(&fresh, 200);  // settle: the listener is connected
+  api->WaitForTaskChange(&changed, 0);
+  api->WaitForJobChange(&jobs, 0);
+  DB_ASSERT_OK(dut_->PublishTasks({CheckTask{std::string(64, 'p'), 1, "job1", "s1", "{}", 0}}));
+  DB_ASSERT_OK(dut_->EnqueueJob(MakeJob("s1")));
+  EXPECT_TRUE(api->WaitForJobChange(&jobs, 5000));
+  EXPECT_FALSE(api->WaitForNewTasks(&fresh, 300));
+  EXPECT_FALSE(api->WaitForTaskChange(&changed, 0));
+}
+
 TEST_F(PostgresStoreTest, JobChangesAreNotified) {
   std::unique_ptr<Store> other = Other();
   ASSERT_TRUE(other);
