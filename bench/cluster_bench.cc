@@ -402,6 +402,29 @@ struct DroppedAtEnd {
   ~DroppedAtEnd() { (void)dismantle::testing::DropTestDatabase(url); }
 };
 
+// A new database with one `dismantle serve --workers 0` and two workers of one check thread
+// each; its processes stop, then its database is dropped, when it goes.
+struct TwoWorkers {
+  DroppedAtEnd dropped;
+  ServerProcess server;
+  std::vector<std::unique_ptr<WorkerProcess>> workers;
+};
+
+// Starts a TwoWorkers; nullptr when a part did not start.
+std::unique_ptr<TwoWorkers> StartTwoWorkers() {
+  auto url = dismantle::testing::CreateTestDatabase();
+  if (!url) return nullptr;
+  auto cluster = std::make_unique<TwoWorkers>();
+  cluster->dropped.url = *url;
+  cluster->server.UseDatabase(*url);
+  if (!cluster->server.Start({"--workers", "0"})) return nullptr;
+  for (int i = 0; i < 2; ++i) {
+    cluster->workers.push_back(std::make_unique<WorkerProcess>());
+    if (!cluster->workers.back()->Start(*url, {"--threads", "1"})) return nullptr;
+  }
+  return cluster;
+}
+
 // Two users on one cluster (--sharing): a small plan's time alone and when it is posted 1 s
 // after a big plan, on 2 worker processes, with the queue shared by turns (migration 5) and
 // first come first served as before it (a trigger sets every task's turn to 0). Each row on its
@@ -416,20 +439,11 @@ int Sharing(const std::string& big, const std::string& small, const std::string&
   std::map<bool, Times> rows;  // by first come first served
   for (int r = 0; r < repeat; ++r) {
     for (bool fifo : {true, false}) {
-      auto url = dismantle::testing::CreateTestDatabase();
-      if (!url) return 2;
-      DroppedAtEnd dropped{*url};
-      ServerProcess server;
-      server.UseDatabase(*url);
-      if (!server.Start({"--workers", "0"})) return 2;
-      std::vector<std::unique_ptr<WorkerProcess>> procs;
-      for (int i = 0; i < 2; ++i) {
-        procs.push_back(std::make_unique<WorkerProcess>());
-        if (!procs.back()->Start(*url, {"--threads", "1"})) return 2;
-      }
+      const std::unique_ptr<TwoWorkers> cluster = StartTwoWorkers();
+      if (!cluster) return 2;
       if (fifo) {
         auto trigger = dismantle::testing::PostgresQuery(
-            *url,
+            cluster->dropped.url,
             "CREATE FUNCTION no_turns() RETURNS trigger LANGUAGE plpgsql AS "
             "$$ BEGIN NEW.turn := 0; RETURN NEW; END $$; "
             "CREATE TRIGGER no_turns BEFORE INSERT ON tasks FOR EACH ROW "
@@ -439,7 +453,7 @@ int Sharing(const std::string& big, const std::string& small, const std::string&
           return 2;
         }
       }
-      HttpClient http(server.port(), 600);
+      HttpClient http(cluster->server.port(), 600);
       Times& t = rows[fifo];
       // Warm processes, as in a deployment; the warm-up's scene is deleted, and its verdicts
       // with it, so that the measured plans check every configuration.
@@ -499,18 +513,9 @@ int Sharing(const std::string& big, const std::string& small, const std::string&
 // and the deadlocks and lock waits over 1 s in PostgreSQL's log (`log_lock_waits`).
 int Loop(const std::string& scene, const std::string& request, int count,
          const std::string& postgres_log) {
-  auto url = dismantle::testing::CreateTestDatabase();
-  if (!url) return 2;
-  DroppedAtEnd dropped{*url};
-  ServerProcess server;
-  server.UseDatabase(*url);
-  if (!server.Start({"--workers", "0"})) return 2;
-  std::vector<std::unique_ptr<WorkerProcess>> procs;
-  for (int i = 0; i < 2; ++i) {
-    procs.push_back(std::make_unique<WorkerProcess>());
-    if (!procs.back()->Start(*url, {"--threads", "1"})) return 2;
-  }
-  HttpClient http(server.port(), 600);
+  const std::unique_ptr<TwoWorkers> cluster = StartTwoWorkers();
+  if (!cluster) return 2;
+  HttpClient http(cluster->server.port(), 600);
   std::vector<double> times;
   for (int i = 0; i <= count; ++i) {
     std::string scene_id;
