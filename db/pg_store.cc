@@ -733,14 +733,13 @@ class PostgresStore final : public Store {
     // Each task and child is looked up by its key (LATERAL ... LIMIT 1 keeps the look-ups
     // index probes: a join may hash whole tables, which grow with the remembered verdicts and
     // the dead rows of ended plans, or walk every running task; the state is tested outside,
-    // or the planner prefers the partial index of running tasks). The tasks are locked in
-    // the order of (check key, mask), as their children are inserted, and updated by key: a
-    // row that a lease renewal changed after the statement began has a place (ctid) that the
-    // statement cannot see, and an update by place would miss it (the task would stay running
-    // until its lease ran out). Rows are inserted in one
-    // order for every writer, by (check key, mask): two workers whose children cross each wait for
-    // the other's uncommitted child otherwise, a deadlock that PostgreSQL breaks only after
-    // deadlock_timeout (1 s of a stalled plan, then a retry).
+    // or the planner prefers the partial index of running tasks). Every writer locks and
+    // inserts rows in one order, by (check key, mask): otherwise two workers whose children
+    // cross each wait for the other's uncommitted child, a deadlock that PostgreSQL breaks
+    // only after deadlock_timeout (1 s of a stalled plan, then a retry). The tasks are updated
+    // by key: a row that a lease renewal changed after the statement began has a place (ctid)
+    // that the statement cannot see, and an update by place would miss it (the task would stay
+    // running until its lease ran out).
     static const std::string kComplete =
         "WITH o AS (SELECT * FROM unnest($1::text[], $2::bigint[], $3::text[], "
         "$4::smallint[], $5::boolean[], $6::text[], $13::boolean[]) AS o (k, m, st, v, s, e, "
