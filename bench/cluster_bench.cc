@@ -512,7 +512,7 @@ int Sharing(const std::string& big, const std::string& small, const std::string&
 // the dead rows of ended plans shows as a rise), the plans slower than 1.5 times the median,
 // and the deadlocks and lock waits over 1 s in PostgreSQL's log (`log_lock_waits`).
 int Loop(const std::string& scene, const std::string& request, int count,
-         const std::string& postgres_log) {
+         const std::string& postgres_log, bool lock_waits_logged) {
   const std::unique_ptr<TwoWorkers> cluster = StartTwoWorkers();
   if (!cluster) return 2;
   HttpClient http(cluster->server.port(), 600);
@@ -550,12 +550,14 @@ int Loop(const std::string& scene, const std::string& request, int count,
       "| plans | median s | 90th percentile s | slowest s | first tenth s | last tenth s | "
       "over 1.5x the median | deadlocks | lock waits over 1 s |\n"
       "|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
-  std::printf("| %zu | %.2f | %.2f | %.2f | %.2f | %.2f | %ld | %d | %d |\n", times.size(), middle,
+  // Other DISMANTLE_PG_OPTIONS than log_lock_waits: its count is not known, not 0.
+  const std::string waits =
+      lock_waits_logged ? std::to_string(occurrences("still waiting for")) : "not logged";
+  std::printf("| %zu | %.2f | %.2f | %.2f | %.2f | %.2f | %ld | %d | %s |\n", times.size(), middle,
               sorted[sorted.size() * 9 / 10], sorted.back(),
               median(std::vector<double>(times.begin(), times.begin() + static_cast<long>(tenth))),
               median(std::vector<double>(times.end() - static_cast<long>(tenth), times.end())),
-              static_cast<long>(slow), occurrences("deadlock detected"),
-              occurrences("still waiting for"));
+              static_cast<long>(slow), occurrences("deadlock detected"), waits.c_str());
   return 0;
 }
 
@@ -633,7 +635,11 @@ int main(int argc, char** argv) {
   std::string data = ReadFile(std::string(state) + "/datadir");
   while (!data.empty() && (data.back() == '\n' || data.back() == ' '))
     data.pop_back();
-  if (loop > 0) return Loop(scene, request, loop, data + "/log");
+  if (loop > 0) {
+    const char* options = std::getenv("DISMANTLE_PG_OPTIONS");
+    return Loop(scene, request, loop, data + "/log",
+                options != nullptr && std::strstr(options, "log_lock_waits=on") != nullptr);
+  }
   const pid_t postmaster =
       static_cast<pid_t>(std::atol(ReadFile(data + "/pgdata/postmaster.pid").c_str()));
 
