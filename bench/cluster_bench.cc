@@ -224,7 +224,7 @@ std::string StatementsOf(const std::string& url) {
                         "format('%s (claims %s, outcome writes %s, publications %s)', sum(calls), "
                         "sum(calls) FILTER (WHERE query LIKE 'WITH expired AS%'), "
                         "sum(calls) FILTER (WHERE query LIKE 'WITH o AS%'), "
-                        "sum(calls) FILTER (WHERE query LIKE 'WITH added AS%'))");
+                        "sum(calls) FILTER (WHERE query LIKE 'WITH runs AS%'))");
 }
 
 // Every statement kind, most called first: calls, plans made, mean and total time in

@@ -576,42 +576,43 @@ class PostgresStore final : public Store {
   Result<void> PublishTasks(const std::vector<CheckTask>& tasks) override {
     if (tasks.empty()) return {};
     const int64_t now = Now();
-    // One statement for each run of tasks of the same plan (a level's checks: one round trip),
-    // with one notification when any of them was new. Several runs are one transaction: a
-    // claimer told of the first sees them all (not a part of the batch). Turns follow the
-    // publication's order; rows go in by (check key, mask), the order every writer of tasks
-    // keeps (see CompleteTasks), so that no two writers wait for each other. (Not quite: two
-    // plans of one geometry in one batch go in one after the other, each by mask. A cycle that
-    // forms there is broken by PostgreSQL after deadlock_timeout, and the plans publish again.)
-    std::vector<std::pair<size_t, size_t>> runs;
-    for (size_t begin = 0, end = 0; begin < tasks.size(); begin = end) {
-      for (end = begin; end < tasks.size() && OnePublication(tasks[end], tasks[begin]); ++end) {
+    // One statement for the batch (one round trip, atomic: a claimer told of it sees all of
+    // it), with one notification when any task was new. Each run of tasks of the same plan
+    // (a level's checks) sends its plan's fields once; turns follow the publication's order
+    // within each plan. Rows go in by (check key, mask) across the whole batch, the order every
+    // writer of tasks keeps (see CompleteTasks), so that no two writers wait for each other,
+    // even when two plans of one geometry publish in one batch.
+    std::vector<std::string> keys, jobs, scenes, requests, runs, masks;
+    for (size_t i = 0; i < tasks.size(); ++i) {
+      if (i == 0 || !OnePublication(tasks[i], tasks[i - 1])) {
+        keys.push_back(tasks[i].check_key);
+        jobs.push_back(tasks[i].job_id);
+        scenes.push_back(tasks[i].scene_id);
+        requests.push_back(tasks[i].request_json);
       }
-      runs.emplace_back(begin, end);
+      runs.push_back(std::to_string(keys.size()));
+      masks.push_back(std::to_string(static_cast<int64_t>(tasks[i].mask)));
     }
-    std::stable_sort(runs.begin(), runs.end(), [&](const auto& x, const auto& y) {
-      return tasks[x.first].check_key < tasks[y.first].check_key;
-    });
-    const auto publish = [&](Connection& c) -> Result<void> {
-      for (const auto& [begin, end] : runs) {
-        const CheckTask& first = tasks[begin];
-        std::vector<std::string> masks;
-        for (size_t i = begin; i < end; ++i)
-          masks.push_back(std::to_string(static_cast<int64_t>(tasks[i].mask)));
-        static const std::string kPublish =
-            "WITH added AS (INSERT INTO tasks (check_key, mask, job_id, scene_id, request_json, "
-            "created_at_ms, turn) SELECT $1, m, $3, $4, $5, $6, first.turn + n "
-            "FROM unnest($2::bigint[]) WITH ORDINALITY AS u (m, n), (SELECT " +
-            FirstTurn("$3") +
-            " AS turn) AS first ORDER BY m "
-            "ON CONFLICT (check_key, mask) DO NOTHING RETURNING 1) "
-            "SELECT pg_notify($7, '') WHERE EXISTS (SELECT 1 FROM added)";
-        DISMANTLE_PG_TRY(c.Run(kPublish, first.check_key, TextArray{&masks}, first.job_id,
-                               first.scene_id, first.request_json, now, kTaskChannel));
-      }
+    static const std::string kPublish =
+        "WITH runs AS (SELECT * FROM unnest($1::text[], $2::text[], $3::text[], $4::text[]) "
+        "WITH ORDINALITY AS u (k, j, s, q, r)), "
+        "rows AS (SELECT * FROM unnest($5::bigint[], $6::bigint[]) WITH ORDINALITY "
+        "AS u (r, m, n)), "
+        "firsts AS (SELECT f.j, " +
+        FirstTurn("f.j") +
+        " AS turn FROM (SELECT DISTINCT j FROM runs) AS f), "
+        "added AS (INSERT INTO tasks (check_key, mask, job_id, scene_id, request_json, "
+        "created_at_ms, turn) SELECT runs.k, rows.m, runs.j, runs.s, runs.q, $7, "
+        "firsts.turn + row_number() OVER (PARTITION BY runs.j ORDER BY rows.n) "
+        "FROM rows JOIN runs ON runs.r = rows.r JOIN firsts ON firsts.j = runs.j "
+        "ORDER BY runs.k, rows.m ON CONFLICT (check_key, mask) DO NOTHING RETURNING 1) "
+        "SELECT pg_notify($8, '') WHERE EXISTS (SELECT 1 FROM added)";
+    return Use([&](Connection& c) -> Result<void> {
+      DISMANTLE_PG_TRY(c.Run(kPublish, TextArray{&keys}, TextArray{&jobs}, TextArray{&scenes},
+                             TextArray{&requests}, TextArray{&runs}, TextArray{&masks}, now,
+                             kTaskChannel));
       return {};
-    };
-    return runs.size() == 1 ? Use(publish) : Tx(publish);
+    });
   }
 
   Result<std::vector<CheckTask>> ClaimTasks(int max, int leave, int at_least) override {

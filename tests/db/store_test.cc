@@ -1133,7 +1133,7 @@ TEST_F(PostgresStoreTest, ABatchOfSeveralPlansIsPublishedAtOnce) {
   DB_ASSERT_OK(dut_->PublishTasks({CheckTask{std::string(64, 'a'), 1, "job1", "s1", "{}", 0},
                                    CheckTask{std::string(64, 'b'), 1, "job2", "s1", "{}", 0},
                                    CheckTask{std::string(64, 'c'), 1, "job3", "s1", "{}", 0}}));
-  EXPECT_EQ(Raw("SELECT count(*) FROM inserts"), "3");  // a statement for each
+  EXPECT_EQ(Raw("SELECT count(*) FROM inserts"), "1");  // one statement for the batch
   EXPECT_EQ(Raw("SELECT count(DISTINCT tx) FROM inserts"), "1");
   EXPECT_EQ(Raw("SELECT count(*) FROM tasks WHERE state = 'queued'"), "3");
 }
@@ -1523,6 +1523,46 @@ TEST_F(PostgresStoreTest, CrossingChildrenOfTwoWorkersDoNotDeadlock) {
   for (const CheckTask& t : children)
     masks.push_back(t.mask);
   EXPECT_EQ(masks, (std::vector<uint64_t>{x, w, y}));
+}
+
+// Two plans of one geometry published in one batch go in by mask across both plans, the order
+// every writer of tasks keeps: a writer that inserts their masks in that order meanwhile waits
+// for none of the batch's rows. (By plan, then mask, the batch held mask 4 while it waited for
+// mask 2, and the two writers waited for each other.)
+TEST_F(PostgresStoreTest, APublicationOfTwoPlansOfOneGeometryKeepsTheLockOrder) {
+  const std::string key(64, 'p');
+  DB_ASSERT_OK_AND_ASSIGN(holder, pg::Connection::Connect(location_));
+  DB_ASSERT_OK(holder.Run("SET lock_timeout = '500ms'"));
+  DB_ASSERT_OK(holder.Run("BEGIN"));
+  const std::string insert =
+      "INSERT INTO tasks (check_key, mask, job_id, scene_id, request_json, created_at_ms) "
+      "VALUES ($1, $2, 'job9', 's1', '{}', 0) ON CONFLICT (check_key, mask) DO NOTHING";
+  DB_ASSERT_OK(holder.Run(insert, key, int64_t{0b010}));
+  Result<void> published;
+  std::thread writer([&] {
+    published = dut_->PublishTasks({CheckTask{key, 0b001, "job1", "s1", "{}", 0},
+                                    CheckTask{key, 0b100, "job1", "s1", "{}", 0},
+                                    CheckTask{key, 0b010, "job2", "s1", "{}", 0}});
+  });
+  bool waits = false;
+  for (int i = 0; i < 1000 && !waits; ++i) {
+    waits = Raw("SELECT count(*) FROM pg_stat_activity WHERE wait_event_type = 'Lock'") == "1";
+    if (!waits) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  // The batch waits for mask 2 and holds mask 1 only.
+  const auto after = holder.Run(insert, key, int64_t{0b100});
+  DB_ASSERT_OK(holder.Run("ROLLBACK"));
+  writer.join();
+  EXPECT_TRUE(waits);
+  EXPECT_TRUE(after) << after.error().ToString();
+  EXPECT_TRUE(published) << published.error().ToString();
+  DB_ASSERT_OK_AND_ASSIGN(claimed, dut_->ClaimTasks(10));
+  std::vector<std::pair<uint64_t, std::string>> got;
+  for (const CheckTask& t : claimed)
+    got.emplace_back(t.mask, t.job_id);
+  // Each plan's first turn, then job1's second.
+  EXPECT_EQ(got, (std::vector<std::pair<uint64_t, std::string>>{
+                     {0b001, "job1"}, {0b010, "job2"}, {0b100, "job1"}}));
 }
 
 // A child whose outcome is known (remembered, or the ended task of another plan, still in the

@@ -157,7 +157,7 @@ void CountPublications(const std::string& url) {
       url,
       "CREATE TABLE publications (n bigint); INSERT INTO publications VALUES (0); "
       "CREATE FUNCTION count_publication() RETURNS trigger LANGUAGE plpgsql AS "
-      "$$ BEGIN IF current_query() LIKE 'WITH added AS%' THEN "
+      "$$ BEGIN IF current_query() LIKE 'WITH runs AS%' THEN "
       "UPDATE publications SET n = n + 1; END IF; RETURN NULL; END $$; "
       "CREATE TRIGGER counted AFTER INSERT ON tasks FOR EACH STATEMENT "
       "EXECUTE FUNCTION count_publication()"));
