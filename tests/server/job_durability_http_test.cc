@@ -2,7 +2,8 @@
 // result could not be stored (disk full) stayed "running" forever: cancel did nothing, its
 // scene could not be deleted (409) and its event stream never ended. Graceful restarts spent
 // the crash budget: three SIGTERMs during a plan, then one kill -9, and the plan was failed as
-// lost. The restarts run on both stores; the full database on SQLite (--max-db-size).
+// lost. The restarts run on both stores; the full database on SQLite (--max-db-size) and on
+// PostgreSQL (its disk_full error, raised by triggers: a real full disk needs a mount).
 
 #include <csignal>
 #include <random>
@@ -82,6 +83,53 @@ TEST(JobDurabilityTest, AResultThatCannotBeStoredFailsTheJobAndNothingHangs) {
   EXPECT_EQ(http.Post("/v1/jobs/" + id + ":cancel", "").status, 200);
   EXPECT_EQ(http.Request("DELETE", "/v1/scenes/" + scene).status, 204);
   EXPECT_EQ(http.Get("/healthz").status, 200);
+}
+
+// PostgreSQL's full disk (SQLSTATE 53100, raised here by triggers on the tables that take
+// uploads and graphs): an upload gets 507 naming the storage, a plan whose graph cannot be
+// stored fails, nothing hangs on it, and what was stored before is still there.
+TEST(JobDurabilityTest, OnPostgreSQLAFullDiskRefusesWritesAndFailsTheJob) {
+  const Result<std::string> url = testing::CreateTestDatabase();
+  ASSERT_TRUE(url) << url.error().ToString();
+  ServerProcess server;
+  server.UseDatabase(*url);
+  ASSERT_TRUE(server.Start()) << server.log();
+  HttpClient http(server.port(), 30.0);
+  const HttpReply created = http.Post("/v1/scenes", Example("experiment3.json"));
+  ASSERT_EQ(created.status, 201) << created.body;
+  const std::string scene = Body(created)["id"];
+  std::mt19937_64 rng(11);
+  const HttpReply mesh =
+      http.Request("POST", "/v1/meshes", PaddedObj(4096, rng), {"Content-Type: model/obj"});
+  ASSERT_EQ(mesh.status, 201) << mesh.body;
+  const std::string mesh_id = Body(mesh)["id"];
+  ASSERT_TRUE(testing::PostgresQuery(
+      *url,
+      "CREATE FUNCTION disk_is_full() RETURNS trigger LANGUAGE plpgsql AS $$ BEGIN "
+      "RAISE EXCEPTION 'could not extend file: No space left on device' "
+      "USING ERRCODE = 'disk_full'; END $$; "
+      "CREATE TRIGGER full_meshes BEFORE INSERT ON meshes FOR EACH ROW "
+      "EXECUTE FUNCTION disk_is_full(); "
+      "CREATE TRIGGER full_graphs BEFORE INSERT ON graphs FOR EACH ROW "
+      "EXECUTE FUNCTION disk_is_full()"));
+  const HttpReply refused =
+      http.Request("POST", "/v1/meshes", PaddedObj(4096, rng), {"Content-Type: model/obj"});
+  EXPECT_EQ(refused.status, 507) << refused.body;
+  EXPECT_EQ(Body(refused).value("type", ""), "urn:dismantle:problem:insufficient-storage")
+      << refused.body;
+  const HttpReply plan = http.Post("/v1/scenes/" + scene + "/plans", R"({"threads": 1})");
+  ASSERT_EQ(plan.status, 202) << plan.body;
+  const std::string id = Body(plan)["id"];
+  const json job = WaitForJob(http, id, 120.0);
+  EXPECT_EQ(job["state"], "failed") << job.dump();
+  EXPECT_NE(job.dump().find("could not be stored"), std::string::npos) << job.dump();
+  const auto events = http.Events("/v1/jobs/" + id + "/events", "end", 10.0);
+  EXPECT_FALSE(events.empty());
+  EXPECT_EQ(http.Post("/v1/jobs/" + id + ":cancel", "").status, 200);
+  EXPECT_EQ(http.Get("/v1/meshes/" + mesh_id).status, 200);
+  EXPECT_EQ(http.Get("/v1/scenes/" + scene).status, 200);
+  EXPECT_EQ(http.Get("/readyz").status, 200);
+  EXPECT_EQ(http.Request("DELETE", "/v1/scenes/" + scene).status, 204);
 }
 
 // On both stores; on PostgreSQL the killed server's lease (2 s) runs out before the job runs
