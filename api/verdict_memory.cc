@@ -8,13 +8,18 @@ namespace dismantle::api {
 namespace {
 
 // Changes whenever a change to the stability check may change a verdict: every verdict
-// remembered before is then ignored (its key differs).
+// remembered before is then ignored (its key differs). CheckKeyTest.TheVersionNamesTheVerdicts
+// fails when the check's verdicts on the examples change and this does not.
 constexpr const char* kCheckVersion = "dismantle-check-1";
 
 constexpr size_t kFlushBatch = 64;
 constexpr auto kFlushInterval = std::chrono::seconds(1);
 
 }  // namespace
+
+std::string_view CheckVersion() {
+  return kCheckVersion;
+}
 
 Result<std::string> CheckKey(const std::string& scene_json, const PlanRequest& request) {
   nlohmann::json scene = nlohmann::json::parse(scene_json, nullptr, false);

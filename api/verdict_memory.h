@@ -11,6 +11,7 @@
 #include <memory>
 #include <mutex>
 #include <string>
+#include <string_view>
 #include <unordered_map>
 #include <vector>
 
@@ -19,6 +20,11 @@
 #include "db/store.h"
 
 namespace dismantle::api {
+
+/// The version of the stability check that every check key carries ("dismantle-check-N"). It
+/// changes whenever a change to the check may change a verdict (tests/api/verdict_memory_test.cc
+/// pins the verdicts it names).
+std::string_view CheckVersion();
 
 /// The check key of a plan with `request` on the stored scene document `scene_json`: a SHA-256
 /// hex string. Two uploads of the same scene share it; another stability option does not.

@@ -5,8 +5,11 @@
 
 #include <gtest/gtest.h>
 
+#include "core/geometry/body_geometry.h"
+#include "core/physics/stability.h"
 #include "db/store.h"
 #include "tests/db/temp_dir.h"
+#include "tests/support/scene_files.h"
 
 namespace dismantle::api {
 namespace {
@@ -52,6 +55,47 @@ TEST(CheckKeyTest, ChangesWithTheGeometryAndTheOptions) {
   other.optimizations = Optimizations{false, false, false, false};
   EXPECT_EQ(CheckKey(Scene("a", "n", 0.0), other).value(), base);
   EXPECT_EQ(CheckKey("not json", request).error().code, ErrorCode::kInternal);
+}
+
+// The version in every check key names the verdicts the check gives: a change to the check
+// that changes one of these verdicts must change the version too, or the verdicts remembered
+// under the old keys would be reused by a check that now decides otherwise. When this fails
+// after such a change: bump kCheckVersion (api/verdict_memory.cc) and set both values below.
+// The verdicts: every configuration of the two 4-body examples, and the brick wall and
+// experiment 1 whole and with each body taken away (a plan's first two levels), with the
+// plans' default options. Stable and unstable ones, decided by statics and by simulation.
+TEST(CheckKeyTest, TheVersionNamesTheVerdicts) {
+  const PlanRequest request;
+  std::string verdicts;
+  for (const char* name : {"overhang.json", "tower.json", "brick_wall.json", "experiment1.json"}) {
+    auto scene = testing::LoadExample(name);
+    ASSERT_TRUE(scene) << scene.error().ToString();
+    auto geometry = BuildSceneGeometry(*scene, PlanGeometryOptions(request));
+    ASSERT_TRUE(geometry) << geometry.error().ToString();
+    const uint64_t all = scene->MovableMask();
+    std::vector<uint64_t> masks;
+    if (scene->bodies.size() <= 5) {
+      for (uint64_t m = all; m != 0; m = (m - 1) & all)
+        masks.push_back(m);
+    } else {
+      masks.push_back(all);
+      for (uint64_t rest = all; rest != 0; rest &= rest - 1)
+        masks.push_back(all & ~(rest & -rest));
+    }
+    verdicts += name;
+    for (uint64_t m : masks) {
+      auto report = CheckStability(*scene, **geometry, m, request.stability);
+      ASSERT_TRUE(report) << name << " " << m << ": " << report.error().ToString();
+      verdicts += " " + std::to_string(m) + ":" +
+                  std::to_string(static_cast<int>(report->verdict)) +
+                  (report->decided_by_statics ? "+" : "");
+    }
+    verdicts += "\n";
+  }
+  EXPECT_EQ(CheckVersion(), "dismantle-check-1");
+  EXPECT_EQ(db::Sha256Hex(verdicts),
+            "5407b9ce6ff9ba6607054fd4bf3f32b887b173a26f8ab6c06aac686d81d7f260")
+      << verdicts;
 }
 
 // Verdicts are recalled at once, written on Flush (undecided ones never), and a new Load of the
