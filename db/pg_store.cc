@@ -724,32 +724,40 @@ class PostgresStore final : public Store {
     }
     // The notifications carry the outcomes: the plans waiting for them need no query.
     const std::vector<std::string> notices = EncodeTaskNotices(outcomes);
-    // One statement for the batch (atomic, one round trip): the tasks' ends, the children of
-    // stable ones that asked for them (their turns in the plan's order: by parent, then by the
-    // body left out, lowest first), the remembered verdicts (stable and unstable ones), the
-    // worker's totals and the notifications (one more when a child was new). A child not
-    // published because its outcome is known (remembered, or a task that ended) is told with
-    // its parent (one payload per parent, at most 63 outcomes): its plan awaits it as published
-    // and may not have known it (another plan of the same geometry found it meanwhile).
-    // Each task and child is looked up by its key (LATERAL ... LIMIT 1 keeps the look-ups
-    // index probes: a join may hash whole tables, which grow with the remembered verdicts and
-    // the dead rows of ended plans, or walk every running task; the state is tested outside,
-    // or the planner prefers the partial index of running tasks). Every writer locks and
-    // inserts rows in one order, by (check key, mask): otherwise two workers whose children
-    // cross each wait for the other's uncommitted child, a deadlock that PostgreSQL breaks
-    // only after deadlock_timeout (1 s of a stalled plan, then a retry). The tasks are updated
-    // by key: a row that a lease renewal changed after the statement began has a place (ctid)
-    // that the statement cannot see, and an update by place would miss it (the task would stay
-    // running until its lease ran out).
+    // Two statements in one transaction (atomic): the first locks the tasks the outcomes end
+    // (those still running) and learns their places; the second, whose snapshot is taken after
+    // those locks, writes the tasks' ends at those places, the children of stable ones that
+    // asked for them (their turns in the plan's order: by parent, then by the body left out,
+    // lowest first), the remembered verdicts (stable and unstable ones), the worker's totals
+    // and the notifications (one more when a child was new). A child not published because its
+    // outcome is known (remembered, or a task that ended) is told with its parent (one payload
+    // per parent, at most 63 outcomes): its plan awaits it as published and may not have known
+    // it (another plan of the same geometry found it meanwhile).
+    // Every row is reached through an index or its place, whatever the planner thinks of the
+    // table's size: each task and child is looked up by its key with LATERAL ... LIMIT 1 (the
+    // state tested outside, or the planner prefers the partial index of running tasks), and
+    // the tasks are updated by place. A join by key would be planned once per connection (a
+    // worker's generic plans), often while the table is empty, and then walk or hash every task
+    // at each write. The places come from the first statement: a place read in the same
+    // statement as the update misses a row that a lease renewal changed meanwhile (its new
+    // version is newer than the statement's snapshot; the task stayed running until its lease
+    // ran out), and after the locks nothing else changes them.
+    // Every writer locks and inserts rows in one order, by (check key, mask): otherwise two
+    // workers whose children cross each wait for the other's uncommitted child, a deadlock
+    // that PostgreSQL breaks only after deadlock_timeout (1 s of a stalled plan, then a retry).
+    static const std::string kLock =
+        "SELECT o.n, x.tid FROM unnest($1::text[], $2::bigint[]) WITH ORDINALITY AS o (k, m, n) "
+        "CROSS JOIN LATERAL (SELECT ctid AS tid, state FROM tasks WHERE check_key = o.k "
+        "AND mask = o.m LIMIT 1 FOR UPDATE) AS x WHERE x.state = 'running' ORDER BY o.n";
     static const std::string kComplete =
         "WITH o AS (SELECT * FROM unnest($1::text[], $2::bigint[], $3::text[], "
-        "$4::smallint[], $5::boolean[], $6::text[], $13::boolean[]) AS o (k, m, st, v, s, e, "
-        "c)), "
-        "hit AS (SELECT o.* FROM o CROSS JOIN LATERAL (SELECT state FROM tasks "
-        "WHERE check_key = o.k AND mask = o.m LIMIT 1 FOR UPDATE) AS x "
-        "WHERE x.state = 'running'), "
+        "$4::smallint[], $5::boolean[], $6::text[], $13::boolean[]) WITH ORDINALITY "
+        "AS o (k, m, st, v, s, e, c, n)), "
+        "hit AS (SELECT o.*, h.tid FROM unnest($14::bigint[], $15::tid[]) AS h (n, tid) "
+        "JOIN o ON o.n = h.n), "
         "ended AS (UPDATE tasks t SET state = hit.st, verdict = hit.v, statics = hit.s, "
-        "error = hit.e, lease_until_ms = 0 FROM hit WHERE t.check_key = hit.k AND t.mask = hit.m "
+        "error = hit.e, lease_until_ms = 0 FROM hit WHERE t.ctid = ANY ($15::tid[]) "
+        "AND t.ctid = hit.tid "
         "RETURNING t.check_key, t.mask, t.seq, t.job_id, t.scene_id, t.request_json, hit.c), "
         "kids AS (SELECT p.check_key AS k, p.mask & ~(1::bigint << b) AS m, p.mask AS pm, "
         "p.job_id, p.scene_id, p.request_json, p.seq, b FROM ended p, generate_series(0, 63) "
@@ -786,11 +794,19 @@ class PostgresStore final : public Store {
         "SELECT pg_notify($11, p) FROM unnest($12::text[]) AS p "
         "UNION ALL SELECT pg_notify($11, '') WHERE EXISTS (SELECT 1 FROM added) "
         "UNION ALL SELECT pg_notify($11, p) FROM told";
-    return Use([&](Connection& c) -> Result<void> {
+    return Tx([&](Connection& c) -> Result<void> {
+      auto locked = c.Run(kLock, TextArray{&keys}, TextArray{&masks});
+      if (!locked) return tl::unexpected(locked.error());
+      std::vector<std::string> hits, places;
+      for (int i = 0; i < locked->size(); ++i) {
+        hits.push_back(std::to_string(locked->Int64(i, 0)));
+        places.push_back(locked->Text(i, 1));
+      }
       DISMANTLE_PG_TRY(c.Run(kComplete, TextArray{&keys}, TextArray{&masks}, TextArray{&states},
                              TextArray{&verdicts}, TextArray{&statics}, TextArray{&errors}, now,
                              options_.worker_id, static_cast<int64_t>(outcomes.size()), check_ms,
-                             kTaskChannel, TextArray{&notices}, TextArray{&children}));
+                             kTaskChannel, TextArray{&notices}, TextArray{&children},
+                             TextArray{&hits}, TextArray{&places}));
       return {};
     });
   }
@@ -1454,8 +1470,12 @@ Result<std::unique_ptr<Store>> Store::OpenPostgres(const std::string& url,
   if (options.lease_ms < 1000) {
     return Fail(ErrorCode::kInvalidArgument, "lease_ms must be at least 1000");
   }
+  // A generic plan is made at a statement's first run on the connection, often while the tasks
+  // table is empty: the planner then prefers sequential scans (a claim's update by place read
+  // every row of the table, each claim, for the rest of the worker's life). Without them the
+  // same plans read the indexes and places they name, whatever the table's size.
   const std::string server_options =
-      options.generic_plans ? "-c plan_cache_mode=force_generic_plan" : "";
+      options.generic_plans ? "-c plan_cache_mode=force_generic_plan -c enable_seqscan=off" : "";
   auto first = Connection::Connect(url, server_options);
   if (!first) return tl::unexpected(first.error());
   auto version = pg::Migrate(*first);

@@ -188,7 +188,9 @@ struct StoreOptions {
   int64_t lease_ms = 30000;
   /// PostgreSQL: each statement is planned once per connection (plan_cache_mode
   /// force_generic_plan) instead of for its parameters at first and whenever the planner
-  /// prefers. For processes whose statements are all lookups by key (`dismantle worker`; see
+  /// prefers, and never with a sequential scan where an index or a place serves (enable_seqscan
+  /// off: a plan made while the tasks table was empty scanned it whole at every claim ever
+  /// after). For processes whose statements are all lookups by key (`dismantle worker`; see
   /// the README's Several machines for what it saved). Not for servers: a listing's best plan
   /// depends on its page size and position.
   bool generic_plans = false;

@@ -1404,13 +1404,24 @@ TEST_F(PostgresStoreTest, AnOutcomeAfterARenewalEndsItsTask) {
 // A worker's claims and outcome writes read the rows they need through the indexes, whatever
 // the table holds (here 3,000 tasks, 2,000 of them running, and 2,000 verdicts): its statements are
 // planned once per connection (generic plans), and a join that hashes or scans the whole table
-// costs each claim the queue's length.
+// costs each claim the queue's length. The plans are made first on an empty table, as for a
+// worker that starts before any plan: there the planner prefers sequential scans (a claim read
+// every row of the table until the worker stopped).
 TEST_F(PostgresStoreTest, WorkersStatementsScanNoTable) {
   StoreOptions options = Options();
   options.generic_plans = true;
   DB_ASSERT_OK_AND_ASSIGN(worker, Store::Open(location_, options));
   const std::string key(64, 'z');
   ASSERT_TRUE(dut_->PutScene(MakeScene("s1")));
+  Raw("VACUUM ANALYZE tasks");
+  DB_ASSERT_OK(dut_->PublishTasks({CheckTask{std::string(64, 'y'), 1, "job0", "s1", "{}", 0}}));
+  {
+    DB_ASSERT_OK_AND_ASSIGN(first, worker->ClaimTasks(6, 2, 1));
+    ASSERT_EQ(first.size(), 1u);
+    TaskOutcome outcome{first[0].check_key, 1, Verdict::kStable, false, "", 1};
+    outcome.with_children = true;
+    DB_ASSERT_OK(worker->CompleteTasks({outcome}));
+  }
   std::vector<StoredVerdict> known;
   for (uint64_t m = 1; m <= 2000; ++m)
     known.push_back(StoredVerdict{m << 20, Verdict::kUnstable, false});
@@ -1446,7 +1457,7 @@ TEST_F(PostgresStoreTest, WorkersStatementsScanNoTable) {
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
   // 30 tasks claimed and ended, with 90 children looked up in both tables: a few hundred rows.
   EXPECT_LT(rows_read() - before, 1000);
-  EXPECT_EQ(Raw("SELECT count(*) FROM tasks WHERE state = 'done'"), "30");
+  EXPECT_EQ(Raw("SELECT count(*) FROM tasks WHERE state = 'done'"), "31");
   Open();
 }
 
