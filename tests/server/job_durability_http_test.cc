@@ -45,6 +45,20 @@ std::string PaddedObj(size_t bytes, std::mt19937_64& rng) {
   return obj;
 }
 
+// Posts a plan on `scene` whose graph cannot be stored: it fails with the reason, and nothing
+// hangs on it (its events end, cancel answers).
+void ExpectAPlanThatCannotBeStoredToFail(HttpClient& http, const std::string& scene) {
+  const HttpReply plan = http.Post("/v1/scenes/" + scene + "/plans", R"({"threads": 1})");
+  ASSERT_EQ(plan.status, 202) << plan.body;
+  const std::string id = Body(plan)["id"];
+  const json job = WaitForJob(http, id, 120.0);
+  EXPECT_EQ(job["state"], "failed") << job.dump();
+  EXPECT_NE(job.dump().find("could not be stored"), std::string::npos) << job.dump();
+  const auto events = http.Events("/v1/jobs/" + id + "/events", "end", 10.0);
+  EXPECT_FALSE(events.empty());
+  EXPECT_EQ(http.Post("/v1/jobs/" + id + ":cancel", "").status, 200);
+}
+
 TEST(JobDurabilityTest, AResultThatCannotBeStoredFailsTheJobAndNothingHangs) {
   ServerProcess server;
   ASSERT_TRUE(server.Start({"--max-db-size", "3000000", "--storage-reserve", "0"})) << server.log();
@@ -70,17 +84,8 @@ TEST(JobDurabilityTest, AResultThatCannotBeStoredFailsTheJobAndNothingHangs) {
     }
   }
   EXPECT_GE(refused, 4);
-  // The plan runs; its graph has no room.
-  const HttpReply plan = http.Post("/v1/scenes/" + scene + "/plans", R"({"threads": 1})");
-  ASSERT_EQ(plan.status, 202) << plan.body;
-  const std::string id = Body(plan)["id"];
-  const json job = WaitForJob(http, id, 120.0);
-  EXPECT_EQ(job["state"], "failed") << job.dump();
-  EXPECT_NE(job.dump().find("could not be stored"), std::string::npos) << job.dump();
-  // Nothing hangs on it: its events end, cancel answers, the scene can be deleted.
-  const auto events = http.Events("/v1/jobs/" + id + "/events", "end", 10.0);
-  ASSERT_FALSE(events.empty());
-  EXPECT_EQ(http.Post("/v1/jobs/" + id + ":cancel", "").status, 200);
+  // The plan runs; its graph has no room. Then the scene can be deleted.
+  ExpectAPlanThatCannotBeStoredToFail(http, scene);
   EXPECT_EQ(http.Request("DELETE", "/v1/scenes/" + scene).status, 204);
   EXPECT_EQ(http.Get("/healthz").status, 200);
 }
@@ -117,15 +122,7 @@ TEST(JobDurabilityTest, OnPostgreSQLAFullDiskRefusesWritesAndFailsTheJob) {
   EXPECT_EQ(refused.status, 507) << refused.body;
   EXPECT_EQ(Body(refused).value("type", ""), "urn:dismantle:problem:insufficient-storage")
       << refused.body;
-  const HttpReply plan = http.Post("/v1/scenes/" + scene + "/plans", R"({"threads": 1})");
-  ASSERT_EQ(plan.status, 202) << plan.body;
-  const std::string id = Body(plan)["id"];
-  const json job = WaitForJob(http, id, 120.0);
-  EXPECT_EQ(job["state"], "failed") << job.dump();
-  EXPECT_NE(job.dump().find("could not be stored"), std::string::npos) << job.dump();
-  const auto events = http.Events("/v1/jobs/" + id + "/events", "end", 10.0);
-  EXPECT_FALSE(events.empty());
-  EXPECT_EQ(http.Post("/v1/jobs/" + id + ":cancel", "").status, 200);
+  ExpectAPlanThatCannotBeStoredToFail(http, scene);
   EXPECT_EQ(http.Get("/v1/meshes/" + mesh_id).status, 200);
   EXPECT_EQ(http.Get("/v1/scenes/" + scene).status, 200);
   EXPECT_EQ(http.Get("/readyz").status, 200);
