@@ -231,16 +231,28 @@ int RunServe(const ServeConfig& config) {
   // restarts.
   api::GeometryCache geometry(config.geometry_cache, store->get());
   JobRunner runner(**store, metrics, runner_options, &geometry);
-  // On a shared store a process that runs jobs also runs check tasks (server/task_worker.h).
+  // On a shared store a process that runs jobs also runs check tasks (server/task_worker.h),
+  // on connections of their own planned as a worker's are (StoreOptions::generic_plans): the
+  // server's own plans, made for their parameters until the planner settles on a generic
+  // one early in the process's life, could scan the whole tasks table at every claim.
+  std::unique_ptr<db::Store> task_store;
   std::unique_ptr<TaskWorker> checks;
   if ((*store)->shared() && runner_options.workers > 0) {
+    db::StoreOptions task_store_options = store_options;
+    task_store_options.generic_plans = true;
+    auto opened = db::Store::Open(config.db_path, task_store_options);
+    if (!opened) {
+      std::fprintf(stderr, "dismantle serve: %s\n", opened.error().ToString().c_str());
+      return 1;
+    }
+    task_store = std::move(*opened);
     TaskWorkerOptions task_options;
     task_options.threads =
         config.check_threads > 0
             ? config.check_threads
             : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
     task_options.lease_renew_s = config.lease_s / 3.0;
-    checks = std::make_unique<TaskWorker>(**store, geometry, metrics, task_options);
+    checks = std::make_unique<TaskWorker>(*task_store, geometry, metrics, task_options);
   }
   api::Service service(**store, runner, config.limits, metrics, &geometry);
   api::Router router;

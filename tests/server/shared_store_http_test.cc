@@ -137,6 +137,30 @@ TEST_F(SharedStoreTest, APlanPostedToOneServerIsWatchedFromTheOther) {
   EXPECT_LT(SecondsSince(start), 5.0);
 }
 
+// A server that runs checks itself reads the tasks table through its indexes and the rows'
+// places, as a worker does: its check threads have connections planned like a worker's. With
+// the server's own connections, plans made early in its life scanned the table: one plan of
+// experiment 1 without optimizations read 7,616 and 26,807 rows of it by sequential scans in
+// two runs.
+TEST_F(SharedStoreTest, AServersCheckThreadsScanNoTable) {
+  ServerProcess server;
+  StartServer(server, "1", {"--check-threads", "1"});
+  {
+    HttpClient http(server.port());
+    const std::string job_id =
+        PostPlan(http, Example("experiment1.json"), R"({"optimizations": "none", "threads": 1})");
+    const json job = WaitForJob(http, job_id, 120 * testing::kSanitizerFactor);
+    EXPECT_EQ(job["state"], "succeeded") << job.dump();
+  }
+  ASSERT_EQ(server.Stop(SIGTERM), 0);
+  // Statistics are flushed by a backend when it ends: the server's connections end with it.
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  const auto read = testing::PostgresQuery(
+      url_, "SELECT seq_tup_read FROM pg_stat_user_tables WHERE relname = 'tasks'");
+  ASSERT_TRUE(read) << read.error().ToString();
+  EXPECT_LT(std::stoll(*read), 1000);
+}
+
 // kill -9 of the worker in the middle of a plan: its lease runs out, a second worker claims
 // the job again, and the graph is the one of an undisturbed run.
 TEST_F(SharedStoreTest, AKilledWorkersPlanIsClaimedAgain) {
