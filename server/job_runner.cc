@@ -19,8 +19,12 @@
 namespace dismantle {
 
 JobRunner::JobRunner(db::Store& store, api::Metrics& metrics, JobRunnerOptions options,
-                     api::GeometryCache* geometry)
-    : store_(store), metrics_(metrics), options_(options), geometry_(geometry) {}
+                     api::GeometryCache* geometry, db::Store* tasks)
+    : store_(store),
+      tasks_(tasks != nullptr ? *tasks : store),
+      metrics_(metrics),
+      options_(options),
+      geometry_(geometry) {}
 
 JobRunner::~JobRunner() {
   Stop();
@@ -480,7 +484,7 @@ void JobRunner::RunJob(const db::JobRecord& job) {
       // only simulate configurations it does not need.
       const int in_flight = request->goal == PlanGoal::kGraph ? RemoteChecks::kInFlight
                                                               : PlanThreads(request->threads);
-      remote = std::make_unique<RemoteChecks>(store_, job.id, job.scene_id, job.request_json,
+      remote = std::make_unique<RemoteChecks>(tasks_, job.id, job.scene_id, job.request_json,
                                               memory->key(), in_flight);
       if (ChecksEveryChildOfStable(*request)) remote->PublishChildrenOfStable(memory.get());
     }

@@ -53,9 +53,11 @@ struct JobRunnerOptions {
 
 class JobRunner final : public api::JobControl {
  public:
-  /// Plans take their scene's geometry from `geometry` (may be null: built per plan).
+  /// Plans take their scene's geometry from `geometry` (may be null: built per plan). A plan's
+  /// check tasks go through `tasks` (null: `store`), a store of the same database whose
+  /// connections are planned for them (serve.cc).
   JobRunner(db::Store& store, api::Metrics& metrics, JobRunnerOptions options,
-            api::GeometryCache* geometry = nullptr);
+            api::GeometryCache* geometry = nullptr, db::Store* tasks = nullptr);
   ~JobRunner() override;
 
   /// Starts the workers (none when options.workers is 0: this process only serves) and, on a
@@ -96,6 +98,7 @@ class JobRunner final : public api::JobControl {
   void RetryUnstored();
 
   db::Store& store_;
+  db::Store& tasks_;
   api::Metrics& metrics_;
   JobRunnerOptions options_;
   api::GeometryCache* const geometry_;

@@ -196,7 +196,8 @@ int RunServe(const ServeConfig& config) {
   store_options.max_bytes = config.max_db_bytes;
   store_options.lease_ms = static_cast<int64_t>(config.lease_s * 1000);
   store_options.worker_id = ProcessWorkerId();
-  store_options.task_notifications = config.workers > 0;  // no plans, no checks here
+  // Plans and checks listen on the store of their tasks (below); SQLite has no notifications.
+  store_options.task_notifications = false;
   auto store = db::Store::Open(config.db_path, store_options);
   if (!store) {
     std::fprintf(stderr, "dismantle serve: %s\n", store.error().ToString().c_str());
@@ -226,26 +227,30 @@ int RunServe(const ServeConfig& config) {
   if (config.workers == 0 && !(*store)->shared()) {
     spdlog::warn("--workers 0 on a SQLite database: no process runs this server's jobs");
   }
-  api::Metrics metrics;
-  // Prepared scene geometry, shared by the plans of a scene and kept in the store across
-  // restarts.
-  api::GeometryCache geometry(config.geometry_cache, store->get());
-  JobRunner runner(**store, metrics, runner_options, &geometry);
-  // On a shared store a process that runs jobs also runs check tasks (server/task_worker.h),
-  // on connections of their own planned as a worker's are (StoreOptions::generic_plans): the
-  // server's own plans, made for their parameters until the planner settles on a generic
-  // one early in the process's life, could scan the whole tasks table at every claim.
   std::unique_ptr<db::Store> task_store;
-  std::unique_ptr<TaskWorker> checks;
   if ((*store)->shared() && runner_options.workers > 0) {
     db::StoreOptions task_store_options = store_options;
     task_store_options.generic_plans = true;
+    task_store_options.task_notifications = true;
     auto opened = db::Store::Open(config.db_path, task_store_options);
     if (!opened) {
       std::fprintf(stderr, "dismantle serve: %s\n", opened.error().ToString().c_str());
       return 1;
     }
     task_store = std::move(*opened);
+  }
+  api::Metrics metrics;
+  // Prepared scene geometry, shared by the plans of a scene and kept in the store across
+  // restarts.
+  api::GeometryCache geometry(config.geometry_cache, store->get());
+  JobRunner runner(**store, metrics, runner_options, &geometry, task_store.get());
+  // On a shared store a process that runs jobs also runs check tasks (server/task_worker.h).
+  // The tasks of its plans and its check threads go through connections of their own, planned
+  // as a worker's are (StoreOptions::generic_plans): the server's own plans, made for their
+  // parameters until the planner settles on a generic one early in the process's life,
+  // scanned the whole tasks table at claims and look-ups.
+  std::unique_ptr<TaskWorker> checks;
+  if (task_store) {
     TaskWorkerOptions task_options;
     task_options.threads =
         config.check_threads > 0
