@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cstdio>
 #include <mutex>
 #include <set>
 #include <string>
@@ -1456,7 +1457,10 @@ TEST_F(PostgresStoreTest, WorkersStatementsScanNoTable) {
   worker.reset();
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
   // 30 tasks claimed and ended, with 90 children looked up in both tables: a few hundred rows.
-  EXPECT_LT(rows_read() - before, 1000);
+  const int64_t read = rows_read() - before;
+  std::printf("rows of tasks and verdicts read by 5 claims and outcome writes: %lld\n",
+              static_cast<long long>(read));
+  EXPECT_LT(read, 1000);
   EXPECT_EQ(Raw("SELECT count(*) FROM tasks WHERE state = 'done'"), "31");
   Open();
 }

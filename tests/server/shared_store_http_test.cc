@@ -7,6 +7,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <cstdio>
 #include <cstdlib>
 #include <memory>
 #include <mutex>
@@ -137,11 +138,10 @@ TEST_F(SharedStoreTest, APlanPostedToOneServerIsWatchedFromTheOther) {
   EXPECT_LT(SecondsSince(start), 5.0);
 }
 
-// A server that runs checks itself reads the tasks table through its indexes and the rows'
-// places, as a worker does: its check threads have connections planned like a worker's. With
-// the server's own connections, plans made early in its life scanned the table: one plan of
-// experiment 1 without optimizations read 7,616 and 26,807 rows of it by sequential scans in
-// two runs.
+// A server that runs jobs reads the tasks table through its indexes and the rows' places, as
+// a worker does: its check threads and its plans' tasks have connections planned like a
+// worker's. On the server's own connections, plans made early in its life scanned the table
+// (17,782 rows for this plan on the old code).
 TEST_F(SharedStoreTest, AServersCheckThreadsScanNoTable) {
   ServerProcess server;
   StartServer(server, "1", {"--check-threads", "1"});
@@ -158,6 +158,7 @@ TEST_F(SharedStoreTest, AServersCheckThreadsScanNoTable) {
   const auto read = testing::PostgresQuery(
       url_, "SELECT seq_tup_read FROM pg_stat_user_tables WHERE relname = 'tasks'");
   ASSERT_TRUE(read) << read.error().ToString();
+  std::printf("rows of tasks read by sequential scans in one plan: %s\n", read->c_str());
   EXPECT_LT(std::stoll(*read), 1000);
 }
 
