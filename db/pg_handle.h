@@ -99,6 +99,14 @@ struct ConnectionCloser {
 /// connections, shutdowns, deadlocks and serialization failures kUnavailable, the rest kInternal.
 Error PgError(PGconn* conn, const PGresult* result, std::string_view what);
 
+/// The session options of connections whose statements are planned once (a worker's; see
+/// StoreOptions::generic_plans): generic plans, no sequential scan where an index or a place
+/// serves, and no JIT compilation. A plan made for an empty table can only scan some tables
+/// (schema_version): with sequential scans off its estimated cost passes jit_above_cost, and
+/// each run compiled it (about 100 ms of the database's processor time at every worker's start).
+inline constexpr const char* kOncePlannedSessionOptions =
+    "-c plan_cache_mode=force_generic_plan -c enable_seqscan=off -c jit=off";
+
 /// One connection to the database.
 class Connection {
  public:

@@ -66,14 +66,38 @@ bool OnePublication(const CheckTask& a, const CheckTask& b) {
          a.request_json == b.request_json;
 }
 
-// Takes the tasks of the plans that ended (their ids: the query `ended`) off them: the queued
+// Takes the tasks of the plans `job_ids` (that ended) off them, inside a transaction: the queued
 // and ended ones go; the running ones stay for their workers' outcomes, of no plan, so that no
-// child goes out with them (CompleteTasks) for a plan that ended.
-std::string TakeTasksOfEndedPlans(const std::string& ended) {
-  return "WITH ended AS (" + ended +
-         "), gone AS (DELETE FROM tasks WHERE state <> 'running' AND job_id IN (SELECT id FROM "
-         "ended)) UPDATE tasks SET job_id = '' WHERE state = 'running' AND job_id IN (SELECT id "
-         "FROM ended)";
+// child goes out with them (CompleteTasks) for a plan that ended. Two statements, as in
+// CompleteTasks: the first finds the plans' tasks by plan (tasks_by_job, whatever the planner
+// thinks of the table: a worker's plans may be made beside an empty one) and locks them one by
+// one by key, in the order every writer of tasks keeps, (check key, mask), waiting for a worker
+// that is ending one (the lock then holds its ended row, at its new place);
+// the second, whose snapshot comes after those locks, deletes or updates them at their places.
+Result<void> TakeTasksOfEndedPlans(Connection& c, const std::vector<std::string>& job_ids) {
+  if (job_ids.empty()) return {};
+  // (OFFSET 0 keeps each plan's look-up an index probe: a LATERAL without it is flattened into a
+  // join, which a plan made for an empty table runs as a walk of the whole index.)
+  auto locked = c.Run(
+      "SELECT t.tid, t.state FROM (SELECT x.check_key AS k, x.mask AS m "
+      "FROM unnest($1::text[]) AS e (id) CROSS JOIN LATERAL (SELECT check_key, mask FROM tasks "
+      "WHERE job_id = e.id OFFSET 0) AS x ORDER BY 1, 2) AS s CROSS JOIN LATERAL (SELECT ctid "
+      "AS tid, state FROM tasks WHERE check_key = s.k AND mask = s.m LIMIT 1 FOR UPDATE) AS t",
+      TextArray{&job_ids});
+  if (!locked) return tl::unexpected(locked.error());
+  if (locked->empty()) return {};
+  // The states are those of the rows locked: nothing changes them before the second statement.
+  // With no condition but the places, its plan is a TID scan (a state condition lets a plan
+  // made for an empty table prefer the partial index of running tasks, and read all of them).
+  std::vector<std::string> gone, kept;
+  for (int i = 0; i < locked->size(); ++i)
+    (locked->Text(i, 1) == "running" ? kept : gone).push_back(locked->Text(i, 0));
+  auto taken = c.Run(
+      "WITH gone AS (DELETE FROM tasks WHERE ctid = ANY ($1::tid[])) "
+      "UPDATE tasks SET job_id = '' WHERE ctid = ANY ($2::tid[])",
+      TextArray{&gone}, TextArray{&kept});
+  if (!taken) return tl::unexpected(taken.error());
+  return {};
 }
 
 // The turn before the first of the tasks a plan publishes now, an SQL expression of the plan's
@@ -494,12 +518,13 @@ class PostgresStore final : public Store {
       const TextArray list{&ids};
       auto cancelled = c.Run(
           "UPDATE jobs SET state = 'cancelled', finished_at_ms = $1, lease_owner = '' "
-          "WHERE id = ANY($2) AND cancel_requested",
+          "WHERE id = ANY($2) AND cancel_requested RETURNING id",
           now, list);
       if (!cancelled) return tl::unexpected(cancelled.error());
       auto failed = c.Run(
           "UPDATE jobs SET state = 'failed', error_json = $1, finished_at_ms = $2, "
-          "lease_owner = '' WHERE id = ANY($3) AND state = 'running' AND attempts >= $4",
+          "lease_owner = '' WHERE id = ANY($3) AND state = 'running' AND attempts >= $4 "
+          "RETURNING id",
           lost_error_json, now, list, options_.max_attempts);
       if (!failed) return tl::unexpected(failed.error());
       auto requeued = c.Run(
@@ -509,9 +534,12 @@ class PostgresStore final : public Store {
       if (!requeued) return tl::unexpected(requeued.error());
       // A job that ended here (failed or cancelled) is never run again: its check tasks go. A
       // requeued one keeps them for its next attempt.
-      static const std::string take = TakeTasksOfEndedPlans(
-          "SELECT id FROM jobs WHERE id = ANY($1) AND state IN ('failed', 'cancelled')");
-      DISMANTLE_PG_TRY(c.Run(take, list));
+      std::vector<std::string> ended;
+      for (const Rows* rows : {&*cancelled, &*failed}) {
+        for (int r = 0; r < rows->size(); ++r)
+          ended.push_back(rows->Text(r, 0));
+      }
+      DISMANTLE_PG_TRY(TakeTasksOfEndedPlans(c, ended));
       for (const std::string& id : ids)
         DISMANTLE_PG_TRY(Notify(c, id, true));  // some may be queued again
       report.cancelled = static_cast<int>(cancelled->affected());
@@ -667,14 +695,18 @@ class PostgresStore final : public Store {
     KeysAndMasks(tasks, &keys, &masks);
     return Use([&](Connection& c) -> Result<void> {
       DISMANTLE_PG_TRY(
-          // A task whose row is locked is being ended (or released): it needs no lease, and
-          // waiting for it could close a cycle with the statement that holds it.
-          c.Run("WITH held AS (SELECT t.check_key, t.mask FROM tasks t, "
-                "unnest($2::text[], $3::bigint[]) AS h (k, m) WHERE t.check_key = h.k "
-                "AND t.mask = h.m AND t.state = 'running' AND t.worker = $4 "
-                "FOR UPDATE OF t SKIP LOCKED) "
-                "UPDATE tasks t SET lease_until_ms = $1 FROM held "
-                "WHERE t.check_key = held.check_key AND t.mask = held.mask",
+          // Each task found by its key (LATERAL ... LIMIT 1: the primary key, whatever plan a
+          // worker made beside an empty table) and updated at its place. A task whose row is
+          // locked is being ended (or given back): it needs no lease, and waiting for it could
+          // close a cycle with the statement that holds it. One changed since this statement
+          // began (ended here, or claimed by another worker once its lease ran out) is not
+          // renewed, as it should not be.
+          c.Run("WITH held AS (SELECT x.tid FROM unnest($2::text[], $3::bigint[]) AS h (k, m) "
+                "CROSS JOIN LATERAL (SELECT ctid AS tid, state, worker FROM tasks "
+                "WHERE check_key = h.k AND mask = h.m LIMIT 1 FOR UPDATE SKIP LOCKED) AS x "
+                "WHERE x.state = 'running' AND x.worker = $4) "
+                "UPDATE tasks t SET lease_until_ms = $1 "
+                "WHERE t.ctid = ANY (ARRAY(SELECT tid FROM held))",
                 now + options_.lease_ms, TextArray{&keys}, TextArray{&masks}, options_.worker_id));
       return {};
     });
@@ -682,17 +714,36 @@ class PostgresStore final : public Store {
 
   Result<void> ReleaseTasks(const std::vector<CheckTask>& tasks) override {
     if (tasks.empty()) return {};
+    std::vector<CheckTask> sorted = tasks;
+    std::sort(sorted.begin(), sorted.end(), [](const CheckTask& x, const CheckTask& y) {
+      return std::make_pair(std::string_view(x.check_key), static_cast<int64_t>(x.mask)) <
+             std::make_pair(std::string_view(y.check_key), static_cast<int64_t>(y.mask));
+    });
     std::vector<std::string> keys, masks;
-    KeysAndMasks(tasks, &keys, &masks);
-    // One statement: the tasks back in the queue, and a notification for the claimers.
-    return Use([&](Connection& c) -> Result<void> {
+    KeysAndMasks(sorted, &keys, &masks);
+    // Two statements in one transaction, as in CompleteTasks: the tasks locked by their keys
+    // (in the writers' order) and their places learnt, then, with a snapshot after the locks,
+    // put back in the queue at those places, with a notification for the claimers. In one
+    // statement, a task whose lease this worker renewed meanwhile would be missed: it would stay
+    // running, forgotten here, until its lease ran out.
+    return Tx([&](Connection& c) -> Result<void> {
+      auto locked = c.Run(
+          "SELECT x.tid FROM unnest($1::text[], $2::bigint[]) WITH ORDINALITY AS h (k, m, n) "
+          "CROSS JOIN LATERAL (SELECT ctid AS tid, state, worker FROM tasks "
+          "WHERE check_key = h.k AND mask = h.m LIMIT 1 FOR UPDATE) AS x "
+          "WHERE x.state = 'running' AND x.worker = $3 ORDER BY h.n",
+          TextArray{&keys}, TextArray{&masks}, options_.worker_id);
+      if (!locked) return tl::unexpected(locked.error());
+      if (locked->empty()) return {};
+      std::vector<std::string> places;
+      for (int i = 0; i < locked->size(); ++i)
+        places.push_back(locked->Text(i, 0));
       DISMANTLE_PG_TRY(
           c.Run("WITH back AS (UPDATE tasks t SET state = 'queued', worker = '', "
-                "attempts = greatest(t.attempts - 1, 0) FROM unnest($1::text[], $2::bigint[]) "
-                "AS h (k, m) WHERE t.check_key = h.k AND t.mask = h.m AND t.state = 'running' "
-                "AND t.worker = $3 RETURNING 1) "
-                "SELECT pg_notify($4, '') WHERE EXISTS (SELECT 1 FROM back)",
-                TextArray{&keys}, TextArray{&masks}, options_.worker_id, kTaskChannel));
+                "attempts = greatest(t.attempts - 1, 0) WHERE t.ctid = ANY ($1::tid[]) "
+                "RETURNING 1) "
+                "SELECT pg_notify($2, '') WHERE EXISTS (SELECT 1 FROM back)",
+                TextArray{&places}, kTaskChannel));
       return {};
     });
   }
@@ -819,9 +870,12 @@ class PostgresStore final : public Store {
     for (uint64_t m : masks)
       texts.push_back(std::to_string(static_cast<int64_t>(m)));
     return Use([&](Connection& c) -> Result<std::vector<TaskOutcome>> {
+      // Each mask by its key (LATERAL ... LIMIT 1): with `mask = ANY(...)` a plan made for an
+      // empty table read every task of the check key.
       auto r = c.Run(
-          "SELECT mask, verdict, statics, error FROM tasks WHERE check_key = $1 "
-          "AND mask = ANY($2::bigint[]) AND state IN ('done', 'failed')",
+          "SELECT x.mask, x.verdict, x.statics, x.error FROM unnest($2::bigint[]) AS h (m) "
+          "CROSS JOIN LATERAL (SELECT mask, verdict, statics, error, state FROM tasks "
+          "WHERE check_key = $1 AND mask = h.m LIMIT 1) AS x WHERE x.state IN ('done', 'failed')",
           check_key, TextArray{&texts});
       if (!r) return tl::unexpected(r.error());
       std::vector<TaskOutcome> out;
@@ -841,10 +895,8 @@ class PostgresStore final : public Store {
   }
 
   Result<void> DeleteTasks(const std::string& job_id) override {
-    return Use([&](Connection& c) -> Result<void> {
-      static const std::string take = TakeTasksOfEndedPlans("SELECT $1::text AS id");
-      DISMANTLE_PG_TRY(c.Run(take, job_id));
-      return {};
+    return Tx([&](Connection& c) -> Result<void> {
+      return TakeTasksOfEndedPlans(c, {job_id});
     });
   }
 
@@ -1474,8 +1526,7 @@ Result<std::unique_ptr<Store>> Store::OpenPostgres(const std::string& url,
   // table is empty: the planner then prefers sequential scans (a claim's update by place read
   // every row of the table, each claim, for the rest of the worker's life). Without them the
   // same plans read the indexes and places they name, whatever the table's size.
-  const std::string server_options =
-      options.generic_plans ? "-c plan_cache_mode=force_generic_plan -c enable_seqscan=off" : "";
+  const std::string server_options = options.generic_plans ? pg::kOncePlannedSessionOptions : "";
   auto first = Connection::Connect(url, server_options);
   if (!first) return tl::unexpected(first.error());
   auto version = pg::Migrate(*first);

@@ -29,6 +29,40 @@ TEST(PgConnectionTest, ServerOptionsHoldAcrossAReset) {
   EXPECT_EQ(Setting(*plain, "plan_cache_mode"), "auto");
 }
 
+// A worker's sessions: generic plans, no sequential scans, no JIT compilation.
+TEST(PgConnectionTest, OncePlannedSessionsNeitherScanNorCompile) {
+  Result<std::string> url = dismantle::testing::CreateTestDatabase();
+  ASSERT_TRUE(url) << url.error().ToString();
+  auto conn = Connection::Connect(*url, kOncePlannedSessionOptions);
+  ASSERT_TRUE(conn) << conn.error().ToString();
+  EXPECT_EQ(Setting(*conn, "plan_cache_mode"), "force_generic_plan");
+  EXPECT_EQ(Setting(*conn, "enable_seqscan"), "off");
+  EXPECT_EQ(Setting(*conn, "jit"), "off");
+  // A table without an index can only be scanned: its plan costs more than jit_above_cost.
+  ASSERT_TRUE(conn->Run("CREATE TABLE plain (v INTEGER)"));
+  auto plan = conn->Run("EXPLAIN (ANALYZE, FORMAT TEXT) SELECT max(v) FROM plain");
+  ASSERT_TRUE(plan) << plan.error().ToString();
+  std::string text;
+  for (int i = 0; i < plan->size(); ++i)
+    text += plan->Text(i, 0) + "\n";
+  EXPECT_EQ(text.find("JIT:"), std::string::npos) << text;
+  // The same statement on a session without `jit=off` is compiled, where the server can.
+  auto other = Connection::Connect(*url, "-c enable_seqscan=off");
+  ASSERT_TRUE(other) << other.error().ToString();
+  if (Setting(*other, "jit") == "on") {
+    auto available = other->Run("SELECT pg_jit_available()");
+    ASSERT_TRUE(available) << available.error().ToString();
+    if (available->Bool(0, 0)) {
+      auto compiled = other->Run("EXPLAIN (ANALYZE, FORMAT TEXT) SELECT max(v) FROM plain");
+      ASSERT_TRUE(compiled) << compiled.error().ToString();
+      std::string with_jit;
+      for (int i = 0; i < compiled->size(); ++i)
+        with_jit += compiled->Text(i, 0) + "\n";
+      EXPECT_NE(with_jit.find("JIT:"), std::string::npos) << with_jit;
+    }
+  }
+}
+
 // The URL's own `options` replace them: the operator has the last word.
 TEST(PgConnectionTest, TheUrlsOptionsWin) {
   Result<std::string> url = dismantle::testing::CreateTestDatabase();

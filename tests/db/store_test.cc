@@ -1465,6 +1465,90 @@ TEST_F(PostgresStoreTest, WorkersStatementsScanNoTable) {
   Open();
 }
 
+// The rarer statements of a worker (lease renewals every few seconds, give-backs to a hungry
+// worker or at a stop, the look-ups of a plan's ended tasks, a plan's deletion of its tasks)
+// also read their rows through the indexes. As above, they are planned first beside an empty
+// table, then run beside 3,000 tasks, 2,000 of them running on another worker.
+TEST_F(PostgresStoreTest, AWorkersRareStatementsScanNoTable) {
+  StoreOptions options = Options();
+  options.generic_plans = true;
+  options.worker_id = "rare";
+  DB_ASSERT_OK_AND_ASSIGN(worker, Store::Open(location_, options));
+  const std::string key(64, 'q');
+  ASSERT_TRUE(dut_->PutScene(MakeScene("s1")));
+  Raw("VACUUM ANALYZE tasks");
+  // Each statement once on the empty table: the plans it keeps.
+  const CheckTask lone{std::string(64, 'p'), 1, "job0", "s1", "{}", 0};
+  DB_ASSERT_OK(worker->PublishTasks({lone}));
+  DB_ASSERT_OK_AND_ASSIGN(first, worker->ClaimTasks(1, 0, 1));
+  ASSERT_EQ(first.size(), 1u);
+  DB_ASSERT_OK(worker->RenewTaskLeases(first));
+  DB_ASSERT_OK(worker->ReleaseTasks(first));
+  DB_ASSERT_OK(worker->EndedTasks(lone.check_key, {1}));
+  DB_ASSERT_OK(worker->DeleteTasks("job0"));
+  // Two plans of 1,500 tasks each; another worker runs 2,000 of them (by turns: about 1,000 of
+  // each plan).
+  std::vector<CheckTask> tasks;
+  for (uint64_t m = 1; m <= 3000; ++m)
+    tasks.push_back(CheckTask{key, (m << 8) | 0b111, m <= 1500 ? "job1" : "job2", "s1", "{}", 0});
+  DB_ASSERT_OK(dut_->PublishTasks(tasks));
+  for (int i = 0; i < 20; ++i)
+    DB_ASSERT_OK(dut_->ClaimTasks(100, 0, 0));
+  std::vector<uint64_t> ended_masks;
+  {
+    // 100 of the other worker's tasks end, so that look-ups of ended tasks find some.
+    DB_ASSERT_OK_AND_ASSIGN(running, dut_->ClaimTasks(100, 0, 0));
+    ASSERT_EQ(running.size(), 100u);
+    std::vector<TaskOutcome> outcomes;
+    for (const CheckTask& t : running) {
+      outcomes.push_back(TaskOutcome{key, t.mask, Verdict::kUnstable, false, "", 1});
+      ended_masks.push_back(t.mask);
+    }
+    DB_ASSERT_OK(dut_->CompleteTasks(outcomes));
+  }
+  DB_ASSERT_OK_AND_ASSIGN(mine, worker->ClaimTasks(6, 0, 6));
+  ASSERT_EQ(mine.size(), 6u);
+  // What the give-back and the deletion leave: the other worker's running tasks of job2, of no
+  // plan now; job1's queued tasks and the ones given back.
+  const std::string running_of_job2 =
+      Raw("SELECT count(*) FROM tasks WHERE job_id = 'job2' AND state = 'running' AND worker <> "
+          "'rare'");
+  ASSERT_NE(running_of_job2, "0");
+  ASSERT_NE(running_of_job2, Raw("SELECT count(*) FROM tasks WHERE job_id = 'job2'"));
+  const std::string queued_of_job1 = Raw(
+      "SELECT count(*) FROM tasks WHERE job_id = 'job1' AND (state = 'queued' OR worker = 'rare')");
+  const auto rows_read = [&] {
+    return std::stoll(
+        Raw("SELECT sum(seq_tup_read + coalesce(idx_tup_fetch, 0)) FROM pg_stat_user_tables "
+            "WHERE relname = 'tasks'"));
+  };
+  dut_.reset();  // its statistics are flushed when its connections end
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  const int64_t before = rows_read();
+  for (int round = 0; round < 5; ++round) {
+    DB_ASSERT_OK(worker->RenewTaskLeases(mine));
+    DB_ASSERT_OK_AND_ASSIGN(
+        ended, worker->EndedTasks(key, {ended_masks.begin(), ended_masks.begin() + 6}));
+    EXPECT_EQ(ended.size(), 6u);
+  }
+  DB_ASSERT_OK(worker->ReleaseTasks(mine));
+  DB_ASSERT_OK(worker->DeleteTasks("job2"));  // a plan that ended: its 1,500 tasks
+  worker.reset();
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  const int64_t read = rows_read() - before;
+  std::printf("rows of tasks read by 5 renewals and look-ups, a give-back and a deletion: %lld\n",
+              static_cast<long long>(read));
+  // The deletion reads each of its plan's tasks twice (by plan, then locked by key); the rest
+  // read about a hundred rows (3,085 in all; the statements before read 30,585).
+  EXPECT_LT(read, 3500);
+  EXPECT_EQ(Raw("SELECT count(*) FROM tasks WHERE job_id = 'job2'"), "0");
+  EXPECT_EQ(Raw("SELECT count(*) FROM tasks WHERE job_id = ''"), running_of_job2);
+  EXPECT_EQ(Raw("SELECT count(*) FROM tasks WHERE worker = 'rare'"), "0");
+  EXPECT_EQ(Raw("SELECT count(*) FROM tasks WHERE state = 'queued' AND job_id = 'job1'"),
+            queued_of_job1);
+  Open();
+}
+
 // Two workers whose outcomes have children in common insert them in one order, by mask, and
 // never wait for each other in a cycle. Here worker A's parents come first in the queue and
 // give children X, then W, then Y (by parent, then by body); worker B's give Y, then X. An
