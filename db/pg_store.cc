@@ -1171,7 +1171,9 @@ class PostgresStore final : public Store {
     const int64_t now = Now();
     return Tx([&](Connection& c) -> Result<std::optional<JobRecord>> {
       // Fair among owners (the owner with the fewest running jobs first, then the oldest job);
-      // rows another process is claiming are skipped, not waited for.
+      // rows another process is claiming are skipped, not waited for. The job is updated by
+      // its id as a value (`= (SELECT ...)`, a primary key probe): as a join, the plan a
+      // worker made beside an empty table walked every job ever run at each claim.
       auto r =
           c.Run(std::string("WITH next AS (SELECT q.id FROM jobs q WHERE q.state = 'queued' "
                             "ORDER BY (SELECT count(*) FROM jobs r WHERE r.state = 'running' AND "
@@ -1179,7 +1181,7 @@ class PostgresStore final : public Store {
                             "FOR UPDATE SKIP LOCKED) "
                             "UPDATE jobs SET state = 'running', attempts = attempts + 1, "
                             "started_at_ms = $1, lease_owner = $2, lease_until_ms = $3 "
-                            "FROM next WHERE jobs.id = next.id RETURNING ") +
+                            "WHERE jobs.id = (SELECT id FROM next) RETURNING ") +
                     kJobColumns,
                 now, options_.worker_id, now + options_.lease_ms);
       if (!r) return tl::unexpected(r.error());

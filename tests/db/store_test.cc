@@ -1549,6 +1549,79 @@ TEST_F(PostgresStoreTest, AWorkersRareStatementsScanNoTable) {
   Open();
 }
 
+// Jobs accumulate: a deployment keeps every ended job. A job's claim, progress and end read
+// the queued and running jobs and the job itself, not the history, both on a worker's sessions
+// (planned once, here first beside an empty table) and on a server's (planned at each run).
+TEST_F(PostgresStoreTest, JobStatementsReadNoHistory) {
+  StoreOptions options = Options();
+  options.generic_plans = true;
+  DB_ASSERT_OK_AND_ASSIGN(worker, Store::Open(location_, options));
+  ASSERT_TRUE(dut_->PutScene(MakeScene("s1")));
+  Raw("VACUUM ANALYZE jobs");
+  {
+    DB_ASSERT_OK_AND_ASSIGN(none, worker->ClaimNextJob());
+    ASSERT_FALSE(none);
+    DB_ASSERT_OK_AND_ASSIGN(lone, dut_->EnqueueJob(MakeJob("s1")));
+    DB_ASSERT_OK_AND_ASSIGN(claimed, worker->ClaimNextJob());
+    ASSERT_TRUE(claimed);
+    DB_ASSERT_OK(worker->UpdateJobProgress(claimed->id, "{}"));
+    DB_ASSERT_OK(
+        worker->FinishJob(claimed->id, JobState::kSucceeded, "{}", "{}", "", std::nullopt));
+    DB_ASSERT_OK(worker->RecoverJobs("{}"));
+  }
+  // 5,000 ended jobs of 50 owners, then 8 queued ones.
+  Raw("INSERT INTO jobs (id, kind, scene_id, state, request_json, created_at_ms, owner) "
+      "SELECT 'old' || g, 'plan', 's1', 'succeeded', '{}', g, 'owner' || (g % 50) "
+      "FROM generate_series(1, 5000) AS g RETURNING 1");
+  for (int i = 0; i < 8; ++i)
+    DB_ASSERT_OK(dut_->EnqueueJob(MakeJob("s1", 10000 + i)));
+  const auto rows_read = [&] {
+    return std::stoll(
+        Raw("SELECT sum(seq_tup_read + coalesce(idx_tup_fetch, 0)) FROM pg_stat_user_tables "
+            "WHERE relname = 'jobs'"));
+  };
+  // Three jobs claimed, told of progress and ended, and one claimed whose lease then runs out
+  // and that a sweep for lost jobs queues again, on `store`.
+  const auto run_three = [&](Store& store) {
+    for (int i = 0; i < 3; ++i) {
+      DB_ASSERT_OK_AND_ASSIGN(claimed, store.ClaimNextJob());
+      ASSERT_TRUE(claimed);
+      DB_ASSERT_OK(store.UpdateJobProgress(claimed->id, "{}"));
+      DB_ASSERT_OK(
+          store.FinishJob(claimed->id, JobState::kSucceeded, "{}", "{}", "", std::nullopt));
+    }
+    DB_ASSERT_OK_AND_ASSIGN(lost, store.ClaimNextJob());
+    ASSERT_TRUE(lost);
+    Raw("UPDATE jobs SET lease_until_ms = 0 WHERE id = '" + lost->id + "' RETURNING 1");
+    DB_ASSERT_OK_AND_ASSIGN(swept, store.RecoverJobs("{}"));
+    EXPECT_EQ(swept.requeued, 1);
+  };
+  dut_.reset();  // statistics are flushed when a store's connections end
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  int64_t before = rows_read();
+  run_three(*worker);
+  worker.reset();
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  const int64_t on_worker = rows_read() - before;
+  Open();
+  before = rows_read();
+  run_three(*dut_);
+  dut_.reset();
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  const int64_t on_server = rows_read() - before;
+  std::printf(
+      "rows of jobs read by 3 jobs run and a sweep, beside 5,000 ended jobs: %lld on a "
+      "worker's sessions, %lld on a server's\n",
+      static_cast<long long>(on_worker), static_cast<long long>(on_server));
+  // Before the claim updated its job by id as a value: 20,081 on a worker's sessions (each
+  // claim walked all 5,000 jobs); 49 and 32 now.
+  EXPECT_LT(on_worker, 200);
+  EXPECT_LT(on_server, 200);
+  Open();
+  EXPECT_EQ(Raw("SELECT count(*) FROM jobs WHERE state = 'succeeded'"), "5007");
+  EXPECT_EQ(Raw("SELECT count(*) FROM jobs WHERE state = 'queued'"), "2");
+}
+
 // Two workers whose outcomes have children in common insert them in one order, by mask, and
 // never wait for each other in a cycle. Here worker A's parents come first in the queue and
 // give children X, then W, then Y (by parent, then by body); worker B's give Y, then X. An
