@@ -35,7 +35,7 @@ endif()
 if(TARGET cluster_bench)
   if(TARGET dismantle_test_postgres)
     target_link_libraries(cluster_bench PRIVATE dismantle_test_support dismantle_test_postgres
-      nlohmann_json::nlohmann_json Threads::Threads)
+      nlohmann_json::nlohmann_json Threads::Threads PkgConfig::PQ)
     target_compile_definitions(cluster_bench PRIVATE DISMANTLE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
       DISMANTLE_BINARY="$<TARGET_FILE:dismantle>")
     add_dependencies(cluster_bench dismantle)

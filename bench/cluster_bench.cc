@@ -33,6 +33,11 @@
 //                                   about a thousand of the big plan's tasks by then)
 //                 [--loop 100]     (instead: that many plans in a row on one database and 2
 //                                   workers, each scene deleted after its plan; see Loop)
+//                 [--rtt-ms 0.5]   (the workers' connections go through a proxy that adds this
+//                                   to each round trip, half each way, as workers on other
+//                                   machines; the API server stays beside the database. The
+//                                   proxy runs here too: compare with --rtt-ms 0.01, its own
+//                                   cost; the round trips measured are printed)
 // Exit code 0 when every plan succeeded with the same graph; 1 otherwise; 2 for a failed setup.
 
 #include <fcntl.h>
@@ -53,9 +58,11 @@
 #include <thread>
 #include <vector>
 
+#include <libpq-fe.h>
 #include <nlohmann/json.hpp>
 #include <sys/wait.h>
 
+#include "tests/support/delay_proxy.h"
 #include "tests/support/http_client.h"
 #include "tests/support/server_process.h"
 #include "tests/support/test_postgres.h"
@@ -563,6 +570,28 @@ int Loop(const std::string& scene, const std::string& request, int count,
 
 }  // namespace
 
+// The median time of `SELECT 1` on one connection to `url`, in milliseconds (-1 if it fails).
+double MedianRoundTripMs(const std::string& url) {
+  PGconn* conn = PQconnectdb(url.c_str());
+  std::vector<double> ms;
+  if (PQstatus(conn) == CONNECTION_OK) {
+    for (int i = 0; i < 51; ++i) {
+      const auto start = std::chrono::steady_clock::now();
+      PGresult* r = PQexec(conn, "SELECT 1");
+      const bool ok = PQresultStatus(r) == PGRES_TUPLES_OK;
+      PQclear(r);
+      if (!ok) break;
+      ms.push_back(
+          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+              .count());
+    }
+  }
+  PQfinish(conn);
+  if (ms.size() < 51) return -1;
+  std::sort(ms.begin(), ms.end());
+  return ms[ms.size() / 2];
+}
+
 int main(int argc, char** argv) {
   std::string scene_path = std::string(DISMANTLE_SOURCE_DIR) + "/examples/experiment1.json";
   std::string optimizations = "none";
@@ -571,6 +600,7 @@ int main(int argc, char** argv) {
   bool cold = false;
   std::string sharing;  // the small plan's scene
   int loop = 0;         // plans in a row on one database
+  double rtt_ms = 0;    // added to each round trip of the workers' connections
   for (int i = 1; i < argc; ++i) {
     if (std::strcmp(argv[i], "--scene") == 0 && i + 1 < argc) {
       scene_path = argv[++i];
@@ -586,10 +616,13 @@ int main(int argc, char** argv) {
       sharing = argv[++i];
     } else if (std::strcmp(argv[i], "--loop") == 0 && i + 1 < argc) {
       loop = std::max(1, std::atoi(argv[++i]));
+    } else if (std::strcmp(argv[i], "--rtt-ms") == 0 && i + 1 < argc) {
+      rtt_ms = std::max(0.0, std::atof(argv[++i]));
     } else {
       std::fprintf(stderr,
                    "usage: cluster_bench [--scene FILE] [--optimizations LETTERS] [--repeat N] "
-                   "[--statements] [--cold] [--sharing SMALL_SCENE] [--loop PLANS]\n");
+                   "[--statements] [--cold] [--sharing SMALL_SCENE] [--loop PLANS] "
+                   "[--rtt-ms MS]\n");
       return 2;
     }
   }
@@ -642,6 +675,26 @@ int main(int argc, char** argv) {
   }
   const pid_t postmaster =
       static_cast<pid_t>(std::atol(ReadFile(data + "/pgdata/postmaster.pid").c_str()));
+  // --rtt-ms: the workers reach PostgreSQL through a proxy that delays each direction by half
+  // of it, as workers on other machines would (the API server stays beside the database).
+  std::unique_ptr<dismantle::testing::DelayProxy> proxy;
+  if (rtt_ms > 0) {
+    const std::string base = ReadFile(std::string(state) + "/url");
+    const size_t colon = base.rfind(':'), slash = base.rfind('/');
+    const int pg_port = std::atoi(base.substr(colon + 1, slash - colon - 1).c_str());
+    proxy = std::make_unique<dismantle::testing::DelayProxy>(pg_port,
+                                                             static_cast<int64_t>(rtt_ms * 500.0));
+    if (pg_port <= 0 || !proxy->Start()) {
+      std::fprintf(stderr, "cannot start the delay proxy\n");
+      return 2;
+    }
+  }
+  // A worker's URL: through the proxy, if any.
+  const auto worker_url = [&](std::string url) {
+    if (!proxy) return url;
+    const size_t colon = url.rfind(':'), slash = url.rfind('/');
+    return url.substr(0, colon + 1) + std::to_string(proxy->port()) + url.substr(slash);
+  };
 
   // Each row is the median of `repeat` plans, each on a new database (a plan again on the same
   // one would find its verdicts remembered); the rows alternate so that a slow phase of this
@@ -671,7 +724,7 @@ int main(int argc, char** argv) {
     std::vector<std::unique_ptr<WorkerProcess>> procs;
     for (int i = 0; i < workers; ++i) {
       procs.push_back(std::make_unique<WorkerProcess>());
-      if (!procs.back()->Start(*url, {"--threads", "1"})) {
+      if (!procs.back()->Start(worker_url(*url), {"--threads", "1"})) {
         std::fprintf(stderr, "worker did not start: %s\n", procs.back()->log().c_str());
         return;
       }
@@ -702,6 +755,15 @@ int main(int argc, char** argv) {
     samples[workers].push_back(counted_plan(name));
     if (again) samples[3].push_back(counted_plan(name + ", again"));
   };
+  if (proxy) {
+    std::string base = ReadFile(std::string(state) + "/url");
+    while (!base.empty() && (base.back() == '\n' || base.back() == ' '))
+      base.pop_back();
+    std::printf(
+        "round trip of a statement: %.3f ms for the workers (through the proxy), %.3f ms "
+        "for the server\n\n",
+        MedianRoundTripMs(worker_url(base)), MedianRoundTripMs(base));
+  }
   std::vector<double> alone, pair;  // `dismantle plan` once, and twice at once
   for (int r = 0; r < repeat; ++r) {
     samples[0].push_back(local_plan());

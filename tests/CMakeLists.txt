@@ -69,7 +69,7 @@ dismantle_test(cli_tests
   LIBS dismantle_core nlohmann_json::nlohmann_json)
 # The real server on port 0: the HTTP session, hostile input, crash and restart.
 dismantle_test(server_tests POSTGRES
-  SOURCES server/*_test.cc
+  SOURCES server/*_test.cc support/*_test.cc
   LIBS dismantle_server dismantle_api nlohmann_json::nlohmann_json SQLite::SQLite3)
 foreach(t cli_tests server_tests)
   if(TARGET ${t})
@@ -79,7 +79,8 @@ endforeach()
 
 # Scene families with analytic truth, shared by the physics tests and the benchmarks.
 add_library(dismantle_test_support STATIC support/scene_families.cc support/scene_files.cc
-  support/bad_scenes.cc support/http_client.cc support/server_process.cc support/sql_rows.cc)
+  support/bad_scenes.cc support/delay_proxy.cc support/http_client.cc support/server_process.cc
+  support/sql_rows.cc)
 target_link_libraries(dismantle_test_support
   PUBLIC dismantle_core dismantle_api
   PRIVATE nlohmann_json::nlohmann_json SQLite::SQLite3 dismantle_warnings)
