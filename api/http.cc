@@ -6,6 +6,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "api/text.h"
+
 namespace dismantle::api {
 
 const std::string* HttpRequest::Query(const std::string& name) const {
@@ -188,6 +190,12 @@ const Route* Router::Match(const std::string& method, const std::string& path,
       *path_known = true;
       continue;
     }
+    // A segment that is not storable text names nothing (no id is such text): not found, on
+    // either store, before a handler hands it to one (api/text.h).
+    bool storable = true;
+    for (size_t g = 1; g < m.size(); ++g)
+      storable = storable && IsStorableText(m[g].str());
+    if (!storable) return nullptr;
     params->clear();
     for (size_t g = 1; g < m.size(); ++g)
       params->push_back(m[g].str());

@@ -18,6 +18,7 @@
 #include "api/motion_job.h"
 #include "api/openapi.h"
 #include "api/scene_json.h"
+#include "api/text.h"
 #include "core/geometry/contact_graph.h"
 #include "core/graph/graph_queries.h"
 #include "core/graph/layered_layout.h"
@@ -677,6 +678,10 @@ HttpResponse Service::Accept(db::JobRecord job, const HttpRequest& req) {
   if (key.size() > 200) {
     return Problem(400, "bad-request", "Bad request", "Idempotency-Key: at most 200 characters");
   }
+  if (!IsPrintableAscii(key)) {
+    return Problem(400, "bad-request", "Bad request",
+                   "Idempotency-Key: printable ASCII only (an RFC 8941 String)");
+  }
   job.id = db::NewId();
   job.owner = req.principal;
   // A key is the client's own: two clients (or one client on two scenes) never share one.
@@ -728,6 +733,7 @@ HttpResponse Service::ListJobs(const HttpRequest& req) {
   if (auto bad = ReadPage(req, &page)) return *bad;
   std::string scene;
   if (const std::string* s = req.Query("scene")) scene = *s;
+  if (!IsStorableText(scene)) return BadParameter("scene", "not a scene id");
   auto list = store_.ListJobs(scene, page.size, page.token);
   if (!list) {
     if (list.error().code == ErrorCode::kInvalidArgument) {

@@ -15,6 +15,16 @@ std::string Setting(Connection& conn, const std::string& name) {
   return rows && rows->size() == 1 ? rows->Text(0, 0) : "";
 }
 
+// The lines of EXPLAIN ANALYZE for `sql` on `conn`.
+std::string PlanText(Connection& conn, const std::string& sql) {
+  auto plan = conn.Run("EXPLAIN (ANALYZE, FORMAT TEXT) " + sql);
+  EXPECT_TRUE(plan) << plan.error().ToString();
+  std::string text;
+  for (int i = 0; plan && i < plan->size(); ++i)
+    text += plan->Text(i, 0) + "\n";
+  return text;
+}
+
 // Options given to Connect hold for the session, and again after a reconnection.
 TEST(PgConnectionTest, ServerOptionsHoldAcrossAReset) {
   Result<std::string> url = dismantle::testing::CreateTestDatabase();
@@ -40,11 +50,8 @@ TEST(PgConnectionTest, OncePlannedSessionsNeitherScanNorCompile) {
   EXPECT_EQ(Setting(*conn, "jit"), "off");
   // A table without an index can only be scanned: its plan costs more than jit_above_cost.
   ASSERT_TRUE(conn->Run("CREATE TABLE plain (v INTEGER)"));
-  auto plan = conn->Run("EXPLAIN (ANALYZE, FORMAT TEXT) SELECT max(v) FROM plain");
-  ASSERT_TRUE(plan) << plan.error().ToString();
-  std::string text;
-  for (int i = 0; i < plan->size(); ++i)
-    text += plan->Text(i, 0) + "\n";
+  const std::string text = PlanText(*conn, "SELECT max(v) FROM plain");
+  EXPECT_NE(text.find("Seq Scan"), std::string::npos) << text;
   EXPECT_EQ(text.find("JIT:"), std::string::npos) << text;
   // The same statement on a session without `jit=off` is compiled, where the server can.
   auto other = Connection::Connect(*url, "-c enable_seqscan=off");
@@ -53,11 +60,7 @@ TEST(PgConnectionTest, OncePlannedSessionsNeitherScanNorCompile) {
     auto available = other->Run("SELECT pg_jit_available()");
     ASSERT_TRUE(available) << available.error().ToString();
     if (available->Bool(0, 0)) {
-      auto compiled = other->Run("EXPLAIN (ANALYZE, FORMAT TEXT) SELECT max(v) FROM plain");
-      ASSERT_TRUE(compiled) << compiled.error().ToString();
-      std::string with_jit;
-      for (int i = 0; i < compiled->size(); ++i)
-        with_jit += compiled->Text(i, 0) + "\n";
+      const std::string with_jit = PlanText(*other, "SELECT max(v) FROM plain");
       EXPECT_NE(with_jit.find("JIT:"), std::string::npos) << with_jit;
     }
   }

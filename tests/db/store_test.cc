@@ -819,6 +819,15 @@ class PostgresStoreTest : public StoreFixture {
     return told;
   }
 
+  // Rows of `tables` (an SQL list of names) read so far, by scans and through indexes, as
+  // PostgreSQL counts them: a backend flushes its counts when its connection ends.
+  int64_t RowsRead(const std::string& tables) {
+    return std::stoll(
+        Raw("SELECT sum(seq_tup_read + coalesce(idx_tup_fetch, 0)) FROM pg_stat_user_tables "
+            "WHERE relname IN (" +
+            tables + ")"));
+  }
+
   // A second process on the same database (its own worker id and leases).
   std::unique_ptr<Store> Other() {
     Result<std::unique_ptr<Store>> store = Store::Open(location_, Options());
@@ -1436,9 +1445,7 @@ TEST_F(PostgresStoreTest, WorkersStatementsScanNoTable) {
     DB_ASSERT_OK(dut_->ClaimTasks(100, 0, 0));
   // The rows that statements read, by scans and through indexes.
   const auto rows_read = [&] {
-    return std::stoll(
-        Raw("SELECT sum(seq_tup_read + coalesce(idx_tup_fetch, 0)) FROM pg_stat_user_tables "
-            "WHERE relname IN ('tasks', 'verdicts')"));
+    return RowsRead("'tasks', 'verdicts'");
   };
   // Statistics are flushed by a backend when it ends: the stores' connections end with them.
   dut_.reset();
@@ -1518,9 +1525,7 @@ TEST_F(PostgresStoreTest, AWorkersRareStatementsScanNoTable) {
   const std::string queued_of_job1 = Raw(
       "SELECT count(*) FROM tasks WHERE job_id = 'job1' AND (state = 'queued' OR worker = 'rare')");
   const auto rows_read = [&] {
-    return std::stoll(
-        Raw("SELECT sum(seq_tup_read + coalesce(idx_tup_fetch, 0)) FROM pg_stat_user_tables "
-            "WHERE relname = 'tasks'"));
+    return RowsRead("'tasks'");
   };
   dut_.reset();  // its statistics are flushed when its connections end
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
@@ -1576,9 +1581,7 @@ TEST_F(PostgresStoreTest, JobStatementsReadNoHistory) {
   for (int i = 0; i < 8; ++i)
     DB_ASSERT_OK(dut_->EnqueueJob(MakeJob("s1", 10000 + i)));
   const auto rows_read = [&] {
-    return std::stoll(
-        Raw("SELECT sum(seq_tup_read + coalesce(idx_tup_fetch, 0)) FROM pg_stat_user_tables "
-            "WHERE relname = 'jobs'"));
+    return RowsRead("'jobs'");
   };
   // Three jobs claimed, told of progress and ended, and one claimed whose lease then runs out
   // and that a sweep for lost jobs queues again, on `store`.

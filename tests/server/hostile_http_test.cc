@@ -2,7 +2,8 @@
 // bodies the guards refuse before reading them, JSON that must not reach the handlers,
 // unknown routes and methods, path traversal, oversized request lines, header spoofing, floods
 // of bad requests and a burst of simultaneous connects. Every refusal is a problem+json naming
-// the problem, no exception text travels in a header, and the server keeps serving.
+// the problem, no exception text travels in a header, and the server keeps serving. On both
+// stores: the guards sit in front of the store, and what they let through reaches it.
 
 #include <atomic>
 #include <chrono>
@@ -16,6 +17,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "tests/support/engines.h"
 #include "tests/support/http_client.h"
 #include "tests/support/http_testing.h"
 #include "tests/support/server_process.h"
@@ -65,9 +67,12 @@ std::string Head(const std::string& method, const std::string& target,
   return req + "\r\n";
 }
 
-class HostileHttpTest : public ::testing::Test {
+class HostileHttpTest : public testing::EngineTest {
  protected:
-  void SetUp() override { ASSERT_TRUE(server_.Start({"--workers", "1"})) << server_.log(); }
+  void SetUp() override {
+    UseEngine(server_);
+    ASSERT_TRUE(server_.Start({"--workers", "1"})) << server_.log();
+  }
 
   // The server still answers /healthz with 200 on a fresh connection.
   void ExpectHealthy() {
@@ -81,7 +86,7 @@ class HostileHttpTest : public ::testing::Test {
 };
 
 // A Content-Length over the 8 MiB JSON limit is refused (413) before any of the body is sent.
-TEST_F(HostileHttpTest, ContentLengthOverTheLimitIs413WithoutReadingTheBody) {
+TEST_P(HostileHttpTest, ContentLengthOverTheLimitIs413WithoutReadingTheBody) {
   HttpClient http(server_.port(), 5.0);
   const auto start = Clock::now();
   const HttpReply r = http.Raw(Head(
@@ -101,7 +106,7 @@ TEST_F(HostileHttpTest, ContentLengthOverTheLimitIs413WithoutReadingTheBody) {
 }
 
 // A chunked body is 411: 0.11.4 would read it past every limit.
-TEST_F(HostileHttpTest, ChunkedBodyIs411) {
+TEST_P(HostileHttpTest, ChunkedBodyIs411) {
   HttpClient http(server_.port(), 5.0);
   const HttpReply r = http.Raw(
       Head("POST", "/v1/scenes", {"Content-Type: application/json", "Transfer-Encoding: chunked"}) +
@@ -111,7 +116,7 @@ TEST_F(HostileHttpTest, ChunkedBodyIs411) {
 }
 
 // A compressed body is 415: 0.11.4 would inflate a gzip bomb.
-TEST_F(HostileHttpTest, CompressedBodyIs415) {
+TEST_P(HostileHttpTest, CompressedBodyIs415) {
   HttpClient http(server_.port(), 5.0);
   const std::string junk = "\x1f\x8b\x08\x00\x00\x00\x00\x00\x00\x03";
   const HttpReply r = http.Raw(Head("POST", "/v1/scenes",
@@ -123,7 +128,7 @@ TEST_F(HostileHttpTest, CompressedBodyIs415) {
 }
 
 // A POST without Content-Length is 411 (and is not left waiting for a body).
-TEST_F(HostileHttpTest, PostWithoutContentLengthIs411) {
+TEST_P(HostileHttpTest, PostWithoutContentLengthIs411) {
   HttpClient http(server_.port(), 5.0);
   const auto start = Clock::now();
   const HttpReply r = http.Raw(Head("POST", "/v1/scenes", {"Content-Type: application/json"}));
@@ -134,7 +139,7 @@ TEST_F(HostileHttpTest, PostWithoutContentLengthIs411) {
 
 // 100k-deep [[[...]]] is 400 at the parser (no stack overflow in dump or copy), and so are
 // an overflowing number and malformed JSON; duplicate keys are a 422 naming the key.
-TEST_F(HostileHttpTest, HostileJsonIsRefusedByPointerOrAsBadRequest) {
+TEST_P(HostileHttpTest, HostileJsonIsRefusedByPointerOrAsBadRequest) {
   HttpClient http(server_.port(), 10.0);
   const std::string deep = std::string(100000, '[') + std::string(100000, ']');
   const HttpReply too_deep = http.Post("/v1/scenes", deep);
@@ -166,7 +171,7 @@ TEST_F(HostileHttpTest, HostileJsonIsRefusedByPointerOrAsBadRequest) {
 
 // Bytes that are not UTF-8 where the server echoes text (a path, a JSON syntax error, a key)
 // are the client's fault: a 4xx problem, never a 500 from the problem document's dump().
-TEST_F(HostileHttpTest, BytesThatAreNotUtf8AreAClientErrorNotA500) {
+TEST_P(HostileHttpTest, BytesThatAreNotUtf8AreAClientErrorNotA500) {
   HttpClient http(server_.port(), 5.0);
   auto expect_client_error = [&](const HttpReply& r) {
     EXPECT_GE(r.status, 400) << r.body;
@@ -175,11 +180,17 @@ TEST_F(HostileHttpTest, BytesThatAreNotUtf8AreAClientErrorNotA500) {
     EXPECT_TRUE(Body(r).is_object()) << r.body;
     ExpectNoExceptionText(r);
   };
-  for (const char* target : {"/%ff", "/v1/meshes/%ff", "/v1/meshes/%ff/data", "/v1/scenes/%c3%28",
-                             "/v1/jobs/%ff", "/v1/graphs/%ff/nodes/0x1", "/v1/jobs/%ff/events"}) {
+  // PostgreSQL's text refuses such bytes (and NUL), where SQLite stores them: the server
+  // refuses them first, the same way on both stores.
+  for (const char* target :
+       {"/%ff", "/v1/meshes/%ff", "/v1/meshes/%ff/data", "/v1/scenes/%c3%28", "/v1/jobs/%ff",
+        "/v1/graphs/%ff/nodes/0x1", "/v1/jobs/%ff/events", "/v1/scenes/a%00b", "/v1/jobs/%ed%a0%80",
+        "/v1/jobs?scene=%ff", "/v1/jobs?scene=a%00"}) {
     SCOPED_TRACE(target);
     expect_client_error(http.Get(target));
   }
+  EXPECT_EQ(http.Get("/v1/scenes/%ff").status, 404);
+  EXPECT_EQ(http.Get("/v1/jobs?scene=%ff").status, 400);
   for (const std::string& body :
        {std::string("\xff\xfe{}"), std::string("{\"name\": \"\xff\"}"),
         std::string("{\"bodies\": [], \"\xc3\x28\": 1}"), std::string("[\"\xed\xa0\x80\"]")}) {
@@ -188,20 +199,31 @@ TEST_F(HostileHttpTest, BytesThatAreNotUtf8AreAClientErrorNotA500) {
   }
   expect_client_error(
       http.Post("/v1/meshes?format=obj", "v 0 0 \xff\nf 1 2 3\n", {"Content-Type: model/obj"}));
-  // An Idempotency-Key that is not UTF-8, reused with another request.
+  // An Idempotency-Key is an RFC 8941 String: printable ASCII. Others are refused, naming
+  // the header, and no job is queued; a key that is one works.
   const HttpReply scene = http.Post("/v1/scenes", Example("tower.json"));
   ASSERT_EQ(scene.status, 201) << scene.body;
   const std::string plans = "/v1/scenes/" + Body(scene)["id"].get<std::string>() + "/plans";
+  for (const char* key : {"k\xff", "caf\xc3\xa9"}) {
+    SCOPED_TRACE(key);
+    const HttpReply refused =
+        http.Post(plans, R"({"optimizations": ["C"], "threads": 1})",
+                  {"Content-Type: application/json", std::string("Idempotency-Key: ") + key});
+    expect_client_error(refused);
+    EXPECT_EQ(refused.status, 400);
+    EXPECT_THAT(refused.body, HasSubstr("Idempotency-Key"));
+  }
+  EXPECT_EQ(Body(http.Get("/v1/jobs"))["items"].size(), 0u);
   const HttpReply first = http.Post(plans, R"({"optimizations": ["C"], "threads": 1})",
-                                    {"Content-Type: application/json", "Idempotency-Key: k\xff"});
+                                    {"Content-Type: application/json", "Idempotency-Key: k~1"});
   EXPECT_EQ(first.status, 202) << first.body;
   expect_client_error(http.Post(plans, R"({"optimizations": ["A"], "threads": 1})",
-                                {"Content-Type: application/json", "Idempotency-Key: k\xff"}));
+                                {"Content-Type: application/json", "Idempotency-Key: k~1"}));
   ExpectHealthy();
 }
 
 // Unknown routes are 404 and a known path with another method is 405, both problem+json.
-TEST_F(HostileHttpTest, UnknownRoutesAre404AndWrongMethodsAre405) {
+TEST_P(HostileHttpTest, UnknownRoutesAre404AndWrongMethodsAre405) {
   HttpClient http(server_.port(), 5.0);
   // `/` is the viewer's page; its files are under /assets and /vendor only.
   for (const char* target : {"/nope", "/v2/scenes", "/v1/scenes/a/b/c", "/v1/jobs/x/y",
@@ -228,7 +250,7 @@ TEST_F(HostileHttpTest, UnknownRoutesAre404AndWrongMethodsAre405) {
 }
 
 // Path traversal in every spelling is a 404 and never returns a file of the host.
-TEST_F(HostileHttpTest, PathTraversalIs404AndNeverAFile) {
+TEST_P(HostileHttpTest, PathTraversalIs404AndNeverAFile) {
   HttpClient http(server_.port(), 5.0);
   const char* targets[] = {
       "/../../etc/passwd",
@@ -268,7 +290,7 @@ TEST_F(HostileHttpTest, PathTraversalIs404AndNeverAFile) {
 
 // A 9000-byte request line is refused (414 or 400); one just under httplib's 8 KiB limit is
 // routed normally (a 404), without the route regexes blowing the stack.
-TEST_F(HostileHttpTest, OversizedRequestLineIsRefused) {
+TEST_P(HostileHttpTest, OversizedRequestLineIsRefused) {
   HttpClient http(server_.port(), 5.0);
   const HttpReply huge = http.Raw(Head("GET", "/v1/scenes/" + std::string(9000, 'a'), {}));
   EXPECT_TRUE(huge.status == 414 || huge.status == 400) << huge.status;
@@ -287,7 +309,7 @@ TEST_F(HostileHttpTest, OversizedRequestLineIsRefused) {
 }
 
 // A client-sent REMOTE_ADDR header changes nothing: the same answers as without it.
-TEST_F(HostileHttpTest, SpoofedRemoteAddrHeaderChangesNothing) {
+TEST_P(HostileHttpTest, SpoofedRemoteAddrHeaderChangesNothing) {
   HttpClient http(server_.port(), 5.0);
   const HttpReply plain = http.Get("/healthz");
   const HttpReply spoofed =
@@ -308,7 +330,7 @@ TEST_F(HostileHttpTest, SpoofedRemoteAddrHeaderChangesNothing) {
 }
 
 // Eight clients sending bad requests at once: every one answered, then the server serves.
-TEST_F(HostileHttpTest, ManyConcurrentBadRequestsLeaveTheServerServing) {
+TEST_P(HostileHttpTest, ManyConcurrentBadRequestsLeaveTheServerServing) {
   const std::string deep = std::string(20000, '[') + std::string(20000, ']');
   const std::vector<std::string> raws = {
       Head("POST", "/v1/scenes", {"Transfer-Encoding: chunked"}) + "0\r\n\r\n",
@@ -351,7 +373,7 @@ TEST_F(HostileHttpTest, ManyConcurrentBadRequestsLeaveTheServerServing) {
 
 // 200 simultaneous connects are all answered within seconds: the listen backlog is raised
 // from httplib's 5 (which gave 1-11 s SYN-retransmit stalls and failures).
-TEST_F(HostileHttpTest, BurstOf200ConnectsIsAnswered) {
+TEST_P(HostileHttpTest, BurstOf200ConnectsIsAnswered) {
   constexpr int kClients = 200;
   const int port = server_.port();
   std::atomic<int> ready{0}, ok{0};
@@ -389,6 +411,8 @@ TEST_F(HostileHttpTest, BurstOf200ConnectsIsAnswered) {
   EXPECT_LT(total, 5.0);
   ExpectHealthy();
 }
+
+DISMANTLE_ON_EACH_ENGINE(HostileHttpTest);
 
 }  // namespace
 }  // namespace dismantle
