@@ -26,6 +26,7 @@ namespace {
 constexpr const char* kTooDeep = "JSON nesting deeper than 64 levels";
 constexpr const char* kSyntax = "JSON syntax error at byte ";
 constexpr const char* kBadValue = "bad JSON value: ";
+constexpr const char* kNul = "a string with a NUL character (\\u0000)";
 
 // Thrown by the parser callback and caught in ParseJson; never leaves this file.
 struct JsonRejection {
@@ -52,6 +53,7 @@ class PathTracker {
         if (!top.keys.insert(top.key).second) {
           throw JsonRejection{Pointer(), "duplicate key \"" + top.key + "\""};
         }
+        if (top.key.find('\0') != std::string::npos) throw JsonRejection{Pointer(), kNul};
         break;
       }
       case json::parse_event_t::object_end:
@@ -59,7 +61,14 @@ class PathTracker {
         frames_.pop_back();
         CompleteElement();
         break;
-      case json::parse_event_t::value: CompleteElement(); break;
+      case json::parse_event_t::value:
+        // PostgreSQL's text holds no NUL (a name with one would be cut short there).
+        if (parsed.is_string() &&
+            parsed.get_ref<const std::string&>().find('\0') != std::string::npos) {
+          throw JsonRejection{Pointer(), kNul};
+        }
+        CompleteElement();
+        break;
     }
     return true;
   }

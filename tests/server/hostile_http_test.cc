@@ -222,6 +222,25 @@ TEST_P(HostileHttpTest, BytesThatAreNotUtf8AreAClientErrorNotA500) {
   ExpectHealthy();
 }
 
+// A JSON string or key with a NUL (\u0000) is refused naming it: PostgreSQL's text holds no
+// NUL, and cut a scene's name short at it while SQLite kept it whole.
+TEST_P(HostileHttpTest, NulInAJsonStringIsRefusedNamingIt) {
+  HttpClient http(server_.port(), 5.0);
+  json scene = json::parse(Example("tower.json"));
+  scene["name"] = std::string("a\0b", 3);
+  HttpReply r = http.Post("/v1/scenes", scene.dump());
+  EXPECT_GE(r.status, 400) << r.body;
+  EXPECT_LT(r.status, 500) << r.body;
+  EXPECT_THAT(r.body, HasSubstr("/name")) << r.body;
+  EXPECT_THAT(r.body, HasSubstr("NUL")) << r.body;
+  r = http.Post("/v1/scenes", R"({"bodies": [], "a\u0000": 1})");
+  EXPECT_GE(r.status, 400) << r.body;
+  EXPECT_LT(r.status, 500) << r.body;
+  EXPECT_THAT(r.body, HasSubstr("NUL")) << r.body;
+  EXPECT_EQ(Body(http.Get("/v1/scenes"))["items"].size(), 0u);
+  ExpectHealthy();
+}
+
 // Unknown routes are 404 and a known path with another method is 405, both problem+json.
 TEST_P(HostileHttpTest, UnknownRoutesAre404AndWrongMethodsAre405) {
   HttpClient http(server_.port(), 5.0);
