@@ -72,7 +72,8 @@ bool OnePublication(const CheckTask& a, const CheckTask& b) {
 // CompleteTasks: the first finds the plans' tasks by plan (tasks_by_job, whatever the planner
 // thinks of the table: a worker's plans may be made beside an empty one) and locks them one by
 // one by key, in the order every writer of tasks keeps, (check key, mask), waiting for a worker
-// that is ending one (the lock then holds its ended row, at its new place);
+// that is ending one (the lock then holds its ended row, at its new place; a row that another
+// deletion took off the plan meanwhile is left to it);
 // the second, whose snapshot comes after those locks, deletes or updates them at their places.
 Result<void> TakeTasksOfEndedPlans(Connection& c, const std::vector<std::string>& job_ids) {
   if (job_ids.empty()) return {};
@@ -82,7 +83,8 @@ Result<void> TakeTasksOfEndedPlans(Connection& c, const std::vector<std::string>
       "SELECT t.tid, t.state FROM (SELECT x.check_key AS k, x.mask AS m "
       "FROM unnest($1::text[]) AS e (id) CROSS JOIN LATERAL (SELECT check_key, mask FROM tasks "
       "WHERE job_id = e.id OFFSET 0) AS x ORDER BY 1, 2) AS s CROSS JOIN LATERAL (SELECT ctid "
-      "AS tid, state FROM tasks WHERE check_key = s.k AND mask = s.m LIMIT 1 FOR UPDATE) AS t",
+      "AS tid, state FROM tasks WHERE check_key = s.k AND mask = s.m AND job_id = ANY ($1) "
+      "LIMIT 1 FOR UPDATE) AS t",
       TextArray{&job_ids});
   if (!locked) return tl::unexpected(locked.error());
   if (locked->empty()) return {};
