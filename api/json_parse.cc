@@ -37,6 +37,8 @@ struct JsonRejection {
 // Tracks where the parser is, so that depth, duplicate-key and overflow errors name a pointer.
 class PathTracker {
  public:
+  explicit PathTracker(bool allow_nul) : allow_nul_(allow_nul) {}
+
   bool OnEvent(int /*depth*/, json::parse_event_t event, json& parsed) {
     switch (event) {
       case json::parse_event_t::object_start:
@@ -53,7 +55,9 @@ class PathTracker {
         if (!top.keys.insert(top.key).second) {
           throw JsonRejection{Pointer(), "duplicate key \"" + top.key + "\""};
         }
-        if (top.key.find('\0') != std::string::npos) throw JsonRejection{Pointer(), kNul};
+        if (!allow_nul_ && top.key.find('\0') != std::string::npos) {
+          throw JsonRejection{Pointer(), kNul};
+        }
         break;
       }
       case json::parse_event_t::object_end:
@@ -63,7 +67,7 @@ class PathTracker {
         break;
       case json::parse_event_t::value:
         // PostgreSQL's text holds no NUL (a name with one would be cut short there).
-        if (parsed.is_string() &&
+        if (!allow_nul_ && parsed.is_string() &&
             parsed.get_ref<const std::string&>().find('\0') != std::string::npos) {
           throw JsonRejection{Pointer(), kNul};
         }
@@ -93,12 +97,13 @@ class PathTracker {
     if (!frames_.empty() && frames_.back().is_array) ++frames_.back().count;
   }
   std::vector<Frame> frames_;
+  bool allow_nul_;
 };
 
 }  // namespace
 
-Result<json> ParseJson(std::string_view text, const std::string& prefix) {
-  PathTracker tracker;
+Result<json> ParseJson(std::string_view text, const std::string& prefix, bool allow_nul) {
+  PathTracker tracker(allow_nul);
   try {
     json::parser_callback_t cb = [&tracker](int depth, json::parse_event_t event, json& parsed) {
       return tracker.OnEvent(depth, event, parsed);

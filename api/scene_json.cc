@@ -615,8 +615,8 @@ ojson ShapeToJson(const Shape& shape) {
 }  // namespace
 
 Result<Scene> ParseScene(std::string_view json_text, const MeshResolver& resolver,
-                         const SceneLimits& limits) {
-  Result<json> root = ParseJson(json_text);
+                         const SceneLimits& limits, bool stored) {
+  Result<json> root = ParseJson(json_text, "", stored);
   if (!root) return FailViolations("invalid scene JSON", std::move(root.error().violations));
   Reader reader;
   SceneReader scene_reader(reader, resolver);

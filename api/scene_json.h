@@ -32,9 +32,11 @@ using MeshResolver = std::function<Result<std::shared_ptr<const TriangleMesh>>(c
 /// `resolver` may be empty if the scene has no mesh references. Inline meshes get their `scale`
 /// applied to the vertices and recorded as 1; referenced meshes keep their reference and scale.
 /// Compound parts are combined without subtracting overlaps (an overlap counts twice).
+/// A scene read back from the store (`stored`) may have strings with a NUL, which uploads now
+/// refuse (the PostgreSQL store cannot hold one) but SQLite stored before.
 /// Errors: kInvalidArgument with the violations (a syntax error gives the byte position).
 Result<Scene> ParseScene(std::string_view json_text, const MeshResolver& resolver,
-                         const SceneLimits& limits = {});
+                         const SceneLimits& limits = {}, bool stored = false);
 
 /// Writes `scene` in normalised form: every field explicit, orientation as [w, x, y, z] and
 /// the computed "mass_properties" per body ({"mass", "center_of_mass", "inertia": [ixx, iyy, izz,

@@ -202,7 +202,7 @@ MeshResolver StoreMeshResolver(db::Store& store) {
 }
 
 Result<Scene> ParseStoredScene(db::Store& store, const std::string& json_text) {
-  return ParseScene(json_text, StoreMeshResolver(store));
+  return ParseScene(json_text, StoreMeshResolver(store), {}, /*stored=*/true);
 }
 
 // A stored graph ready for queries: nodes, layout, sequence counts and the body ids.

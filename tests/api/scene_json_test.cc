@@ -218,6 +218,22 @@ TEST(SceneJsonTest, Defaults) {
   EXPECT_NE(text.find(R"("ground":false)"), std::string::npos) << text;
 }
 
+// A string with a NUL is refused naming it in an upload (the PostgreSQL store cannot hold
+// one), and read back from a store that kept it (SQLite, before uploads refused it).
+TEST(SceneJsonTest, NulInAStringIsRefusedOnUploadAndReadWhenStored) {
+  const std::string text = R"({"name": "a\u0000b", "bodies": [{"id": 3, "name": "x\u0000", )"
+                           R"("shape": {"type": "box", "size": [1, 1, 1]}}]})";
+  Result<Scene> upload = ParseScene(text, {});
+  ASSERT_FALSE(upload);
+  ASSERT_FALSE(upload.error().violations.empty());
+  EXPECT_EQ(upload.error().violations[0].pointer, "/name");
+  EXPECT_NE(upload.error().violations[0].detail.find("NUL"), std::string::npos);
+  Result<Scene> stored = ParseScene(text, {}, {}, /*stored=*/true);
+  ASSERT_TRUE(stored) << stored.error().ToString();
+  EXPECT_EQ(stored->name, std::string("a\0b", 3));
+  EXPECT_EQ(stored->bodies[0].name, std::string("x\0", 2));
+}
+
 // The normalised output spells out every field, with the computed mass properties.
 TEST(SceneJsonTest, OutputIsExplicit) {
   Result<Scene> dut =
