@@ -192,13 +192,11 @@ const Route* Router::Match(const std::string& method, const std::string& path,
     }
     // A segment that is not storable text names nothing (no id is such text): not found, on
     // either store, before a handler hands it to one (api/text.h).
-    bool storable = true;
-    for (size_t g = 1; g < m.size(); ++g)
-      storable = storable && IsStorableText(m[g].str());
-    if (!storable) return nullptr;
     params->clear();
-    for (size_t g = 1; g < m.size(); ++g)
+    for (size_t g = 1; g < m.size(); ++g) {
+      if (!IsStorableText(m[g].str())) return nullptr;
       params->push_back(m[g].str());
+    }
     return &routes_[i];
   }
   return nullptr;

@@ -677,11 +677,18 @@ int main(int argc, char** argv) {
       static_cast<pid_t>(std::atol(ReadFile(data + "/pgdata/postmaster.pid").c_str()));
   // --rtt-ms: the workers reach PostgreSQL through a proxy that delays each direction by half
   // of it, as workers on other machines would (the API server stays beside the database).
+  // The URLs are postgresql://USER@127.0.0.1:PORT/DATABASE.
+  std::string base_url = ReadFile(std::string(state) + "/url");
+  while (!base_url.empty() && (base_url.back() == '\n' || base_url.back() == ' '))
+    base_url.pop_back();
+  const auto port_part = [](const std::string& url) {
+    const size_t colon = url.rfind(':');
+    return std::make_pair(colon + 1, url.rfind('/') - colon - 1);  // position, length
+  };
   std::unique_ptr<dismantle::testing::DelayProxy> proxy;
   if (rtt_ms > 0) {
-    const std::string base = ReadFile(std::string(state) + "/url");
-    const size_t colon = base.rfind(':'), slash = base.rfind('/');
-    const int pg_port = std::atoi(base.substr(colon + 1, slash - colon - 1).c_str());
+    const auto [at, length] = port_part(base_url);
+    const int pg_port = std::atoi(base_url.substr(at, length).c_str());
     proxy = std::make_unique<dismantle::testing::DelayProxy>(pg_port,
                                                              static_cast<int64_t>(rtt_ms * 500.0));
     if (pg_port <= 0 || !proxy->Start()) {
@@ -692,8 +699,8 @@ int main(int argc, char** argv) {
   // A worker's URL: through the proxy, if any.
   const auto worker_url = [&](std::string url) {
     if (!proxy) return url;
-    const size_t colon = url.rfind(':'), slash = url.rfind('/');
-    return url.substr(0, colon + 1) + std::to_string(proxy->port()) + url.substr(slash);
+    const auto [at, length] = port_part(url);
+    return url.replace(at, length, std::to_string(proxy->port()));
   };
 
   // Each row is the median of `repeat` plans, each on a new database (a plan again on the same
@@ -756,13 +763,10 @@ int main(int argc, char** argv) {
     if (again) samples[3].push_back(counted_plan(name + ", again"));
   };
   if (proxy) {
-    std::string base = ReadFile(std::string(state) + "/url");
-    while (!base.empty() && (base.back() == '\n' || base.back() == ' '))
-      base.pop_back();
     std::printf(
         "round trip of a statement: %.3f ms for the workers (through the proxy), %.3f ms "
         "for the server\n\n",
-        MedianRoundTripMs(worker_url(base)), MedianRoundTripMs(base));
+        MedianRoundTripMs(worker_url(base_url)), MedianRoundTripMs(base_url));
   }
   std::vector<double> alone, pair;  // `dismantle plan` once, and twice at once
   for (int r = 0; r < repeat; ++r) {

@@ -137,13 +137,17 @@ void DelayProxy::Run() {
   std::vector<std::unique_ptr<Link>> links;
   for (;;) {
     // Wait for bytes, a connection or the next chunk due (in nanoseconds: delays are short).
+    // Sockets that can be written to are asked only when a chunk is due: otherwise the poll
+    // would return at once each time.
     std::vector<pollfd> fds = {{stop_fd_, POLLIN, 0}, {listen_fd_, POLLIN, 0}};
     Clock::time_point next = Clock::time_point::max();
+    const auto polled_at = Clock::now();
     for (const auto& l : links) {
       for (const Direction* d : {&l->up, &l->down}) {
+        const bool due = !d->pending.empty() && d->pending.front().due <= polled_at;
         if (!d->pending.empty()) next = std::min(next, d->pending.front().due);
         fds.push_back({d->closed ? -1 : d->from, POLLIN, 0});  // poll skips a negative fd
-        fds.push_back({d->to, static_cast<short>(!d->pending.empty() ? POLLOUT : 0), 0});
+        fds.push_back({d->to, static_cast<short>(due ? POLLOUT : 0), 0});
       }
     }
     timespec wait{};
@@ -154,14 +158,6 @@ void DelayProxy::Run() {
       wait.tv_sec = static_cast<time_t>(ns / 1000000000);
       wait.tv_nsec = static_cast<long>(ns % 1000000000);
       timeout = &wait;
-    }
-    // Sockets that can be written to are asked only when a chunk is due: otherwise the poll
-    // would return at once each time.
-    const auto now_before = Clock::now();
-    for (size_t i = 2; i + 1 < fds.size(); i += 2) {
-      const size_t link = (i - 2) / 4;
-      const Direction& d = (((i - 2) / 2) % 2 == 0) ? links[link]->up : links[link]->down;
-      if (d.pending.empty() || d.pending.front().due > now_before) fds[i + 1].events = 0;
     }
     if (::ppoll(fds.data(), fds.size(), timeout, nullptr) < 0 && errno != EINTR) return;
     if (fds[0].revents != 0) break;
